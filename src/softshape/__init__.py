@@ -1,0 +1,49 @@
+"""softshape: model-based shape control of soft continuum robots.
+
+Pythagorean-hodograph (PH) curves of prescribed arc length combined with Kirchhoff /
+Euler-Bernoulli rod statics of pressurised soft robots (the PH-EB method of Mbakop et al.,
+IEEE RA-L 2021): forward models (pressures and loads to shapes) and inverse models (shapes to
+pressures).
+
+Importing softshape is cheap: the heavier parts (numba kernels, scipy, plotting, hardware)
+load on first use.
+"""
+
+from __future__ import annotations
+
+from importlib import import_module
+from typing import Any
+
+__version__ = "0.1.0"
+
+# public name -> module that defines it (imported on first access)
+_LAZY = {
+    "SoftshapeError": "softshape._validation",
+    "Robot": "softshape.robots.robot",
+    "RobotFileError": "softshape.robots.robot",
+    "load_robot": "softshape.robots.robot",
+    "builtin_robot_names": "softshape.robots.robot",
+    "PHQuintic": "softshape.curves",
+    "PHSpline": "softshape.curves",
+    "fit_ph": "softshape.curves",
+    "FitResult": "softshape.curves",
+    "Loads": "softshape.mechanics.loads",
+    "PointLoad": "softshape.mechanics.loads",
+    "Shape": "softshape.models.shape",
+}
+
+__all__ = ["__version__", *sorted(_LAZY)]
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'softshape' has no attribute {name!r}") from None
+    value = getattr(import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

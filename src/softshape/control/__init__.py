@@ -1,0 +1,1 @@
+"""softshape.control"""
