@@ -1,0 +1,1141 @@
+"""Closed 2D object contours: the input layer of grasp planning.
+
+A :class:`Contour` is an ordered, closed polygon in metres, counter-clockwise, ``y`` up, with
+the first point not repeated at the end. It is built from
+
+* a list of points (:func:`contour_from_points`), in metres or millimetres,
+* a CSV file of points (:func:`contour_from_csv`, columns ``x_mm,y_mm`` or ``x_m,y_m``),
+* a silhouette image (:func:`contour_from_image`, Otsu threshold, object lighter or darker
+  than the background),
+* a depth map from a 3D camera (:func:`contour_from_depth`, 16-bit PNG in millimetres or
+  ``.npy``; the object is what lies in a depth window),
+
+and gives its length, area, centroid, principal axis, uniform resampling in arc length,
+curvature, arcs of a given length and points, tangents and outward normals at an arc length.
+
+Arc length ``s`` is measured along the polygon (the polyline through the points, closed) from
+the first point, counter-clockwise; every function taking ``s`` wraps it modulo the length.
+
+The image functions need scikit-image (the ``vision`` extra: ``pip install 'softshape[vision]'``);
+it is imported only when they are called.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import warnings
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from softshape._validation import SoftshapeError, as_array, as_finite_float
+
+__all__ = [
+    "MAX_SIZE_M",
+    "MIN_SIZE_M",
+    "Contour",
+    "ContourError",
+    "contour_from_csv",
+    "contour_from_depth",
+    "contour_from_image",
+    "contour_from_points",
+]
+
+#: Smallest plausible object size (largest side of the bounding box) accepted by the
+#: constructors [m]; smaller usually means a wrong scale (``mm_per_px``, ``units``).
+MIN_SIZE_M = 1e-3
+#: Largest plausible object size accepted by the constructors [m].
+MAX_SIZE_M = 5.0
+#: Fewest pixels an object may span in an image (largest side of its bounding box).
+MIN_OBJECT_PX = 3
+
+_PAIR_CHUNK = 1 << 20  # candidate segment pairs tested at once by the self-intersection test
+
+
+class ContourError(SoftshapeError):
+    """Bad contour input: unreadable file, no object, object cut by the border, bad scale..."""
+
+
+# --------------------------------------------------------------------------------------------
+# the Contour class
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class Contour:
+    """Closed, ordered 2D contour in metres.
+
+    Parameters
+    ----------
+    points_m : array_like, shape (N, 2)
+        Vertices [m], ``N >= 3``, ordered counter-clockwise (positive signed area), ``y`` up,
+        the first point not repeated at the end. Stored as a read-only float64 array.
+        The constructor only checks shape, finiteness, closure and orientation; use
+        :func:`contour_from_points` to also remove duplicates, normalise the orientation and
+        reject self-intersecting polygons.
+    name : str
+        Object name (e.g. ``"mango"``).
+    source : str
+        Where the contour came from (e.g. ``"builtin:mango"``, ``"image:photo.png"``).
+
+    Notes
+    -----
+    Arc length ``s`` runs along the closed polyline from ``points_m[0]``, counter-clockwise.
+    Positions (:meth:`point_at`, :meth:`arc`, :meth:`resample`) are exact on the polyline;
+    tangents, normals and curvature come from the periodic cubic spline interpolating the
+    vertices, parameterised by the polyline arc length (smooth, agreeing with the polyline at
+    the vertices). For noisy contours (images) use :meth:`smooth` first.
+    """
+
+    points_m: np.ndarray
+    name: str = "contour"
+    source: str = "points"
+
+    def __post_init__(self) -> None:
+        try:
+            p = as_array(self.points_m, "points_m", shape=(None, 2), unit="m").copy()
+        except SoftshapeError as exc:
+            raise ContourError(str(exc)) from None
+        if len(p) < 3:
+            raise ContourError(f"points_m has {len(p)} point(s): a contour needs at least 3")
+        if np.array_equal(p[0], p[-1]):
+            raise ContourError(
+                "points_m repeats its first point at the end: a Contour stores the closed "
+                "polygon without the repeated point (contour_from_points drops it)"
+            )
+        if np.any(np.all(p == np.roll(p, -1, axis=0), axis=1)):
+            k = int(np.flatnonzero(np.all(p == np.roll(p, -1, axis=0), axis=1))[0])
+            raise ContourError(
+                f"points_m repeats point {k} consecutively: every segment must have a "
+                "non-zero length (contour_from_points drops duplicates)"
+            )
+        area = _signed_area(p)
+        if not area > 0:
+            raise ContourError(
+                f"points_m has signed area {area:.6g} m^2: expected a counter-clockwise "
+                "polygon (positive area); contour_from_points normalises the orientation"
+            )
+        p.setflags(write=False)
+        object.__setattr__(self, "points_m", p)
+        object.__setattr__(self, "name", str(self.name))
+        object.__setattr__(self, "source", str(self.source))
+
+    def __repr__(self) -> str:
+        return (
+            f"Contour(name={self.name!r}, n_points={self.n_points}, "
+            f"length_m={self.length_m:.6g}, area_m2={self.area_m2:.6g}, source={self.source!r})"
+        )
+
+    # ---------------------------------------------------------------- basic geometry
+
+    @property
+    def n_points(self) -> int:
+        """Number of vertices ``N``."""
+        return int(self.points_m.shape[0])
+
+    @cached_property
+    def _closed(self) -> np.ndarray:
+        """Vertices with the first one repeated at the end, shape (N+1, 2) [m]."""
+        return np.vstack([self.points_m, self.points_m[:1]])
+
+    @cached_property
+    def segment_lengths_m(self) -> np.ndarray:
+        """Length of segment ``i`` (from point ``i`` to ``i+1``, closing), shape (N,) [m]."""
+        return np.linalg.norm(np.diff(self._closed, axis=0), axis=1)
+
+    @cached_property
+    def _s_closed(self) -> np.ndarray:
+        s = np.concatenate([[0.0], np.cumsum(self.segment_lengths_m)])
+        s.setflags(write=False)
+        return s
+
+    @property
+    def s_m(self) -> np.ndarray:
+        """Arc length of each vertex from ``points_m[0]``, shape (N,) [m]; ``s_m[0] = 0``."""
+        return self._s_closed[:-1]
+
+    @property
+    def length_m(self) -> float:
+        """Perimeter of the closed polygon [m]."""
+        return float(self._s_closed[-1])
+
+    @cached_property
+    def area_m2(self) -> float:
+        """Enclosed area [m^2] (positive: the contour is counter-clockwise)."""
+        return float(_signed_area(self.points_m))
+
+    @cached_property
+    def centroid_m(self) -> np.ndarray:
+        """Centroid of the enclosed area, shape (2,) [m]."""
+        o = self.points_m[0]
+        p = self.points_m - o  # shifted for accuracy
+        q = np.roll(p, -1, axis=0)
+        cr = p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]
+        a = 0.5 * cr.sum()
+        c = ((p + q) * cr[:, None]).sum(axis=0) / (6.0 * a)
+        out = c + o
+        out.setflags(write=False)
+        return out
+
+    @cached_property
+    def second_moment_m4(self) -> np.ndarray:
+        """Central second moments of the enclosed area, shape (2, 2) [m^4].
+
+        ``[[∫x² dA, ∫xy dA], [∫xy dA, ∫y² dA]]`` with ``x, y`` measured from the centroid.
+        """
+        p = self.points_m - self.centroid_m
+        q = np.roll(p, -1, axis=0)
+        x0, y0, x1, y1 = p[:, 0], p[:, 1], q[:, 0], q[:, 1]
+        cr = x0 * y1 - x1 * y0
+        ixx = (cr * (x0 * x0 + x0 * x1 + x1 * x1)).sum() / 12.0
+        iyy = (cr * (y0 * y0 + y0 * y1 + y1 * y1)).sum() / 12.0
+        ixy = (cr * (x0 * y1 + 2 * x0 * y0 + 2 * x1 * y1 + x1 * y0)).sum() / 24.0
+        m = np.array([[ixx, ixy], [ixy, iyy]])
+        m.setflags(write=False)
+        return m
+
+    @cached_property
+    def principal_axis(self) -> np.ndarray:
+        """Unit axis of largest variance of the enclosed area, shape (2,).
+
+        The eigenvector of :attr:`second_moment_m4` with the largest eigenvalue. Sign rule:
+        ``x > 0``, or ``y > 0`` when the axis is vertical (``|x| < 1e-12``). For an
+        isotropic area (eigenvalues equal within a relative 1e-9, e.g. a circle or a square)
+        the axis is undefined and ``(1, 0)`` is returned.
+        """
+        w, v = np.linalg.eigh(self.second_moment_m4)
+        if w[1] - w[0] <= 1e-9 * abs(w[1]):
+            e = np.array([1.0, 0.0])
+        else:
+            e = v[:, 1] / np.linalg.norm(v[:, 1])
+            if e[0] < -1e-12 or (abs(e[0]) <= 1e-12 and e[1] < 0):
+                e = -e
+        e.setflags(write=False)
+        return e
+
+    @cached_property
+    def bounds_m(self) -> np.ndarray:
+        """Bounding box ``(x_min, y_min, x_max, y_max)`` of the vertices, shape (4,) [m]."""
+        b = np.concatenate([self.points_m.min(axis=0), self.points_m.max(axis=0)])
+        b.setflags(write=False)
+        return b
+
+    @property
+    def size_m(self) -> float:
+        """Largest side of the bounding box [m]."""
+        b = self.bounds_m
+        return float(max(b[2] - b[0], b[3] - b[1]))
+
+    # ---------------------------------------------------------------- arc length queries
+
+    def _wrap(self, s_m: Any, name: str = "s_m") -> np.ndarray:
+        try:
+            s = as_array(s_m, name, unit="m")
+        except SoftshapeError as exc:
+            raise ContourError(str(exc)) from None
+        return np.mod(s, self.length_m)
+
+    def point_at(self, s_m: Any) -> np.ndarray:
+        """Point of the polygon at arc length ``s_m`` (wrapped), shape ``(..., 2)`` [m].
+
+        Parameters
+        ----------
+        s_m : float or array_like, shape (...)
+            Arc length from ``points_m[0]`` [m], any real value (taken modulo the length).
+        """
+        s = self._wrap(s_m)
+        sc = self._s_closed
+        i = np.clip(np.searchsorted(sc, s, side="right") - 1, 0, self.n_points - 1)
+        seg = self.segment_lengths_m[i]
+        t = np.where(seg > 0, (s - sc[i]) / np.where(seg > 0, seg, 1.0), 0.0)
+        pc = self._closed
+        return pc[i] + t[..., None] * (pc[i + 1] - pc[i])
+
+    @cached_property
+    def _spline(self) -> Any:
+        from scipy.interpolate import CubicSpline
+
+        return CubicSpline(self._s_closed, self._closed, bc_type="periodic", axis=0)
+
+    def tangent_at(self, s_m: Any) -> np.ndarray:
+        """Unit tangent (direction of increasing ``s``) at arc length ``s_m``, ``(..., 2)``.
+
+        From the periodic cubic spline through the vertices (see the class notes).
+        """
+        s = self._wrap(s_m)
+        d = self._spline(s, 1)
+        return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+    def normal_at(self, s_m: Any) -> np.ndarray:
+        """Unit outward normal at arc length ``s_m``, ``(..., 2)``: the tangent turned -90°."""
+        t = self.tangent_at(s_m)
+        return np.stack([t[..., 1], -t[..., 0]], axis=-1)
+
+    def curvature(self) -> np.ndarray:
+        """Signed curvature at each vertex, shape (N,) [1/m].
+
+        ``κ = (x'y'' - y'x'') / |r'|³`` of the periodic cubic spline through the vertices,
+        parameterised by arc length. Positive where the contour is convex (it turns
+        counter-clockwise), negative in concave parts. Noisy for pixel contours: smooth them
+        first (:meth:`smooth`).
+        """
+        s = self.s_m
+        d1 = self._spline(s, 1)
+        d2 = self._spline(s, 2)
+        num = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+        return num / np.linalg.norm(d1, axis=1) ** 3
+
+    def closest_s(self, points_m: Any) -> np.ndarray:
+        """Arc length of the polygon point closest to each query point, shape ``(...)`` [m].
+
+        Parameters
+        ----------
+        points_m : array_like, shape (..., 2)
+            Query points [m].
+        """
+        try:
+            q = as_array(points_m, "points_m", trailing=(2,), unit="m")
+        except SoftshapeError as exc:
+            raise ContourError(str(exc)) from None
+        shape = q.shape[:-1]
+        q = q.reshape(-1, 2)
+        a = self.points_m
+        d = np.diff(self._closed, axis=0)
+        seg2 = np.einsum("ij,ij->i", d, d)
+        out = np.empty(len(q))
+        step = max(1, 2_000_000 // max(1, self.n_points))
+        for k in range(0, len(q), step):
+            w = q[k : k + step, None, :] - a[None, :, :]
+            t = np.clip(np.einsum("mij,ij->mi", w, d) / np.where(seg2 > 0, seg2, 1.0), 0, 1)
+            r = w - t[..., None] * d[None]
+            j = np.argmin(np.einsum("mij,mij->mi", r, r), axis=1)
+            tj = t[np.arange(len(j)), j]
+            out[k : k + step] = self._s_closed[j] + tj * self.segment_lengths_m[j]
+        return np.mod(out, self.length_m).reshape(shape)
+
+    def arc(
+        self,
+        start: int | float,
+        length_m: float,
+        *,
+        direction: int = 1,
+        n: int | None = None,
+    ) -> np.ndarray:
+        """Open arc of the contour of a given length, as ordered points [m].
+
+        Parameters
+        ----------
+        start : int or float
+            Where the arc starts: an ``int`` is a vertex index (negative counts from the end),
+            a ``float`` an arc length from ``points_m[0]`` [m] (wrapped).
+        length_m : float
+            Arc length of the arc along the polygon [m], ``0 < length_m <= length_m`` of the
+            contour.
+        direction : {+1, -1}, optional
+            ``+1`` runs counter-clockwise (increasing ``s``), ``-1`` clockwise.
+        n : int, optional
+            If given, return ``n >= 2`` points uniform in arc length (both ends included);
+            otherwise return the start point, the contour's vertices strictly inside the
+            arc, and the end point.
+
+        Returns
+        -------
+        ndarray, shape (M, 2)
+            The arc's points in order; its polyline length equals ``length_m`` (up to
+            rounding) when ``n`` is not given.
+        """
+        s0 = self._start_s(start)
+        L = self.length_m
+        ln = _as_float(length_m, "length_m", unit="m", positive=True)
+        if ln > L * (1 + 1e-12):
+            raise ContourError(
+                f"length_m = {ln:.6g} m: exceeds the contour length {L:.6g} m of {self.name!r}"
+            )
+        ln = min(ln, L)
+        if direction not in (1, -1) or isinstance(direction, bool):
+            raise ContourError(f"direction = {direction!r}: expected +1 or -1")
+        if n is not None:
+            n = _as_int(n, "n", minimum=2)
+            return self.point_at(s0 + direction * np.linspace(0.0, ln, n))
+        s = self.s_m
+        ext_s = np.concatenate([s - L, s, s + L, s + 2 * L])
+        ext_i = np.tile(np.arange(self.n_points), 4)
+        tol = 1e-12 * L
+        if direction == 1:
+            sel = (ext_s > s0 + tol) & (ext_s < s0 + ln - tol)
+            order = np.argsort(ext_s[sel], kind="stable")
+        else:
+            sel = (ext_s < s0 - tol) & (ext_s > s0 - ln + tol)
+            order = np.argsort(-ext_s[sel], kind="stable")
+        inner = self.points_m[ext_i[sel][order]]
+        ends = self.point_at(np.array([s0, s0 + direction * ln]))
+        return np.vstack([ends[:1], inner, ends[1:]])
+
+    def _start_s(self, start: Any) -> float:
+        if isinstance(start, bool):
+            raise ContourError(f"start = {start!r}: expected a vertex index (int) or s [m]")
+        if isinstance(start, int | np.integer):
+            i = int(start)
+            if not -self.n_points <= i < self.n_points:
+                raise ContourError(
+                    f"start = {i}: vertex index out of range for a contour of "
+                    f"{self.n_points} points"
+                )
+            return float(self.s_m[i])
+        return float(np.mod(_as_float(start, "start", unit="m"), self.length_m))
+
+    # ---------------------------------------------------------------- new contours
+
+    def resample(self, n: int | None = None, *, spacing_m: float | None = None) -> Contour:
+        """Resample uniformly in arc length (periodic), keeping ``points_m[0]``.
+
+        Give exactly one of ``n`` (number of points, ``>= 3``) or ``spacing_m`` (target
+        spacing [m]; the point count is ``round(length / spacing)``, at least 3, so that the
+        spacing divides the length exactly).
+
+        Returns
+        -------
+        Contour
+            Points at arc lengths ``s_k = k L / n`` of *this* polygon, ``k = 0..n-1``:
+            uniform along this polygon. Their own chords are slightly shorter where the
+            polygon turns (corners are cut), so the new contour's length is ``<= L``.
+            Self-intersection is not re-checked (use a spacing well below the feature size).
+        """
+        if (n is None) == (spacing_m is None):
+            raise ContourError("resample: give exactly one of n or spacing_m")
+        if spacing_m is not None:
+            h = _as_float(spacing_m, "spacing_m", unit="m", positive=True)
+            n_f = self.length_m / h
+            if n_f > 5e7:
+                raise ContourError(
+                    f"spacing_m = {h:.6g} m: gives {n_f:.3g} points for a contour of length "
+                    f"{self.length_m:.6g} m (more than 5e7)"
+                )
+            n = max(3, round(n_f))
+        n = _as_int(n, "n", minimum=3)
+        pts = self.point_at(np.arange(n) * (self.length_m / n))
+        return Contour(pts, name=self.name, source=self.source)
+
+    def smooth(self, sigma_m: float) -> Contour:
+        """Gaussian smoothing of the coordinates along the arc length (periodic).
+
+        The contour is resampled uniformly with a spacing of at most ``sigma_m / 4``, both
+        coordinates are convolved with a Gaussian of standard deviation ``sigma_m`` in arc
+        length (wrapping), and the result is resampled uniformly with this contour's number of
+        points. A circle of radius ``R`` shrinks by the factor ``exp(-sigma²/(2R²))``.
+
+        Parameters
+        ----------
+        sigma_m : float
+            Standard deviation of the Gaussian [m], ``0 < sigma_m <= length / 20``.
+        """
+        from scipy.ndimage import gaussian_filter1d
+
+        sig = _as_float(sigma_m, "sigma_m", unit="m", positive=True)
+        L = self.length_m
+        if sig > L / 20:
+            raise ContourError(
+                f"sigma_m = {sig:.6g} m: too large for a contour of length {L:.6g} m "
+                f"(at most length/20 = {L / 20:.6g} m)"
+            )
+        n_work = int(min(max(self.n_points, math.ceil(4 * L / sig)), 1 << 20))
+        u = self.resample(n_work).points_m
+        h = L / n_work
+        sm = gaussian_filter1d(u, sig / h, axis=0, mode="wrap", truncate=4.0)
+        return Contour(sm, name=self.name, source=self.source).resample(self.n_points)
+
+
+# --------------------------------------------------------------------------------------------
+# validation helpers
+# --------------------------------------------------------------------------------------------
+
+
+def _as_float(value: Any, name: str, *, unit: str = "", positive: bool = False) -> float:
+    try:
+        return as_finite_float(value, name, unit=unit, positive=positive)
+    except SoftshapeError as exc:
+        raise ContourError(str(exc)) from None
+
+
+def _as_int(value: Any, name: str, *, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ContourError(f"{name} = {value!r}: expected an integer >= {minimum}")
+    if value < minimum:
+        raise ContourError(f"{name} = {value}: expected an integer >= {minimum}")
+    return int(value)
+
+
+def _signed_area(p: np.ndarray) -> float:
+    o = p[0]
+    x = p[:, 0] - o[0]
+    y = p[:, 1] - o[1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def _mm(x_m: float) -> str:
+    return f"{x_m * 1e3:.4g} mm"
+
+
+def _find_self_intersection(p: np.ndarray) -> str | None:
+    """Describe the first self-intersection of the closed polygon ``p`` (N, 2), or None.
+
+    Exact segment-pair test (orientation predicates with a 1e-12 relative tolerance, so that
+    touching counts as intersecting) on candidate pairs found by sort-and-prune on ``x``
+    and filtered by ``y`` overlap; adjacent segments are checked for doubling back.
+    """
+    n = len(p)
+    a = p
+    b = np.roll(p, -1, axis=0)
+    scale = float(max(np.ptp(p[:, 0]), np.ptp(p[:, 1])))
+    tol = 1e-12 * scale
+    eps = 1e-12 * scale * scale
+    u = b - a
+    v = np.roll(u, -1, axis=0)
+    cr = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    back = (np.abs(cr) <= eps) & (np.einsum("ij,ij->i", u, v) < 0)
+    if back.any():
+        k = (int(np.flatnonzero(back)[0]) + 1) % n
+        return f"the contour doubles back on itself at point {k} ({_mm(p[k, 0])}, {_mm(p[k, 1])})"
+    if n < 4:
+        return None
+    xmin = np.minimum(a[:, 0], b[:, 0]) - tol
+    xmax = np.maximum(a[:, 0], b[:, 0]) + tol
+    ymin = np.minimum(a[:, 1], b[:, 1]) - tol
+    ymax = np.maximum(a[:, 1], b[:, 1]) + tol
+    order = np.argsort(xmin, kind="stable")
+    hi = np.searchsorted(xmin[order], xmax[order], side="right")
+    counts = np.maximum(hi - np.arange(n) - 1, 0)
+    cum = np.cumsum(counts)
+
+    def orient(p0: np.ndarray, p1: np.ndarray, q: np.ndarray) -> np.ndarray:
+        d = (p1[:, 0] - p0[:, 0]) * (q[:, 1] - p0[:, 1]) - (p1[:, 1] - p0[:, 1]) * (
+            q[:, 0] - p0[:, 0]
+        )
+        return np.where(np.abs(d) <= eps, 0.0, np.sign(d))
+
+    def on_seg(p0: np.ndarray, p1: np.ndarray, q: np.ndarray) -> np.ndarray:
+        lo = np.minimum(p0, p1) - tol
+        hi_ = np.maximum(p0, p1) + tol
+        return np.all((q >= lo) & (q <= hi_), axis=1)
+
+    k0 = 0
+    while k0 < n:
+        base = cum[k0 - 1] if k0 > 0 else 0
+        k1 = int(np.searchsorted(cum, base + _PAIR_CHUNK, side="right"))
+        k1 = min(max(k1, k0 + 1), n)
+        c = counts[k0:k1]
+        tot = int(c.sum())
+        if tot:
+            kk = np.repeat(np.arange(k0, k1), c)
+            offs = np.arange(tot) - np.repeat(np.cumsum(c) - c, c)
+            i = order[kk]
+            j = order[kk + 1 + offs]
+            keep = (ymin[i] <= ymax[j]) & (ymin[j] <= ymax[i])
+            dd = (j - i) % n
+            keep &= (dd != 1) & (dd != n - 1)
+            i, j = i[keep], j[keep]
+            if len(i):
+                ai, bi, aj, bj = a[i], b[i], a[j], b[j]
+                s1, s2 = orient(ai, bi, aj), orient(ai, bi, bj)
+                s3, s4 = orient(aj, bj, ai), orient(aj, bj, bi)
+                hit = (s1 * s2 < 0) & (s3 * s4 < 0)
+                hit |= (s1 == 0) & on_seg(ai, bi, aj)
+                hit |= (s2 == 0) & on_seg(ai, bi, bj)
+                hit |= (s3 == 0) & on_seg(aj, bj, ai)
+                hit |= (s4 == 0) & on_seg(aj, bj, bi)
+                if hit.any():
+                    h = np.flatnonzero(hit)
+                    m = h[np.argmin(np.minimum(i[h], j[h]))]
+                    ii, jj = sorted((int(i[m]), int(j[m])))
+                    q = _segment_crossing(a[ii], b[ii], a[jj], b[jj])
+                    return (
+                        f"the contour intersects itself: segment {ii} (points {ii}-"
+                        f"{(ii + 1) % n}) meets segment {jj} (points {jj}-{(jj + 1) % n}) "
+                        f"near ({_mm(q[0])}, {_mm(q[1])})"
+                    )
+        k0 = k1
+    return None
+
+
+def _segment_crossing(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
+    r, s = b - a, d - c
+    den = r[0] * s[1] - r[1] * s[0]
+    if den == 0:
+        return c.copy()
+    t = ((c[0] - a[0]) * s[1] - (c[1] - a[1]) * s[0]) / den
+    return a + min(max(t, 0.0), 1.0) * r
+
+
+def _normalise_polygon(p: np.ndarray) -> np.ndarray:
+    """Drop repeated points, check >= 3 distinct points and non-zero area, make CCW, check
+    simplicity. ``p`` is a finite (N, 2) array [m]."""
+    if len(p) == 0:
+        raise ContourError("points: empty: a contour needs at least 3 distinct points")
+    scale = float(max(np.ptp(p[:, 0]), np.ptp(p[:, 1])))
+    if scale == 0:
+        raise ContourError(
+            f"points: all {len(p)} point(s) coincide at ({_mm(p[0, 0])}, {_mm(p[0, 1])}): "
+            "a contour needs at least 3 distinct points"
+        )
+    tol = 1e-12 * scale
+    step = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    p = p[np.concatenate([[True], step > tol])]
+    while len(p) > 1 and np.linalg.norm(p[-1] - p[0]) <= tol:  # closing repeat(s)
+        p = p[:-1]
+    if len(p) < 3:
+        raise ContourError(f"points: only {len(p)} distinct point(s): a contour needs at least 3")
+    spread = np.linalg.svd(p - p.mean(axis=0), compute_uv=False)
+    if spread[1] <= 1e-12 * spread[0]:
+        raise ContourError(
+            f"points: the {len(p)} points are collinear: a contour must enclose an area"
+        )
+    msg = _find_self_intersection(p)
+    if msg is not None:
+        raise ContourError(msg)
+    area = _signed_area(p)
+    if area < 0:
+        p = np.concatenate([p[:1], p[:0:-1]])
+    return np.ascontiguousarray(p)
+
+
+def _check_size(size_m: float, what: str, hint: str) -> None:
+    if size_m < MIN_SIZE_M:
+        kind = "small"
+    elif size_m > MAX_SIZE_M:
+        kind = "large"
+    else:
+        return
+    mm = size_m * 1e3
+    size_txt = f"{mm:.0f}" if mm >= 1e4 else f"{mm:.4g}"
+    raise ContourError(
+        f"{what} is {size_txt} mm across{hint}: implausibly {kind} for an object "
+        f"(expected {MIN_SIZE_M * 1e3:g} mm to {MAX_SIZE_M * 1e3:g} mm); check the scale"
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# constructors: points and CSV
+# --------------------------------------------------------------------------------------------
+
+_UNIT_FACTORS = {"m": 1.0, "mm": 1e-3}
+
+
+def contour_from_points(
+    points: Any,
+    *,
+    units: str = "m",
+    name: str = "contour",
+    source: str = "points",
+    spacing_m: float | None = None,
+) -> Contour:
+    """Validated contour from an ordered list of points.
+
+    Parameters
+    ----------
+    points : array_like, shape (N, 2)
+        Ordered vertices of the closed polygon, either orientation; a repeated closing point
+        and consecutive duplicates are dropped.
+    units : {"m", "mm"}, optional
+        Units of ``points``.
+    name, source : str, optional
+        Stored on the contour.
+    spacing_m : float, optional
+        If given, resample uniformly at this arc-length spacing [m] (see
+        :meth:`Contour.resample`); by default the points are kept as given.
+
+    Returns
+    -------
+    Contour
+        Counter-clockwise, in metres.
+
+    Raises
+    ------
+    ContourError
+        Fewer than 3 distinct points, non-finite values, collinear points, a self-intersecting
+        (or self-touching) polygon, a bad ``units``, or a size outside 1 mm to 5 m.
+    """
+    if units not in _UNIT_FACTORS:
+        raise ContourError(f"units = {units!r}: expected 'm' or 'mm'")
+    try:
+        p = as_array(points, "points", shape=(None, 2), unit=units)
+    except SoftshapeError as exc:
+        raise ContourError(str(exc)) from None
+    p = _normalise_polygon(p * _UNIT_FACTORS[units])
+    c = Contour(p, name=name, source=source)
+    _check_size(c.size_m, "the contour", f" (points given in units={units!r})")
+    if spacing_m is not None:
+        c = c.resample(spacing_m=spacing_m)
+    return c
+
+
+_CSV_COLUMNS = {"mm": ("x_mm", "y_mm"), "m": ("x_m", "y_m")}
+
+
+def contour_from_csv(
+    path: str | Path, *, name: str | None = None, spacing_m: float | None = None
+) -> Contour:
+    """Contour from a CSV file of ordered points.
+
+    The first non-blank line not starting with ``#`` is a header naming the columns: either
+    ``x_mm`` and ``y_mm`` or ``x_m`` and ``y_m`` (case-insensitive; other columns are
+    ignored). Separator ``,`` (or ``;`` or a tab, detected from the header).
+
+    Parameters
+    ----------
+    path : str or Path
+        CSV file.
+    name : str, optional
+        Object name; default: the file's stem.
+    spacing_m : float, optional
+        Resample uniformly at this spacing [m]; default: keep the points.
+
+    Raises
+    ------
+    ContourError
+        Unreadable file, no header, missing or ambiguous columns, a non-numeric value, or any
+        error of :func:`contour_from_points`; the message names the file (and the line).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise ContourError(f"contour CSV {path}: file not found") from None
+    except UnicodeDecodeError:
+        raise ContourError(f"contour CSV {path}: not a UTF-8 text file") from None
+    except OSError as exc:
+        raise ContourError(f"contour CSV {path}: cannot read ({exc.strerror or exc})") from None
+    lines = [
+        (k, ln)
+        for k, ln in enumerate(text.splitlines(), start=1)
+        if ln.strip() and not ln.lstrip().startswith("#")
+    ]
+    if not lines:
+        raise ContourError(f"contour CSV {path}: empty (expected a header x_mm,y_mm or x_m,y_m)")
+    head_no, head = lines[0]
+    delim = "," if "," in head else ";" if ";" in head else "\t" if "\t" in head else ","
+    rows = list(csv.reader(io.StringIO("\n".join(ln for _, ln in lines)), delimiter=delim))
+    header = [h.strip().lower() for h in rows[0]]
+    if all(_is_number(h) for h in header):
+        raise ContourError(
+            f"contour CSV {path}: line {head_no} is not a header ({head.strip()!r}); the first "
+            "line must name the columns: x_mm,y_mm or x_m,y_m"
+        )
+    found = [u for u, cols in _CSV_COLUMNS.items() if all(c in header for c in cols)]
+    if len(found) != 1:
+        what = "both x_mm,y_mm and x_m,y_m" if found else f"columns {header}"
+        raise ContourError(
+            f"contour CSV {path}: header has {what}; expected exactly one of the column pairs "
+            "x_mm,y_mm or x_m,y_m"
+        )
+    units = found[0]
+    cols = [header.index(c) for c in _CSV_COLUMNS[units]]
+    pts = np.empty((len(rows) - 1, 2))
+    for r, ((line_no, _), row) in enumerate(zip(lines[1:], rows[1:], strict=True)):
+        for k, ci in enumerate(cols):
+            cname = _CSV_COLUMNS[units][k]
+            if ci >= len(row):
+                raise ContourError(f"contour CSV {path}: line {line_no}: no value for {cname}")
+            cell = row[ci].strip()
+            try:
+                v = float(cell)
+            except ValueError:
+                raise ContourError(
+                    f"contour CSV {path}: line {line_no}: {cname} = {cell!r} is not a number"
+                ) from None
+            if not math.isfinite(v):
+                raise ContourError(
+                    f"contour CSV {path}: line {line_no}: {cname} = {cell!r} is not finite"
+                )
+            pts[r, k] = v
+    if len(pts) < 3:
+        raise ContourError(
+            f"contour CSV {path}: {len(pts)} point row(s): a contour needs at least 3"
+        )
+    try:
+        return contour_from_points(
+            pts,
+            units=units,
+            name=path.stem if name is None else name,
+            source=f"csv:{path}",
+            spacing_m=spacing_m,
+        )
+    except ContourError as exc:
+        raise ContourError(f"contour CSV {path}: {exc}") from None
+
+
+def _is_number(s: str) -> bool:
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return True
+
+
+# --------------------------------------------------------------------------------------------
+# constructors: images and depth maps (scikit-image, imported lazily)
+# --------------------------------------------------------------------------------------------
+
+
+def _skimage() -> Any:
+    try:
+        import skimage
+        import skimage.color
+        import skimage.filters
+        import skimage.io
+        import skimage.measure
+    except ImportError as exc:
+        raise ImportError(
+            "contours from images and depth maps need scikit-image, an optional dependency "
+            "of softshape: install the 'vision' extra (pip install 'softshape[vision]') or "
+            "scikit-image itself (pip install scikit-image)"
+        ) from exc
+    return skimage
+
+
+def _read_array(path_or_array: Any, what: str) -> tuple[np.ndarray, str]:
+    """Load an image/depth file (or take an array); return it and a label for messages."""
+    if isinstance(path_or_array, str | Path):
+        path = Path(path_or_array)
+        label = str(path)
+        if not path.is_file():
+            raise ContourError(f"{what} {label}: file not found")
+        if path.suffix.lower() == ".npy":
+            try:
+                arr = np.load(path, allow_pickle=False)
+            except (OSError, ValueError) as exc:
+                raise ContourError(f"{what} {label}: cannot read as .npy ({exc})") from None
+        else:
+            sk = _skimage()
+            try:
+                with warnings.catch_warnings():  # imageio's legacy plugins, tried on junk files
+                    warnings.simplefilter("ignore", DeprecationWarning)
+                    arr = sk.io.imread(str(path))
+            except Exception as exc:  # imageio raises many types for corrupt/unknown files
+                raise ContourError(
+                    f"{what} {label}: cannot read as an image ({type(exc).__name__}: {exc})"
+                ) from None
+        return np.asarray(arr), label
+    return np.asarray(path_or_array), "the array"
+
+
+def _to_gray(arr: np.ndarray, label: str) -> np.ndarray:
+    if arr.dtype == bool:
+        arr = arr.astype(np.float64)
+    if not (np.issubdtype(arr.dtype, np.number)):
+        raise ContourError(f"image {label}: dtype {arr.dtype} is not numeric")
+    if arr.ndim == 3 and arr.shape[2] in (3, 4):
+        sk = _skimage()
+        a = arr.astype(np.float64)
+        if np.issubdtype(arr.dtype, np.integer):
+            a = a / float(np.iinfo(arr.dtype).max)
+        if arr.shape[2] == 4:
+            a = sk.color.rgba2rgb(a)  # composited on a white background
+        arr = sk.color.rgb2gray(a)
+    elif arr.ndim == 3 and arr.shape[2] == 1:
+        arr = arr[:, :, 0]
+    if arr.ndim != 2:
+        raise ContourError(
+            f"image {label} has shape {arr.shape}: expected (H, W) gray or (H, W, 3|4) colour"
+        )
+    return np.asarray(arr, dtype=np.float64)
+
+
+def _border_message(comp: np.ndarray, label: str) -> str:
+    h, w = comp.shape
+    parts = []
+    for side, line, across in (
+        ("top", comp[0, :], "row 0, columns"),
+        ("bottom", comp[h - 1, :], f"row {h - 1}, columns"),
+        ("left", comp[:, 0], "column 0, rows"),
+        ("right", comp[:, w - 1], f"column {w - 1}, rows"),
+    ):
+        idx = np.flatnonzero(line)
+        if len(idx):
+            parts.append(f"the {side} edge ({across} {idx[0]}-{idx[-1]})")
+    return (
+        f"object in {label} touches the image border at {' and '.join(parts)}; the contour "
+        "would be cut: frame the whole object with a margin of background"
+    )
+
+
+def _largest_component(mask: np.ndarray, label: str, none_msg: str) -> np.ndarray:
+    from scipy import ndimage
+
+    if not mask.any():
+        raise ContourError(none_msg)
+    lab, nlab = ndimage.label(mask, structure=np.ones((3, 3), dtype=bool))
+    sizes = np.bincount(lab.ravel(), minlength=nlab + 1)
+    sizes[0] = 0
+    comp = lab == int(np.argmax(sizes))
+    if comp[0, :].any() or comp[-1, :].any() or comp[:, 0].any() or comp[:, -1].any():
+        raise ContourError(_border_message(comp, label))
+    return comp
+
+
+def _contour_of_component(
+    comp: np.ndarray,
+    field: np.ndarray,
+    level: float | None,
+    *,
+    mm_per_px: float,
+    label: str,
+    name: str,
+    source: str,
+    spacing_m: float | None,
+) -> Contour:
+    """Sub-pixel outer contour of the pixel component ``comp`` (not touching the border).
+
+    ``field`` is high inside the object, ``level`` the iso-value (``None``: halfway between
+    the median field values just inside and just outside the component); holes are filled,
+    other objects are masked out, and the closed marching-squares contour of largest area is
+    kept.
+    """
+    from scipy import ndimage
+
+    sk = _skimage()
+    rows = np.flatnonzero(comp.any(axis=1))
+    cols = np.flatnonzero(comp.any(axis=0))
+    span_px = int(max(rows[-1] - rows[0], cols[-1] - cols[0])) + 1
+    scale_txt = f"{mm_per_px:g} mm/px"
+    if span_px < MIN_OBJECT_PX:
+        raise ContourError(
+            f"object in {label} is only {span_px} px across: too small to extract a contour "
+            f"(at least {MIN_OBJECT_PX} px needed; at {scale_txt} that is "
+            f"{span_px * mm_per_px:.4g} mm)"
+        )
+    filled = ndimage.binary_fill_holes(comp)
+    eight = np.ones((3, 3), dtype=bool)
+    near = ndimage.binary_dilation(filled, structure=eight)
+    if level is None:  # edge of a blurred step: halfway between the two sides' gray levels
+        ring_out = ndimage.binary_dilation(filled, structure=eight, iterations=3) & ~filled
+        ring_in = comp & ~ndimage.binary_erosion(filled, structure=eight, iterations=3)
+        if not ring_in.any():
+            ring_in = comp
+        level = 0.5 * (float(np.median(field[ring_in])) + float(np.median(field[ring_out])))
+    lo = float(min(field.min(), level)) - 1.0
+    hi = float(max(field.max(), level)) + 1.0
+    f = np.where(near, field, lo)
+    f[filled & ~comp] = hi  # holes
+    f = np.pad(f, 1, constant_values=lo)
+    found = sk.measure.find_contours(f, level, fully_connected="high")
+    closed = [c for c in found if len(c) >= 4 and np.array_equal(c[0], c[-1])]
+    if not closed:  # pragma: no cover - a component away from the border always gives one
+        raise ContourError(f"no closed contour found in {label}")
+    areas = [abs(_signed_area(c[:-1])) for c in closed]
+    rc = closed[int(np.argmax(areas))][:-1] - 1.0  # (row, col) in the unpadded image
+    h = comp.shape[0]
+    s = mm_per_px * 1e-3
+    xy = np.column_stack([rc[:, 1] * s, (h - 1 - rc[:, 0]) * s])
+    size = float(max(np.ptp(xy[:, 0]), np.ptp(xy[:, 1])))
+    _check_size(size, f"the object in {label}", f" ({span_px} px at {scale_txt})")
+    try:
+        p = _normalise_polygon(xy)
+    except ContourError as exc:
+        raise ContourError(f"{label}: {exc}") from None
+    c = Contour(p, name=name, source=source)
+    return c.resample(spacing_m=s if spacing_m is None else spacing_m)
+
+
+def _source_and_name(path_or_array: Any, kind: str, name: str | None) -> tuple[str, str]:
+    if isinstance(path_or_array, str | Path):
+        p = Path(path_or_array)
+        return f"{kind}:{p}", p.stem if name is None else name
+    return f"{kind}:array", kind if name is None else name
+
+
+def contour_from_image(
+    path_or_array: str | Path | np.ndarray,
+    *,
+    mm_per_px: float,
+    threshold: float | None = None,
+    invert: bool | None = None,
+    name: str | None = None,
+    spacing_m: float | None = None,
+) -> Contour:
+    """Contour of the object in a silhouette image.
+
+    The image (gray or colour, any dtype) is thresholded (Otsu by default); the object is the
+    largest 8-connected region of its phase; holes are filled and its outer contour is
+    traced with sub-pixel accuracy by marching squares on the gray values, converted to
+    metres and resampled uniformly. The iso-level is the edge of a blurred step: halfway
+    between the median gray values of the 3-px bands just inside and just outside the
+    object (or ``threshold`` itself when it is given).
+
+    Parameters
+    ----------
+    path_or_array : str, Path or ndarray
+        Image file (PNG, JPEG, ... or ``.npy``) or array ``(H, W)`` / ``(H, W, 3|4)``.
+    mm_per_px : float
+        Scale in the object's plane [mm/px], positive.
+    threshold : float, optional
+        Gray level separating object and background, in the image's own units (e.g. 0-255
+        for 8-bit images); default: Otsu's threshold.
+    invert : bool, optional
+        ``False``: the object is lighter than the threshold; ``True``: darker. Default
+        (``None``): the background is the phase covering most of the image border, the object
+        the other one (so dark-on-light and light-on-dark both work).
+    name : str, optional
+        Object name; default: the file's stem (``"image"`` for arrays).
+    spacing_m : float, optional
+        Arc-length spacing of the result [m]; default: one pixel (``mm_per_px`` / 1000).
+
+    Returns
+    -------
+    Contour
+        Counter-clockwise, in metres, ``x`` along the columns and ``y`` up (image rows flipped),
+        origin at the centre of the bottom-left pixel.
+
+    Raises
+    ------
+    ContourError
+        Unreadable file, empty/uniform image or no object ("no object found ..."), object
+        touching the border, object under 3 px, non-positive or non-finite ``mm_per_px``, an
+        object size outside 1 mm to 5 m at that scale.
+    ImportError
+        scikit-image is not installed (the ``vision`` extra).
+    """
+    scale = _as_float(mm_per_px, "mm_per_px", unit="mm/px", positive=True)
+    if invert is not None and not isinstance(invert, bool | np.bool_):
+        raise ContourError(f"invert = {invert!r}: expected None, True or False")
+    sk = _skimage()
+    source, name = _source_and_name(path_or_array, "image", name)
+    arr, label = _read_array(path_or_array, "image")
+    gray = _to_gray(arr, label)
+    if gray.size == 0 or min(gray.shape) < MIN_OBJECT_PX:
+        raise ContourError(f"no object found in {label}: the image is {gray.shape} px")
+    if not np.all(np.isfinite(gray)):
+        raise ContourError(f"image {label} contains non-finite values (NaN or inf)")
+    g_lo, g_hi = float(gray.min()), float(gray.max())
+    if g_lo == g_hi:
+        raise ContourError(
+            f"no object found in {label}: the image is uniform (every pixel = {g_lo:g})"
+        )
+    if threshold is None:
+        t = float(sk.filters.threshold_otsu(gray))
+    else:
+        t = _as_float(threshold, "threshold")
+        if not g_lo <= t < g_hi:
+            raise ContourError(
+                f"no object found in {label}: threshold = {t:g} is outside the image's gray "
+                f"range [{g_lo:g}, {g_hi:g}) so every pixel falls on one side"
+            )
+    bright = gray > t
+    if invert is None:
+        border = np.concatenate([bright[0, :], bright[-1, :], bright[:, 0], bright[:, -1]])
+        object_bright = bool(border.mean() <= 0.5)
+    else:
+        object_bright = not bool(invert)
+    obj = bright if object_bright else ~bright
+    phase = "lighter" if object_bright else "darker"
+    comp = _largest_component(
+        obj,
+        label,
+        f"no object found in {label}: no pixel is {phase} than the threshold {t:g}",
+    )
+    field = gray if object_bright else -gray
+    if threshold is None:
+        level = None
+    else:
+        level = t if object_bright else -t
+    return _contour_of_component(
+        comp,
+        field,
+        level,
+        mm_per_px=scale,
+        label=label,
+        name=name,
+        source=source,
+        spacing_m=spacing_m,
+    )
+
+
+def contour_from_depth(
+    path_or_array: str | Path | np.ndarray,
+    *,
+    mm_per_px: float,
+    depth_window_mm: tuple[float, float],
+    name: str | None = None,
+    spacing_m: float | None = None,
+) -> Contour:
+    """Contour of the object in a depth map from a 3D camera.
+
+    The object is the largest 8-connected region of pixels whose depth lies in
+    ``depth_window_mm``; depths ``<= 0`` or non-finite are "no reading" and never part of the
+    object. Holes are filled and the outer boundary of the region is traced (marching squares
+    on the region mask, level 1/2), converted to metres and resampled uniformly.
+
+    Parameters
+    ----------
+    path_or_array : str, Path or ndarray
+        Depth map [mm]: a 16-bit PNG (any single-channel image file) or a ``.npy`` file, or
+        an ``(H, W)`` array.
+    mm_per_px : float
+        Scale at the object's depth [mm/px], positive.
+    depth_window_mm : (float, float)
+        ``(near, far)`` [mm], ``0 <= near < far``; inclusive.
+    name : str, optional
+        Object name; default: the file's stem (``"depth"`` for arrays).
+    spacing_m : float, optional
+        Arc-length spacing of the result [m]; default: one pixel.
+
+    Returns
+    -------
+    Contour
+        As :func:`contour_from_image`.
+
+    Raises
+    ------
+    ContourError
+        As :func:`contour_from_image`; "no object found" when no depth lies in the window.
+    ImportError
+        scikit-image is not installed (the ``vision`` extra).
+    """
+    scale = _as_float(mm_per_px, "mm_per_px", unit="mm/px", positive=True)
+    try:
+        win = as_array(depth_window_mm, "depth_window_mm", shape=(2,), unit="mm")
+    except SoftshapeError as exc:
+        raise ContourError(str(exc)) from None
+    near, far = float(win[0]), float(win[1])
+    if not 0 <= near < far:
+        raise ContourError(
+            f"depth_window_mm = ({near:g}, {far:g}) mm: expected (near, far) with 0 <= near < far"
+        )
+    _skimage()
+    source, name = _source_and_name(path_or_array, "depth", name)
+    arr, label = _read_array(path_or_array, "depth map")
+    if arr.ndim == 3 and arr.shape[2] == 1:
+        arr = arr[:, :, 0]
+    if arr.ndim != 2 or not np.issubdtype(arr.dtype, np.number) or arr.dtype == bool:
+        raise ContourError(
+            f"depth map {label} has shape {arr.shape} and dtype {arr.dtype}: expected a "
+            "single-channel (H, W) depth map in mm (16-bit PNG or .npy)"
+        )
+    d = arr.astype(np.float64)
+    if d.size == 0 or min(d.shape) < MIN_OBJECT_PX:
+        raise ContourError(f"no object found in {label}: the depth map is {d.shape} px")
+    valid = np.isfinite(d) & (d > 0)
+    inside = valid & (d >= near) & (d <= far)
+    if valid.any():
+        rng = f"valid depths span {d[valid].min():g}-{d[valid].max():g} mm"
+    else:
+        rng = "the map has no valid depth (all <= 0 or non-finite)"
+    comp = _largest_component(
+        inside,
+        label,
+        f"no object found in {label}: no depth lies in the window [{near:g}, {far:g}] mm ({rng})",
+    )
+    return _contour_of_component(
+        comp,
+        comp.astype(np.float64),
+        0.5,
+        mm_per_px=scale,
+        label=label,
+        name=name,
+        source=source,
+        spacing_m=spacing_m,
+    )
