@@ -1,0 +1,92 @@
+"""Throughput of the sweep machinery (samples/s), without the real models.
+
+Two stand-in models, for cbha with models ``rod,ph-eb`` (two model calls per sample), 21 shape
+points, chunks of 512 samples, a random design:
+
+- ``null``: a forward function returning a precomputed shape: the pure overhead of the sweep
+  (sample generation, recording the columns, model-vs-rod errors, Parquet writes with fsync,
+  the final merge, and for the pool the worker start-up and result transfer);
+- ``toy``: :func:`softshape.sweeps.toy.constant_curvature_forward`, a closed-form arc (a few
+  microseconds of numpy per call).
+
+Backends: in-process and a pool of 2 local worker processes. ``extra_info`` holds the samples/s
+of the whole ``run_sweep`` call (``samples_per_s_total``) and of its evaluation loop
+(``samples_per_s``, as reported in ``SweepResult``). The real-model figures (rod, ph-eb) are
+added where ``robot.forward`` exists.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pyarrow", reason="pyarrow (extra 'sweep') not installed")
+
+from softshape.sweeps import ForwardEvaluator, random_spec, run_sweep
+from softshape.sweeps.toy import constant_curvature_forward
+
+N_POINTS = 21
+
+
+class _ConstShape:
+    success = True
+    nit = 0
+    message = ""
+    curve = None
+    tip_rotation = np.eye(3)
+
+    def __init__(self) -> None:
+        s = np.linspace(0.0, 0.3, N_POINTS)
+        self._pts = np.stack([0 * s, 0 * s, s], -1)
+        self.tip_position = self._pts[-1].copy()
+
+    def points(self, n: int) -> np.ndarray:
+        return self._pts
+
+
+_CONST = _ConstShape()
+
+
+def null_forward(robot, pressures_pa, *, loads, model):
+    """A forward 'model' that costs nothing: the sweep's own overhead."""
+    return _CONST
+
+
+EVALUATORS = {
+    "null": ForwardEvaluator(forward=null_forward),
+    "toy": ForwardEvaluator(forward=constant_curvature_forward),
+}
+
+
+@pytest.mark.parametrize("workers", [1, 2], ids=["in-process", "2-workers"])
+@pytest.mark.parametrize("model", ["null", "toy"])
+def test_bench_sweep_throughput(benchmark, tmp_path, model, workers):
+    n = 4096 * workers
+    spec = random_spec("cbha", n, seed=0, models="rod,ph-eb", n_points=N_POINTS, chunk_size=512)
+    ev = EVALUATORS[model]
+    results = []
+
+    def run():
+        results.append(
+            run_sweep(
+                spec,
+                out=tmp_path / "bench.parquet",
+                evaluator=ev,
+                workers=workers,
+                progress=False,
+                overwrite=True,
+            )
+        )
+
+    benchmark.pedantic(run, rounds=3, iterations=1, warmup_rounds=0)
+    r = results[-1]
+    assert r.complete and r.n_samples_run == spec.n_samples
+    total = benchmark.stats.stats.mean if benchmark.stats is not None else None
+    benchmark.extra_info.update(
+        {
+            "samples": spec.n_samples,
+            "samples_per_s": r.samples_per_s,
+            "samples_per_s_total": spec.n_samples / total if total else None,
+            "backend": r.backend,
+        }
+    )

@@ -1,0 +1,116 @@
+"""Sweeps and datasets at scale: forward models over grids or random designs of pressures.
+
+A sweep evaluates one or more models (``"rod"``, ``"ph-eb"``) over a grid or a seeded random
+design of chamber pressures and tip payloads and writes one row per sample to an Apache Parquet
+file (inputs, tip pose, shape points, the model curve's control points, model-vs-rod errors,
+success flags, solve times). It runs in-process, on a local process pool or on a Dask
+distributed cluster, with the same results whichever runs it, streams finished chunks to disk
+(Ctrl-C keeps them) and resumes. See ``docs/sweeps.md``.
+
+Needs the ``sweep`` extra (``pip install 'softshape[sweep]'``: pyarrow, and dask[distributed]
+for clusters); importing this package is cheap and does not import them.
+
+>>> from softshape.sweeps import grid_spec, run_sweep          # doctest: +SKIP
+>>> spec = grid_spec("fea-2", "p1=0:55kPa:8,p2=0:55kPa:8", models="rod,ph-eb")
+>>> result = run_sweep(spec, out="sweep.parquet", workers=2)
+"""
+
+from __future__ import annotations
+
+from importlib import import_module
+from typing import Any
+
+__all__ = [
+    "DEFAULT_CHUNK_SIZE",
+    "DEFAULT_N_POINTS",
+    "KNOWN_MODELS",
+    "ForwardEvaluator",
+    "GridAxis",
+    "MissingExtraError",
+    "PressureRange",
+    "SampleChunk",
+    "SweepBackendError",
+    "SweepData",
+    "SweepInterrupted",
+    "SweepReport",
+    "SweepResult",
+    "SweepSpec",
+    "SweepSpecError",
+    "SweepStoreError",
+    "evaluate_chunk",
+    "grid_spec",
+    "output_schema",
+    "parse_cli_options",
+    "parse_grid",
+    "random_spec",
+    "read_sweep",
+    "run_sweep",
+    "sweep_report",
+    "sweep_schema",
+]
+
+_LAZY = {
+    "DEFAULT_CHUNK_SIZE": "spec",
+    "DEFAULT_N_POINTS": "spec",
+    "KNOWN_MODELS": "spec",
+    "GridAxis": "spec",
+    "PressureRange": "spec",
+    "SampleChunk": "spec",
+    "SweepSpec": "spec",
+    "SweepSpecError": "spec",
+    "grid_spec": "spec",
+    "parse_cli_options": "spec",
+    "parse_grid": "spec",
+    "random_spec": "spec",
+    "ForwardEvaluator": "evaluate",
+    "evaluate_chunk": "evaluate",
+    "output_schema": "evaluate",
+    "sweep_schema": "evaluate",
+    "SweepBackendError": "backends",
+    "SweepData": "store",
+    "SweepStoreError": "store",
+    "read_sweep": "store",
+    "SweepInterrupted": "run",
+    "SweepResult": "run",
+    "run_sweep": "run",
+    "SweepReport": "report",
+    "sweep_report": "report",
+}
+
+#: The optional packages of the ``sweep`` extra: import name -> pip requirement.
+EXTRA_PACKAGES = {
+    "pyarrow": "pyarrow>=16",
+    "dask": "dask[distributed]>=2024.1",
+    "distributed": "dask[distributed]>=2024.1",
+}
+
+
+class MissingExtraError(ImportError):
+    """An optional dependency of the ``sweep`` extra is not installed."""
+
+
+def _require(module: str) -> Any:
+    """Import ``module`` or raise :class:`MissingExtraError` naming the ``sweep`` extra."""
+    try:
+        return import_module(module)
+    except ImportError as exc:
+        top = module.split(".")[0]
+        req = EXTRA_PACKAGES.get(top, top)
+        raise MissingExtraError(
+            f"softshape sweeps need the optional package {top!r} ({exc}): install the 'sweep' "
+            f"extra, pip install 'softshape[sweep]' (or pip install '{req}')"
+        ) from None
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'softshape.sweeps' has no attribute {name!r}") from None
+    value = getattr(import_module(f"softshape.sweeps.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
