@@ -35,7 +35,9 @@ def table(title: str, columns: list[str], rows: list[list[str]]):
 
 def fmt(x: float, digits: int = 4) -> str:
     """A number with ``digits`` significant digits, no scientific notation for ordinary sizes."""
-    if x == 0 or not math.isfinite(x):
+    if abs(x) < 1e-9:
+        return "0"  # round-off of exact zeros (e.g. out-of-plane coordinates)
+    if not math.isfinite(x):
         return f"{x:g}"
     mag = abs(x)
     if 1e-3 <= mag < 1e6:

@@ -1,0 +1,76 @@
+"""``softshape forward``: pressures and loads to the robot's shape."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from ._common import add_load_options, add_robot_option, loads_from_args, parse_kpa_list
+from ._output import console, dump_json, fmt, table
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("forward", help="shape of a robot under chamber pressures and loads")
+    add_robot_option(p)
+    p.add_argument(
+        "--pressure-kpa",
+        required=True,
+        help="chamber pressures in kPa, comma-separated in chamber order (one value: all)",
+    )
+    add_load_options(p)
+    p.add_argument("--model", choices=["rod", "ph-eb"], default="rod")
+    p.add_argument("--points", type=int, default=50, help="points written/printed (default 50)")
+    p.add_argument("--out", default=None, help="write the shape points as CSV (x_mm,y_mm,z_mm)")
+    p.add_argument("--json", action="store_true", help="machine-readable result (SI units)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..io.points_csv import write_points_csv
+    from ..robots import load_robot
+
+    robot = load_robot(args.robot)
+    P = parse_kpa_list(args.pressure_kpa, n=robot.n_chambers)
+    robot.check_pressures(P)
+    loads = loads_from_args(robot, args)
+    shape = robot.forward(P, loads=loads, model=args.model)
+    n = max(2, int(args.points))
+    pts = shape.points(n)
+    if args.out:
+        write_points_csv(args.out, pts, s_m=np.linspace(0, shape.length_m, n))
+    br = robot.section_breaks_m
+    ends = shape.at(br[1:])
+    if args.json:
+        out = {
+            "robot": robot.name,
+            "model": args.model,
+            "pressures_pa": P,
+            "tip_position_m": shape.tip_position,
+            "tip_rotation": shape.tip_rotation,
+            "section_end_positions_m": ends,
+            "points_m": pts,
+            "success": shape.success,
+            "message": shape.message,
+            "residual": shape.residual,
+            "nit": shape.nit,
+        }
+        if args.model == "ph-eb":
+            out["control_points_m"] = shape.curve.control_points
+        print(dump_json(out))
+        return 0 if shape.success else 1
+    con = console()
+    con.print(
+        f"{robot.name}, model {args.model}: pressures "
+        + ", ".join(f"{c.name} {fmt(v / 1e3)} kPa" for c, v in zip(robot.chambers, P, strict=True))
+    )
+    rows = []
+    for k, (sec, e) in enumerate(zip(robot.sections, ends, strict=True)):
+        rows.append([f"{k + 1} {sec.name}", *(fmt(x * 1e3) for x in e)])
+    t = shape.tip_rotation[:, 2]
+    rows.append(["tip tangent d3", *(fmt(x) for x in t)])
+    con.print(table("Section ends", ["", "x [mm]", "y [mm]", "z [mm]"], rows))
+    con.print(f"{'ok' if shape.success else 'FAILED'}: {shape.message}")
+    if args.out:
+        con.print(f"wrote {n} points to {args.out}")
+    return 0 if shape.success else 1

@@ -1,0 +1,84 @@
+"""``softshape inverse``: a target shape to chamber pressures."""
+
+from __future__ import annotations
+
+import argparse
+
+from ._common import add_load_options, add_robot_option, loads_from_args
+from ._output import console, dump_json, fmt, table
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("inverse", help="chamber pressures that give a target shape")
+    add_robot_option(p)
+    p.add_argument(
+        "--target",
+        required=True,
+        help="CSV of ordered points from the base to the tip (x_mm,y_mm,z_mm or x_m,y_m,z_m)",
+    )
+    add_load_options(p)
+    p.add_argument("--method", choices=["ph-eb", "ph-eb-paper", "optimal"], default="ph-eb")
+    p.add_argument(
+        "--allow-short", action="store_true", help="accept a target shorter than the robot"
+    )
+    p.add_argument("--json", action="store_true", help="machine-readable result (SI units)")
+    p.add_argument("--plot", default=None, help="write a figure (PNG): target, PH fit, prediction")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..io.points_csv import read_points_csv
+    from ..models.inverse import target_points
+    from ..robots import load_robot
+
+    robot = load_robot(args.robot)
+    target = read_points_csv(args.target)
+    loads = loads_from_args(robot, args)
+    res = robot.inverse(target, loads=loads, method=args.method, allow_short=args.allow_short)
+    if args.plot:
+        from ..plotting.shapes import plot_inverse
+
+        pts, _, _ = target_points(robot, target, allow_short=args.allow_short)
+        plot_inverse(robot, res, pts, out=args.plot)
+    if args.json:
+        print(
+            dump_json(
+                {
+                    "robot": robot.name,
+                    "method": res.method,
+                    "pressures_pa": res.pressures_pa,
+                    "sme_m": res.sme_m,
+                    "mte_m": res.mte_m,
+                    "max_error_m": res.max_error_m,
+                    "saturated": res.saturated,
+                    "success": res.success,
+                    "status": res.status,
+                    "message": res.message,
+                    "time_s": res.time_s,
+                    "control_points_m": res.target_fit.control_points,
+                }
+            )
+        )
+        return 0 if res.success else 1
+    con = console()
+    L = robot.length_m
+    rows = [
+        [c.name, str(c.section + 1), fmt(p / 1e3), "yes" if s else ""]
+        for c, p, s in zip(robot.chambers, res.pressures_pa, res.saturated, strict=True)
+    ]
+    con.print(
+        table(
+            f"{robot.name}: {res.method} inverse",
+            ["chamber", "section", "P [kPa]", "at bound"],
+            rows,
+        )
+    )
+    con.print(
+        f"shape mean error {fmt(res.sme_m * 1e3)} mm ({fmt(100 * res.sme_m / L, 3)} % L), "
+        f"tip error {fmt(res.mte_m * 1e3)} mm, max {fmt(res.max_error_m * 1e3)} mm; "
+        f"{fmt(res.time_s * 1e3)} ms"
+    )
+    con.print(f"{'ok' if res.success else 'NOT REACHED'}: {res.message}")
+    if args.plot:
+        con.print(f"wrote {args.plot}")
+    return 0 if res.success else 1

@@ -1,0 +1,240 @@
+"""Forward models: chamber pressures and loads to the robot's shape.
+
+- ``model="rod"``: the Kirchhoff rod statics (:func:`softshape.mechanics.solve_statics`).
+- ``model="ph-eb"``: the paper's PH-EB model (Section III.A). The pose at the end of every
+  section comes from the rod model under the loads (without loads in closed form: circular arcs,
+  Eq. 16); one PH quintic of prescribed length per section interpolates those poses (planar
+  candidates for planar robots, bending-energy-optimal angles otherwise). The shape's ``curve``
+  is that :class:`~softshape.curves.PHSpline`; its control points are the paper's virtual
+  control points.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .._validation import SoftshapeError
+from .shape import Shape
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..curves import PHSpline
+    from ..mechanics.loads import Loads
+    from ..robots.robot import Robot
+
+__all__ = ["MODELS", "curve_shape", "forward", "resolve_loads", "rod_spec"]
+
+MODELS = ("rod", "ph-eb")
+
+#: stations per section of a PH-EB shape (positions there are exact; between them the
+#: quintic Hermite interpolation of the Shape is used only for ``frames``)
+_STATIONS_PER_SECTION = 9
+
+
+def rod_spec(robot: Robot) -> Any:
+    """The robot's :class:`~softshape.mechanics.RodSpec`, built once per robot object."""
+    cache = robot.__dict__.setdefault("_softshape_cache", {})
+    spec = cache.get("rod_spec")
+    if spec is None:
+        spec = robot.rod_spec()
+        cache["rod_spec"] = spec
+    return spec
+
+
+def resolve_loads(robot: Robot, loads: Loads | None) -> Loads:
+    """``None`` -> the robot's default scenario; a ``gravity=None`` -> the robot's gravity."""
+    from ..mechanics.loads import Loads
+
+    if loads is None:
+        return robot.default_loads()
+    if not isinstance(loads, Loads):
+        raise SoftshapeError(f"loads = {type(loads).__name__}: expected softshape.Loads or None")
+    return loads.resolved(np.asarray(robot.gravity_m_s2))
+
+
+def _is_unloaded(robot: Robot, loads: Loads) -> bool:
+    grav = any(s.linear_density_kg_m > 0 for s in robot.sections) and np.any(loads.gravity != 0)
+    pl = any(np.any(p.force != 0) or np.any(p.moment != 0) for p in loads.point_loads)
+    return not (grav or pl or np.any(loads.tip_force != 0) or np.any(loads.tip_moment != 0))
+
+
+def _material_from_rmf(F: np.ndarray) -> np.ndarray:
+    """Columns ``(tangent, d1, d2)`` of the curves package -> ``[d1 d2 d3]`` (conventions)."""
+    return F[..., [1, 2, 0]]
+
+
+def curve_shape(
+    curve: PHSpline,
+    *,
+    base_rotation: np.ndarray,
+    model: str = "ph-eb",
+    pressures_pa: np.ndarray | None = None,
+    success: bool = True,
+    status: int = 0,
+    message: str = "",
+    residual: float = 0.0,
+    nit: int = 0,
+    nfev: int = 0,
+    solution: Any = None,
+) -> Shape:
+    """A :class:`Shape` whose stations lie on a PH spline (frames: rotation-minimising).
+
+    The frames start from ``base_rotation`` (its ``d1`` seeds the rotation-minimising frame);
+    the material curvature ``u = R^T (r' x r'') / |r'|^3`` is stored, so that the Shape's
+    quintic Hermite interpolation reproduces the curve closely between stations. ``points``
+    and ``at`` of the returned shape are evaluated on the curve itself.
+    """
+    n_sec = curve.n_sections
+    t_loc = np.linspace(0.0, 1.0, _STATIONS_PER_SECTION)
+    s_all, p_all, r_all, u_all = [], [], [], []
+    d1 = np.asarray(base_rotation)[:, 0]
+    breaks = curve.breaks_m
+    for k, q in enumerate(curve.sections):
+        F = q.frames(t_loc, normal0=d1)
+        d1 = F[-1, :, 1]
+        R = _material_from_rmf(F)
+        kb = q.curvature(t_loc)
+        s_all.append(breaks[k] + np.asarray(q.arc_length(t_loc)))
+        p_all.append(q.evaluate(t_loc))
+        r_all.append(R)
+        u_all.append(np.einsum("nji,nj->ni", R, kb))
+    del n_sec
+    s = np.concatenate(s_all)
+    shp = PHShape(
+        s_m=s,
+        p=np.concatenate(p_all),
+        R=np.concatenate(r_all),
+        u=np.concatenate(u_all),
+        curve=curve,
+        model=model,
+        pressures_pa=np.zeros(0) if pressures_pa is None else pressures_pa,
+        success=success,
+        status=status,
+        message=message,
+        residual=residual,
+        nit=nit,
+        nfev=nfev,
+        solution=solution,
+    )
+    return shp
+
+
+class PHShape(Shape):
+    """A :class:`Shape` carried by a PH spline: positions are evaluated on the curve."""
+
+    def at(self, s: object) -> np.ndarray:
+        """Positions at arc lengths ``s`` (..., 3) [m], exact on the PH spline."""
+        from .._validation import as_array
+
+        sa = as_array(s, "s", unit="m")
+        lo, hi = 0.0, float(self.curve.length)
+        if np.any(sa < lo - 1e-12) or np.any(sa > hi * (1 + 1e-12)):
+            raise SoftshapeError(f"s [m] must lie in [0, {hi:.6g}] (the robot's length)")
+        return self.curve.position_at(np.clip(sa, lo, hi))
+
+    def points(self, n: int = 100) -> np.ndarray:
+        """``n`` points uniformly spaced in arc length, base first, shape (n, 3) [m]."""
+        return self.curve.points(int(n))
+
+    @property
+    def control_points(self) -> np.ndarray:
+        """The virtual control points, shape (n_sections, 6, 3) [m] (paper's Fig. 4)."""
+        return self.curve.control_points
+
+
+def forward(
+    robot: Robot,
+    pressures_pa: object,
+    *,
+    loads: Loads | None = None,
+    model: str = "rod",
+    tol_m: float | None = None,
+    initial: Any = None,
+    jacobian: bool = False,
+) -> Shape:
+    """Shape of ``robot`` under chamber pressures and loads.
+
+    Parameters
+    ----------
+    robot : Robot
+    pressures_pa : array_like, shape (n_chambers,)
+        Gauge pressures [Pa] within the chambers' bounds (``[]`` for a robot without
+        chambers).
+    loads : Loads, optional
+        ``None``: the robot's default scenario (its own weight under its default gravity).
+    model : {"rod", "ph-eb"}
+    tol_m : float, optional
+        Accuracy of the rod solve [m] (default ``1e-6 L``... the solver's default).
+    initial : Shape or RodSolution, optional
+        Warm start of the rod solve (rod model, or PH-EB under loads).
+    jacobian : bool
+        Rod model: also compute the pressure Jacobians (``shape.tip_jacobian``,
+        ``shape.shape_jacobian(s)``).
+
+    Returns
+    -------
+    Shape
+        ``success=False`` with a message when the rod solve failed.
+    """
+    from ..mechanics.rod import solve_statics
+
+    if model not in MODELS:
+        raise SoftshapeError(f"model = {model!r}: expected one of {', '.join(MODELS)}")
+    p = robot.check_pressures(pressures_pa)
+    ld = resolve_loads(robot, loads)
+    spec = rod_spec(robot)
+    kw: dict[str, Any] = {}
+    if tol_m is not None:
+        kw["tol_m"] = float(tol_m)
+    warm = getattr(initial, "solution", initial)
+    if model == "rod":
+        sol = solve_statics(spec, p, ld, initial=warm, jacobian=jacobian, **kw)
+        return Shape.from_rod_solution(sol, pressures_pa=p)
+
+    # PH-EB
+    from ..curves import PHSpline
+    from .arcs import section_end_poses
+
+    t0 = time.perf_counter()
+    lengths = robot.section_lengths_m
+    sol = None
+    if _is_unloaded(robot, ld):
+        _, ustar = spec.section_stiffness(p)
+        pos, rots = section_end_poses(
+            ustar,
+            lengths,
+            base_position_m=robot.base_position_m,
+            base_rotation=robot.base_rotation,
+        )
+        tangents = rots[:, :, 2]
+        success, status, message, residual, nit, nfev = True, 0, "closed form (no loads)", 0.0, 0, 0
+    else:
+        sol = solve_statics(spec, p, ld, initial=warm, **kw)
+        br = robot.section_breaks_m
+        pos = sol.at(br)
+        tangents = sol.tangents(br)
+        success, status, message = sol.success, sol.status, sol.message
+        residual, nit, nfev = sol.residual, sol.nit, sol.nfev
+    planar = robot.is_planar
+    curve = PHSpline.g1_chain(
+        pos,
+        tangents,
+        lengths,
+        angles="planar" if planar else "optimal",
+        normal=robot.bending_plane_normal if planar else None,
+    )
+    del t0
+    return curve_shape(
+        curve,
+        base_rotation=robot.base_rotation,
+        pressures_pa=p,
+        success=success,
+        status=status,
+        message=message,
+        residual=residual,
+        nit=nit,
+        nfev=nfev,
+        solution=sol,
+    )

@@ -1,0 +1,504 @@
+"""Inverse models: from a desired shape to the chamber pressures (the paper's Section III.B).
+
+Methods
+-------
+``"ph-eb"`` (default)
+    Fit the target with a PH spline of the robot's section lengths (:func:`softshape.fit_ph`),
+    take each section's mean curvature (corrected Eq. 40) in the section's material frame and
+    solve the corrected Eq. 41 for the chamber pressures: each section is driven by its own
+    chambers, with pressure stiffening, and the smallest pressures within the bounds resolve
+    several chambers per section. With loads, the pressures also carry the mean internal moment
+    that the loads make over each section *along the target shape*, so that the loaded robot
+    takes the target shape.
+``"ph-eb-paper"``
+    The paper's Eq. 41 as printed: the moments of the chambers of the distal sections also act
+    in the proximal ones (``M1 + M2`` in section 1). For comparison only.
+``"optimal"``
+    Bounded nonlinear least squares on the rod model (distance between the robot's shape and
+    the target at points uniform in arc length), started from the PH-EB answer, with the rod
+    model's exact pressure Jacobian.
+
+Every method returns an :class:`InverseResult` whose ``shape`` is the rod model's prediction
+under the returned pressures and the loads, and whose errors are measured against the target.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .._validation import SoftshapeError, as_array, as_finite_float
+from .forward import forward, resolve_loads, rod_spec
+from .load_moments import internal_moments, section_mean
+from .pressures import section_system, solve_section_pressures
+from .shape import Shape
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..curves import PHSpline
+    from ..mechanics.loads import Loads
+    from ..robots.robot import Robot
+
+__all__ = ["METHODS", "InverseResult", "inverse", "shape_errors", "target_points"]
+
+METHODS = ("ph-eb", "ph-eb-paper", "optimal")
+
+#: number of points uniform in arc length over which shape errors are measured
+N_ERROR_POINTS = 400
+
+#: status codes of :class:`InverseResult`
+STATUS = {
+    0: "target reached",
+    1: "a section's curvature is not reachable within the pressure bounds",
+    2: "the rod solve of the predicted shape failed",
+    3: "the predicted shape misses the target by more than the tolerance",
+    4: "the least-squares solve did not converge",
+}
+
+
+@dataclass(frozen=True, eq=False)
+class InverseResult:
+    """Result of :func:`inverse` (scipy-style).
+
+    Attributes
+    ----------
+    pressures_pa : ndarray, shape (n_chambers,)
+        Chamber pressures [Pa], always within the chambers' bounds.
+    shape : Shape
+        The robot's predicted shape under these pressures and the loads (rod model).
+    target_fit : PHSpline
+        The PH spline of the robot's section lengths fitted to the target.
+    sme_m : float
+        Shape mean error: mean distance between the predicted shape and the target over
+        400 points uniform in arc length [m].
+    mte_m : float
+        Tip error [m].
+    max_error_m : float
+        Largest distance over those points [m].
+    saturated : ndarray of bool, shape (n_chambers,)
+        Chambers at one of their pressure bounds.
+    success : bool
+        The target is reached: every section's curvature within the bounds, the rod solve
+        converged and ``sme_m <= tol_m``.
+    status : int
+        0 reached; 1 unreachable curvature; 2 rod solve failed; 3 error above tolerance;
+        4 least squares did not converge.
+    message : str
+    nit : int
+        Iterations (fit + pressure solve + least squares).
+    time_s : float
+        Wall time of the whole inverse [s].
+    method : str
+    section_curvatures : ndarray, shape (n_sections, 3)
+        Mean curvature of each section of the fit, material frame ``(d1, d2, d3)`` [1/m].
+    load_moments_nm : ndarray, shape (n_sections, 3)
+        Mean internal moment of the loads over each section, material frame [N m].
+    section_residuals_nm : ndarray, shape (n_sections,)
+        Moment residual of each section's pressure equation [N m] (PH-EB methods).
+    errors_m : ndarray, shape (400,)
+        Distance between prediction and target along the length.
+    fit_rms_m : float
+        RMS distance of the target points to the fitted spline [m].
+    """
+
+    pressures_pa: np.ndarray
+    shape: Shape
+    target_fit: Any
+    sme_m: float
+    mte_m: float
+    max_error_m: float
+    saturated: np.ndarray
+    success: bool
+    status: int
+    message: str
+    nit: int
+    time_s: float
+    method: str
+    section_curvatures: np.ndarray = field(repr=False)
+    load_moments_nm: np.ndarray = field(repr=False)
+    section_residuals_nm: np.ndarray = field(repr=False)
+    errors_m: np.ndarray = field(repr=False)
+    fit_rms_m: float = 0.0
+
+    def __bool__(self) -> bool:  # pragma: no cover - convenience
+        return bool(self.success)
+
+
+# ------------------------------------------------------------------------------------------
+# targets
+# ------------------------------------------------------------------------------------------
+def _polyline_lengths(points: np.ndarray) -> np.ndarray:
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+
+
+def _resample_polyline(points: np.ndarray, s: np.ndarray) -> np.ndarray:
+    c = _polyline_lengths(points)
+    return np.column_stack([np.interp(s, c, points[:, j]) for j in range(3)])
+
+
+def _prepare_points(robot: Robot, pts: np.ndarray, *, allow_short: bool) -> np.ndarray:
+    """Target polyline from the base, cut at the robot's length (or extended if short)."""
+    L = robot.length_m
+    base = np.asarray(robot.base_position_m)
+    gap = float(np.linalg.norm(pts[0] - base))
+    if gap > 0.05 * L:
+        raise SoftshapeError(
+            f"target starts {gap * 1e3:.3f} mm from the robot's base "
+            f"{np.round(base * 1e3, 3).tolist()} mm: expected ordered points from the base "
+            "towards the tip (world frame, m)"
+        )
+    if gap > 1e-12 * L:
+        pts = np.vstack([base, pts])
+    c = _polyline_lengths(pts)
+    total = float(c[-1])
+    if total < L * (1 - 1e-3):
+        if not allow_short:
+            raise SoftshapeError(
+                f"target is {total * 1e3:.3f} mm long, shorter than the robot "
+                f"({L * 1e3:.3f} mm): give a longer target or allow_short=True (the target is "
+                "then continued straight along its end tangent)"
+            )
+        d = pts[-1] - pts[-2]
+        d = d / np.linalg.norm(d)
+        pts = np.vstack([pts, pts[-1] + (L - total) * d])
+        c = _polyline_lengths(pts)
+        total = float(c[-1])
+    if total > L:
+        keep = c < L
+        end = _resample_polyline(pts, np.array([L]))
+        pts = np.vstack([pts[keep], end])
+    return pts
+
+
+def target_points(
+    robot: Robot, target: object, *, n: int = N_ERROR_POINTS, allow_short: bool = False
+) -> tuple[np.ndarray, PHSpline | None, np.ndarray | None]:
+    """The target as ``n`` points uniform in arc length over the robot's length.
+
+    Returns
+    -------
+    points : ndarray, shape (n, 3)
+    spline : PHSpline or None
+        The target itself when it is a spline (or a shape carrying one) of the robot's section
+        lengths: it is then used as the fit directly.
+    polyline : ndarray, shape (M, 3) or None
+        The (cut) target polyline to fit otherwise.
+    """
+    from ..curves import PHSpline
+
+    L = robot.length_m
+    s = np.linspace(0.0, L, n)
+    curve = None
+    if isinstance(target, Shape):
+        curve = target.curve if isinstance(target.curve, PHSpline) else None
+        if curve is None:
+            target = target.points(max(n, 400))
+    elif isinstance(target, PHSpline):
+        curve = target
+    if curve is not None:
+        if curve.ndim != 0:
+            raise SoftshapeError("target: expected a single PHSpline, not a batch")
+        lengths = np.asarray(curve.lengths)
+        if lengths.shape == robot.section_lengths_m.shape and np.allclose(
+            lengths, robot.section_lengths_m, rtol=1e-9, atol=0
+        ):
+            return curve.position_at(s), curve, None
+        target = curve.points(max(n, 400))
+    pts = as_array(target, "target", shape=(None, 3), unit="m")
+    if pts.shape[0] < 2:
+        raise SoftshapeError(f"target has {pts.shape[0]} point(s): expected at least 2")
+    poly = _prepare_points(robot, pts, allow_short=allow_short)
+    return _resample_polyline(poly, s), None, poly
+
+
+def shape_errors(shape: Shape, target_pts: np.ndarray) -> tuple[float, float, float, np.ndarray]:
+    """Mean, tip and max distance between a shape and target points uniform in arc length."""
+    s = np.linspace(0.0, shape.length_m, target_pts.shape[0])
+    d = np.linalg.norm(shape.at(s) - target_pts, axis=1)
+    return float(np.mean(d)), float(d[-1]), float(np.max(d)), d
+
+
+# ------------------------------------------------------------------------------------------
+# the PH-EB inverse step
+# ------------------------------------------------------------------------------------------
+def _material_curvatures(robot: Robot, curve: PHSpline) -> np.ndarray:
+    c = curve.section_mean_curvatures(frame="material", normal0=robot.base_rotation[:, 0])
+    return np.asarray(c)[:, [1, 2, 0]]  # (tangent, d1, d2) -> (d1, d2, d3)
+
+
+def _start_frames(robot: Robot, curve: PHSpline) -> np.ndarray:
+    F = curve.section_frames(normal0=robot.base_rotation[:, 0])
+    return np.asarray(F)[..., [1, 2, 0]]
+
+
+def _load_moment_means(robot: Robot, curve: PHSpline, loads: Loads) -> np.ndarray:
+    """Mean internal moment of the loads over each section, material frame (n_sections, 3)."""
+    nsec = robot.n_sections
+    per = 48
+    br = robot.section_breaks_m
+    s_parts, mu_parts = [], []
+    for k, sec in enumerate(robot.sections):
+        s_parts.append(np.linspace(br[k], br[k + 1], per))
+        mu_parts.append(np.full(per, sec.linear_density_kg_m))
+    s = np.concatenate(s_parts)
+    mu = np.concatenate(mu_parts)
+    t = curve.parameter_at(s)
+    p = curve.evaluate(t)
+    F = curve.frames(t, normal0=robot.base_rotation[:, 0])
+    R = np.asarray(F)[..., [1, 2, 0]]
+    m = internal_moments(
+        s,
+        p,
+        mu_kg_m=mu,
+        gravity_m_s2=loads.gravity,
+        tip_force_n=loads.tip_force,
+        tip_moment_nm=loads.tip_moment,
+        point_loads=loads.point_loads,
+        position_at=curve.position_at,
+    )
+    m_mat = np.einsum("nji,nj->ni", R, m)
+    out = np.zeros((nsec, 3))
+    for k in range(nsec):
+        sl = slice(k * per, (k + 1) * per)
+        out[k] = section_mean(s[sl], m_mat[sl], br[k], br[k + 1])
+    return out
+
+
+def _ph_eb_pressures(
+    robot: Robot,
+    kappa: np.ndarray,
+    m_load: np.ndarray,
+    *,
+    coupled: bool,
+    start_frames: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray, bool, str]:
+    nc = robot.n_chambers
+    P = np.zeros(nc)
+    bounds = robot.pressure_bounds_pa
+    residuals = np.zeros(robot.n_sections)
+    ok = True
+    msgs = []
+    # distal sections first (the paper's coupling needs their pressures)
+    for k in reversed(range(robot.n_sections)):
+        sec = robot.sections[k]
+        idx = list(robot.chambers_of_section(k))
+        ch = [robot.chambers[i] for i in idx]
+        a, b = section_system(
+            kappa=kappa[k],
+            moment_load=m_load[k],
+            psi_m3=np.array([c.psi_m3 for c in ch]),
+            angle_rad=np.array([c.angle_rad for c in ch]),
+            youngs_modulus_pa=sec.youngs_modulus_pa,
+            second_moment_m4=sec.second_moment_m4,
+            pressure_stiffening=sec.pressure_stiffening,
+        )
+        if coupled and start_frames is not None:
+            # Eq. 41 as printed: distal chambers' moments also act in this section
+            for j in range(k + 1, robot.n_sections):
+                rel = start_frames[k].T @ start_frames[j]
+                for i in robot.chambers_of_section(j):
+                    c = robot.chambers[i]
+                    b = b - (rel @ (c.psi_m3 * P[i] * c.moment_direction))[:2]
+        r = solve_section_pressures(a, b, bounds[idx] if idx else np.zeros((0, 2)))
+        P[idx] = r.pressures_pa
+        residuals[k] = r.residual_nm
+        if not r.success:
+            ok = False
+            msgs.append(f"section {k + 1}: {r.message}")
+    return P, residuals, ok, "; ".join(reversed(msgs))
+
+
+# ------------------------------------------------------------------------------------------
+# public
+# ------------------------------------------------------------------------------------------
+def inverse(
+    robot: Robot,
+    target: object,
+    *,
+    loads: Loads | None = None,
+    method: str = "ph-eb",
+    allow_short: bool = False,
+    tol_m: float | None = None,
+    max_nfev: int = 50,
+    n_fit_points: int = 60,
+) -> InverseResult:
+    """Chamber pressures that make ``robot`` take the ``target`` shape.
+
+    Parameters
+    ----------
+    robot : Robot
+    target : array_like (N, 3), PHSpline or Shape
+        Desired shape: ordered points from the base towards the tip (world frame, m), a PH
+        spline (used as the fit when its section lengths are the robot's), or a Shape. A target
+        longer than the robot is used up to the robot's length.
+    loads : Loads, optional
+        ``None``: the robot's default scenario (its own weight). Pass
+        ``Loads(gravity=(0, 0, 0))`` for none.
+    method : {"ph-eb", "ph-eb-paper", "optimal"}
+    allow_short : bool
+        Accept a target shorter than the robot (continued straight along its end tangent).
+    tol_m : float, optional
+        Shape mean error below which the target counts as reached [m]; default 1 % of the
+        robot's length.
+    max_nfev : int
+        Rod solves allowed to the ``"optimal"`` least squares.
+    n_fit_points : int
+        Points of the ``"optimal"`` objective (uniform in arc length).
+
+    Returns
+    -------
+    InverseResult
+        Pressures within bounds, the rod model's predicted shape and its errors;
+        ``success=False`` (with the best bounded answer) when the target cannot be reached.
+    """
+    t_start = time.perf_counter()
+    if method not in METHODS:
+        raise SoftshapeError(f"method = {method!r}: expected one of {', '.join(METHODS)}")
+    L = robot.length_m
+    tol = 0.01 * L if tol_m is None else as_finite_float(tol_m, "tol_m", unit="m", positive=True)
+    ld = resolve_loads(robot, loads)
+    pts, spline, poly = target_points(robot, target, allow_short=allow_short)
+    nit = 0
+    fit_rms = 0.0
+    if spline is None:
+        from ..curves import fit_ph
+
+        fit = fit_ph(
+            poly,
+            robot.section_lengths_m,
+            base_position=robot.base_position_m,
+            base_tangent=robot.base_tangent,
+            planar=True if robot.is_planar else None,
+            normal=robot.bending_plane_normal,
+        )
+        spline = fit.curve
+        nit += int(fit.nit)
+        fit_rms = float(fit.rms_m)
+    kappa = _material_curvatures(robot, spline)
+    has_loads = _has_loads(robot, ld)
+    m_load = _load_moment_means(robot, spline, ld) if has_loads else np.zeros_like(kappa)
+    coupled = method == "ph-eb-paper"
+    frames = _start_frames(robot, spline) if coupled else None
+    P, sec_res, reachable, sec_msg = _ph_eb_pressures(
+        robot, kappa, m_load, coupled=coupled, start_frames=frames
+    )
+    shape = forward(robot, P, loads=ld, model="rod", jacobian=method == "optimal")
+    nit += 1
+    ls_ok = True
+    if method == "optimal":
+        P, shape, n_ls, ls_ok = _optimal(robot, P, shape, pts, ld, max_nfev, n_fit_points)
+        nit += n_ls
+        reachable = True  # judged on the final error below
+    sme, mte, mx, d = shape_errors(shape, pts)
+    bounds = robot.pressure_bounds_pa
+    span = np.maximum(bounds[:, 1] - bounds[:, 0], 1.0)
+    saturated = (P <= bounds[:, 0] + 1e-9 * span) | (P >= bounds[:, 1] - 1e-9 * span)
+    if not shape.success:
+        status, msg = 2, f"rod solve of the predicted shape failed: {shape.message}"
+    elif not reachable:
+        status, msg = 1, f"target not reachable within the pressure bounds ({sec_msg})"
+    elif not ls_ok:
+        status, msg = 4, STATUS[4]
+    elif sme > tol:
+        status = 3
+        msg = (
+            f"predicted shape misses the target: mean error {sme * 1e3:.3f} mm > tolerance "
+            f"{tol * 1e3:.3f} mm"
+        )
+        if saturated.any():
+            names = ", ".join(c.name for c, s in zip(robot.chambers, saturated, strict=True) if s)
+            msg += f" (saturated: {names})"
+    else:
+        status, msg = 0, STATUS[0]
+    if status == 3 and method != "optimal" and not saturated.any():
+        msg += "; method='optimal' may do better"
+    return InverseResult(
+        pressures_pa=P,
+        shape=shape,
+        target_fit=spline,
+        sme_m=sme,
+        mte_m=mte,
+        max_error_m=mx,
+        saturated=saturated,
+        success=status == 0,
+        status=status,
+        message=msg,
+        nit=nit,
+        time_s=time.perf_counter() - t_start,
+        method=method,
+        section_curvatures=kappa,
+        load_moments_nm=m_load,
+        section_residuals_nm=sec_res,
+        errors_m=d,
+        fit_rms_m=fit_rms,
+    )
+
+
+def _has_loads(robot: Robot, loads: Loads) -> bool:
+    from .forward import _is_unloaded
+
+    return not _is_unloaded(robot, loads)
+
+
+def _optimal(
+    robot: Robot,
+    p0: np.ndarray,
+    shape0: Shape,
+    target_pts: np.ndarray,
+    loads: Loads,
+    max_nfev: int,
+    n_pts: int,
+) -> tuple[np.ndarray, Shape, int, bool]:
+    """Bounded least squares on the rod model, started from ``p0`` (the PH-EB answer)."""
+    from scipy.optimize import least_squares
+
+    from ..mechanics.rod import solve_statics
+
+    spec = rod_spec(robot)
+    L = robot.length_m
+    s = np.linspace(0.0, L, n_pts)
+    tgt = _resample_polyline(target_pts, s)
+    bounds = robot.pressure_bounds_pa
+    lo, hi = bounds[:, 0], bounds[:, 1]
+    span = np.maximum(hi - lo, 1.0)
+    scale = 1.0 / (L * np.sqrt(n_pts))
+    state: dict[str, Any] = {"sol": shape0.solution, "x": None}
+
+    def solve(x: np.ndarray) -> Any:
+        if state["x"] is not None and np.array_equal(x, state["x"]):
+            return state["sol"]
+        P = np.clip(lo + x * span, lo, hi)
+        sol = solve_statics(spec, P, loads, initial=state["sol"], jacobian=True)
+        if sol.success:
+            state["sol"], state["x"] = sol, x.copy()
+        return sol
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        sol = solve(x)
+        return ((sol.at(s) - tgt) * scale).ravel()
+
+    def jac(x: np.ndarray) -> np.ndarray:
+        sol = solve(x)
+        J = sol.shape_jacobian(s)  # (n, 3, nc) per Pa
+        return (J * span[None, None, :] * scale).reshape(-1, span.size)
+
+    x0 = np.clip((p0 - lo) / span, 0.0, 1.0)
+    res = least_squares(
+        fun,
+        x0,
+        jac=jac,
+        bounds=(np.zeros_like(x0), np.ones_like(x0)),
+        method="trf",
+        x_scale=1.0,
+        ftol=1e-12,
+        xtol=1e-10,
+        gtol=1e-12,
+        max_nfev=max_nfev,
+    )
+    P = np.clip(lo + res.x * span, lo, hi)
+    sol = solve_statics(spec, P, loads, initial=state["sol"])
+    shape = Shape.from_rod_solution(sol, pressures_pa=P)
+    ok = bool(res.success) or res.status == 0
+    return P, shape, int(res.nfev), ok

@@ -1,0 +1,102 @@
+"""Forward models of the built-in robots: rod and PH-EB, against robots.md and closed forms."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import softshape
+from softshape.mechanics.loads import Loads
+
+NO_G = Loads(gravity=(0.0, 0.0, 0.0))
+
+
+@pytest.mark.parametrize(
+    ("robot", "pressures_kpa", "loads", "tip_mm"),
+    [
+        ("fea-1", [30], "none", (46.29, -59.60, 0.0)),
+        ("fea-1", [30], "default", (45.19, -60.21, 0.0)),
+        ("fea-2", [30, 30], "none", (28.15, -86.38, 0.0)),
+        ("cbha", [150, 0, 0, 0, 0, 0], "default", (0.0, -195.4, 203.5)),
+        ("cbha", [150, 0, 0, 0, 0, 0], "payload", (0.0, -204.9, 189.6)),
+    ],
+)
+@pytest.mark.parametrize("model", ["rod", "ph-eb"])
+def test_robots_md_reference_tips(robot, pressures_kpa, loads, tip_mm, model):
+    r = softshape.load_robot(robot)
+    ld = r.loads(scenario="payload-200g") if loads == "payload" else None
+    ld = NO_G if loads == "none" else ld
+    shp = r.forward(np.array(pressures_kpa) * 1e3, loads=ld, model=model)
+    assert shp.success
+    # to the printed digits (robots.md rounds to 0.01 mm or 0.1 mm)
+    digits = 0.1 if robot == "cbha" else 0.01
+    np.testing.assert_allclose(shp.tip_position * 1e3, tip_mm, atol=digits / 2 + 1e-9)
+
+
+@pytest.mark.parametrize("name", ["fea-1", "fea-2", "cbha"])
+def test_ph_eb_interpolates_rod_section_ends_and_keeps_lengths(name):
+    r = softshape.load_robot(name)
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        P = rng.uniform(r.pressure_bounds_pa[:, 0], r.pressure_bounds_pa[:, 1])
+        for loads in (NO_G, None):
+            rod = r.forward(P, loads=loads)
+            ph = r.forward(P, loads=loads, model="ph-eb")
+            br = r.section_breaks_m
+            np.testing.assert_allclose(ph.at(br), rod.at(br), atol=1e-9 * r.length_m)
+            np.testing.assert_allclose(ph.curve.lengths, r.section_lengths_m, rtol=1e-12)
+            assert ph.curve.control_points.shape == (r.n_sections, 6, 3)
+            # the PH-EB shape is close to the rod shape everywhere (same tip poses, smooth)
+            d = np.linalg.norm(ph.points(400) - rod.points(400), axis=1)
+            assert d.mean() < 0.005 * r.length_m
+
+
+def test_ph_eb_unloaded_is_closed_form_and_matches_arcs():
+    r = softshape.load_robot("fea-1")
+    P = [40e3]
+    ph = r.forward(P, loads=NO_G, model="ph-eb")
+    assert ph.nit == 0 and "closed form" in ph.message
+    kappa = 4.8e-6 * 40e3 / ((0.4e6 + 40e3) * 1.6e-8)
+    th = kappa * 0.087
+    np.testing.assert_allclose(
+        ph.tip_position, [np.sin(th) / kappa, -(1 - np.cos(th)) / kappa, 0.0], atol=1e-12
+    )
+    # a circular arc is reproduced closely, not exactly, by the best planar PH candidate:
+    # the radius deviates by 3.1e-4 relative at this 136 degree bend
+    s = np.linspace(0, 0.087, 200)
+    pts = ph.at(s)
+    centre = np.array([0.0, -1 / kappa, 0.0])
+    np.testing.assert_allclose(np.linalg.norm(pts - centre, axis=1), 1 / kappa, rtol=5e-4)
+
+
+def test_planar_robot_stays_planar():
+    r = softshape.load_robot("fea-2")
+    shp = r.forward([10e3, 50e3], model="ph-eb")
+    assert np.max(np.abs(shp.points(100)[:, 2])) < 1e-12
+
+
+def test_forward_bad_input():
+    r = softshape.load_robot("fea-2")
+    with pytest.raises(softshape.SoftshapeError, match="model"):
+        r.forward([0, 0], model="fem")
+    with pytest.raises(softshape.SoftshapeError, match="55"):
+        r.forward([0, 60e3])
+    with pytest.raises(softshape.SoftshapeError, match="2 chamber"):
+        r.forward([0.0])
+    with pytest.raises(softshape.SoftshapeError, match="non-finite"):
+        r.forward([np.inf, 0.0])
+    with pytest.raises(softshape.SoftshapeError, match="Loads"):
+        r.forward([0, 0], loads={"gravity": 0})
+
+
+def test_rod_jacobian_through_forward():
+    r = softshape.load_robot("cbha")
+    P = np.array([60e3, 10e3, 5e3, 20e3, 1e3, 90e3])
+    shp = r.forward(P, jacobian=True)
+    J = shp.tip_jacobian[:3]
+    h = 10.0
+    for i in range(6):
+        dp = np.zeros(6)
+        dp[i] = h
+        fd = (r.forward(P + dp).tip_position - r.forward(P - dp).tip_position) / (2 * h)
+        np.testing.assert_allclose(J[:, i], fd, atol=1e-6 * np.abs(J).max())
