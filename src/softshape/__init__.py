@@ -30,12 +30,32 @@ _LAZY = {
     "Loads": "softshape.mechanics.loads",
     "PointLoad": "softshape.mechanics.loads",
     "Shape": "softshape.models.shape",
+    "InverseResult": "softshape.models.inverse",
+    "calibrate": "softshape.calibration",
+    "CalibrationResult": "softshape.calibration",
 }
 
 __all__ = ["__version__", *sorted(_LAZY)]
 
 
+_SUBPACKAGES = (
+    "calibration",
+    "cli",
+    "control",
+    "curves",
+    "io",
+    "mechanics",
+    "models",
+    "planning",
+    "plotting",
+    "robots",
+    "sweeps",
+)
+
+
 def __getattr__(name: str) -> Any:
+    if name in _SUBPACKAGES:
+        return import_module(f"softshape.{name}")
     try:
         module = _LAZY[name]
     except KeyError:
