@@ -323,6 +323,7 @@ def inverse(
     tol_m: float | None = None,
     max_nfev: int = 50,
     n_fit_points: int = 60,
+    evaluate: bool = True,
 ) -> InverseResult:
     """Chamber pressures that make ``robot`` take the ``target`` shape.
 
@@ -346,6 +347,11 @@ def inverse(
         Rod solves allowed to the ``"optimal"`` least squares.
     n_fit_points : int
         Points of the ``"optimal"`` objective (uniform in arc length).
+    evaluate : bool
+        Predict the shape with the rod model and measure its errors (default). ``False``
+        (PH-EB methods only) returns the pressures alone, for control loops: ``shape`` is
+        ``None``, the errors are ``nan`` and ``success`` says whether every section's curvature
+        is reachable within the bounds.
 
     Returns
     -------
@@ -384,6 +390,33 @@ def inverse(
     P, sec_res, reachable, sec_msg = _ph_eb_pressures(
         robot, kappa, m_load, coupled=coupled, start_frames=frames
     )
+    bounds = robot.pressure_bounds_pa
+    span = np.maximum(bounds[:, 1] - bounds[:, 0], 1.0)
+    if not evaluate:
+        if method == "optimal":
+            raise SoftshapeError("evaluate=False: only for the PH-EB methods, not 'optimal'")
+        saturated = (P <= bounds[:, 0] + 1e-9 * span) | (P >= bounds[:, 1] - 1e-9 * span)
+        nan = float("nan")
+        return InverseResult(
+            pressures_pa=P,
+            shape=None,
+            target_fit=spline,
+            sme_m=nan,
+            mte_m=nan,
+            max_error_m=nan,
+            saturated=saturated,
+            success=reachable,
+            status=0 if reachable else 1,
+            message=STATUS[0] if reachable else f"target not reachable ({sec_msg})",
+            nit=nit,
+            time_s=time.perf_counter() - t_start,
+            method=method,
+            section_curvatures=kappa,
+            load_moments_nm=m_load,
+            section_residuals_nm=sec_res,
+            errors_m=np.full(pts.shape[0], nan),
+            fit_rms_m=fit_rms,
+        )
     shape = forward(robot, P, loads=ld, model="rod", jacobian=method == "optimal")
     nit += 1
     ls_ok = True
@@ -392,8 +425,6 @@ def inverse(
         nit += n_ls
         reachable = True  # judged on the final error below
     sme, mte, mx, d = shape_errors(shape, pts)
-    bounds = robot.pressure_bounds_pa
-    span = np.maximum(bounds[:, 1] - bounds[:, 0], 1.0)
     saturated = (P <= bounds[:, 0] + 1e-9 * span) | (P >= bounds[:, 1] - 1e-9 * span)
     if not shape.success:
         status, msg = 2, f"rod solve of the predicted shape failed: {shape.message}"
