@@ -1,27 +1,145 @@
-"""``softshape demo``: the main job on the built-in robots, with no argument."""
+"""``softshape demo``: the paper's pipeline on the built-in robots, with no argument.
+
+target shape -> pressures (PH-EB, load-aware, and optimal) -> predicted shape (rod model) ->
+errors -> figures; then the mango grasp with both fingers (the paper's Fig. 8).
+"""
 
 from __future__ import annotations
 
 import argparse
+import warnings
+from pathlib import Path
 
-from ._output import console
+import numpy as np
+
+from ._output import console, fmt, table
+
+# demonstration targets: rod-model shapes at these pressures [kPa] under the robot's default
+# scenario (cbha: with the 200 g payload of the paper's Table IV)
+DEMO_TARGETS = {
+    "fea-1": [35.0],
+    "fea-2": [20.0, 45.0],
+    "cbha": [120.0, 0.0, 30.0, 0.0, 90.0, 10.0],
+}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "demo", help="run the paper's pipeline on the built-in robots (no argument needed)"
     )
-    p.add_argument("--out", default=None, help="folder for figures (default: none written)")
+    p.add_argument(
+        "--out", default="softshape-demo", help="folder for the figures (default ./softshape-demo)"
+    )
+    p.add_argument("--no-plots", action="store_true", help="write no figures")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..curves import CurveWarning
     from ..robots import builtin_robot_names, load_robot
-    from .cmd_robots import show
 
     con = console()
-    con.rule("softshape demo: the built-in robots")
-    for name in builtin_robot_names():
-        show(load_robot(name))
-        con.print()
+    out = None if args.no_plots else Path(args.out)
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    robots = [load_robot(n) for n in builtin_robot_names()]
+    con.rule("softshape demo")
+    con.print(
+        "Built-in robots: "
+        + "; ".join(
+            f"{r.name} ({r.n_sections} section(s), {r.n_chambers} chamber(s), "
+            f"{fmt(r.length_m * 1e3)} mm)"
+            for r in robots
+        )
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CurveWarning)
+        rows = _inverse_demo(robots, out)
+        con.print(
+            table(
+                "Inverse: target shape (rod model under its loads) -> pressures -> predicted shape",
+                ["robot", "loads", "method", "P [kPa]", "SME [mm]", "SME [% L]", "tip [mm]",
+                 "time [ms]", ""],
+                rows,
+            )
+        )
+        grasp_rows, fig = _grasp_demo(out)
+        con.print(
+            table(
+                "Grasp of the mango (paper's Fig. 8): desired shape from the contour",
+                ["robot", "finger", "P [kPa]", "mean error [mm]", "max error [mm]", ""],
+                grasp_rows,
+            )
+        )
+    if out is not None:
+        con.print(f"figures in {out}/: " + ", ".join(sorted(p.name for p in out.glob("*.png"))))
+    con.print(
+        "Errors are against the target; the rod model (checked against SoRoSim data) is the "
+        "reference. Times are wall times of one call on this machine."
+    )
     return 0
+
+
+def _inverse_demo(robots, out):  # noqa: ANN001, ANN202
+    from ..models.inverse import target_points
+
+    rows = []
+    for r in robots:
+        loads = r.loads(scenario="payload-200g") if r.scenarios else r.default_loads()
+        what = "gravity + 200 g" if r.scenarios else "gravity"
+        P = np.array(DEMO_TARGETS.get(r.name, [0.5 * b for b in r.pressure_bounds_pa[:, 1] / 1e3]))
+        target = r.forward(P * 1e3, loads=loads).points(400)
+        for method in ("ph-eb", "optimal"):
+            res = r.inverse(target, loads=loads, method=method)
+            rows.append(
+                [
+                    r.name,
+                    what,
+                    method,
+                    ", ".join(fmt(p / 1e3, 3) for p in res.pressures_pa),
+                    fmt(res.sme_m * 1e3, 3),
+                    fmt(100 * res.sme_m / r.length_m, 3),
+                    fmt(res.mte_m * 1e3, 3),
+                    fmt(res.time_s * 1e3, 3),
+                    "ok" if res.success else "NOT REACHED",
+                ]
+            )
+            if out is not None and method == "ph-eb":
+                from ..plotting.shapes import plot_inverse
+
+                pts, _, _ = target_points(r, target)
+                plot_inverse(r, res, pts, out=out / f"inverse-{r.name}.png")
+    return rows
+
+
+def _grasp_demo(out):  # noqa: ANN001, ANN202
+    from ..planning.grasp import plan_grasp
+
+    rows = []
+    plans = []
+    for name in ("fea-1", "fea-2"):
+        plan = plan_grasp("mango", name)
+        plans.append(plan)
+        for f in plan.fingers:
+            rows.append(
+                [
+                    name,
+                    f"{f.side:+d}",
+                    " / ".join(fmt(p / 1e3, 3) for p in f.pressures_pa),
+                    fmt(f.sme_m * 1e3, 3),
+                    fmt(f.max_error_m * 1e3, 3),
+                    "ok" if f.success else "not within 1 % L",
+                ]
+            )
+    fig = None
+    if out is not None:
+        from ..plotting.shapes import _plt, plot_grasp
+
+        plt = _plt()
+        fig, axes = plt.subplots(1, 2, figsize=(11, 5))
+        for ax, plan in zip(axes, plans, strict=True):
+            plot_grasp(plan, ax=ax)
+        fig.tight_layout()
+        fig.savefig(out / "grasp-mango.png", dpi=130)
+        plt.close(fig)
+    return rows, fig

@@ -48,6 +48,9 @@ METHODS = ("ph-eb", "ph-eb-paper", "optimal")
 #: number of points uniform in arc length over which shape errors are measured
 N_ERROR_POINTS = 400
 
+#: relative shortfall of a target's polyline length still taken as spanning the robot
+SHORT_TOLERANCE = 0.01
+
 #: status codes of :class:`InverseResult`
 STATUS = {
     0: "target reached",
@@ -153,7 +156,9 @@ def _prepare_points(robot: Robot, pts: np.ndarray, *, allow_short: bool) -> np.n
         pts = np.vstack([base, pts])
     c = _polyline_lengths(pts)
     total = float(c[-1])
-    if total < L * (1 - 1e-3):
+    # a polyline through coarse or noisy points mis-measures length by a little: within
+    # SHORT_TOLERANCE it is taken to span the robot (the fit rescales its arc lengths)
+    if total < L * (1 - SHORT_TOLERANCE):
         if not allow_short:
             raise SoftshapeError(
                 f"target is {total * 1e3:.3f} mm long, shorter than the robot "
@@ -204,7 +209,7 @@ def target_points(
         if lengths.shape == robot.section_lengths_m.shape and np.allclose(
             lengths, robot.section_lengths_m, rtol=1e-9, atol=0
         ):
-            return curve.position_at(s), curve, None
+            return curve.points(n), curve, None
         target = curve.points(max(n, 400))
     pts = as_array(target, "target", shape=(None, 3), unit="m")
     if pts.shape[0] < 2:
@@ -223,17 +228,72 @@ def shape_errors(shape: Shape, target_pts: np.ndarray) -> tuple[float, float, fl
 # ------------------------------------------------------------------------------------------
 # the PH-EB inverse step
 # ------------------------------------------------------------------------------------------
-def _material_curvatures(robot: Robot, curve: PHSpline) -> np.ndarray:
-    c = curve.section_mean_curvatures(frame="material", normal0=robot.base_rotation[:, 0])
-    return np.asarray(c)[:, [1, 2, 0]]  # (tangent, d1, d2) -> (d1, d2, d3)
+def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking unit vector ``a`` to unit vector ``b`` (Rodrigues)."""
+    v = np.cross(a, b)
+    c = float(a @ b)
+    if c < -1.0 + 1e-12:  # opposite: half turn about any axis perpendicular to a
+        axis = np.cross(a, np.eye(3)[int(np.argmin(np.abs(a)))])
+        axis /= np.linalg.norm(axis)
+        return 2.0 * np.outer(axis, axis) - np.eye(3)
+    vx = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + vx + vx @ vx / (1.0 + c)
 
 
-def _start_frames(robot: Robot, curve: PHSpline) -> np.ndarray:
-    F = curve.section_frames(normal0=robot.base_rotation[:, 0])
-    return np.asarray(F)[..., [1, 2, 0]]
+def _section_start_frames(robot: Robot, curve: PHSpline) -> np.ndarray:
+    """Material frames ``[d1 d2 d3]`` at the section starts, shape (n_sections, 3, 3).
+
+    The base frame is carried from section to section by the smallest rotation between the
+    end tangents: the exact transport of an untwisted constant-curvature section (a circular
+    arc turns its frame about the binormal), which is what PH-EB assumes of every section.
+    """
+    n = robot.n_sections
+    out = np.empty((n, 3, 3))
+    out[0] = robot.base_rotation
+    for k in range(1, n):
+        q = curve.sections[k - 1]
+        t0 = q.tangent(0.0)
+        t1 = q.tangent(1.0)
+        rot = _rotation_between(t0 / np.linalg.norm(t0), t1 / np.linalg.norm(t1))
+        out[k] = rot @ out[k - 1]
+    return out
 
 
-def _load_moment_means(robot: Robot, curve: PHSpline, loads: Loads) -> np.ndarray:
+def _material_curvatures(robot: Robot, curve: PHSpline) -> tuple[np.ndarray, np.ndarray]:
+    """Mean curvature of each section (corrected Eq. 40) in its material frame, (n, 3) [1/m].
+
+    ``kappa_k = F_k^T (1/l_k) int_section kappa b ds`` with ``F_k`` the material frame at the
+    section start (:func:`_section_start_frames`): exact for circular-arc sections (the world
+    Darboux vector of an arc is constant and ``F(s)^T`` of it is the material curvature) and for
+    every planar robot; for 3D sections with torsion it is the arc approximation of PH-EB.
+    Returns the curvatures and the start frames.
+    """
+    frames = _section_start_frames(robot, curve)
+    W = np.array([np.asarray(q.mean_curvature()) for q in curve.sections])
+    return np.einsum("kji,kj->ki", frames, W), frames
+
+
+def _frames_along(curve: PHSpline, t: np.ndarray, start_frames: np.ndarray) -> np.ndarray:
+    """Material frames at spline parameters ``t`` (n,), transported as in PH-EB (n, 3, 3).
+
+    Within section ``k`` the start frame is turned by the smallest rotation from the start
+    tangent to the local tangent (exact along a circular arc).
+    """
+    tan = np.asarray(curve.tangent(t))
+    k = np.minimum(np.floor(t).astype(int), curve.n_sections - 1)
+    t0 = np.array([np.asarray(q.tangent(0.0)) for q in curve.sections])[k]
+    v = np.cross(t0, tan)
+    c = np.einsum("ni,ni->n", t0, tan)
+    vx = np.zeros((t.size, 3, 3))
+    vx[:, 0, 1], vx[:, 0, 2], vx[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    vx[:, 1, 0], vx[:, 2, 0], vx[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    rot = np.eye(3) + vx + (vx @ vx) / (1.0 + np.maximum(c, -1.0 + 1e-12))[:, None, None]
+    return rot @ start_frames[k]
+
+
+def _load_moment_means(
+    robot: Robot, curve: PHSpline, loads: Loads, start_frames: np.ndarray
+) -> np.ndarray:
     """Mean internal moment of the loads over each section, material frame (n_sections, 3)."""
     nsec = robot.n_sections
     per = 48
@@ -246,8 +306,7 @@ def _load_moment_means(robot: Robot, curve: PHSpline, loads: Loads) -> np.ndarra
     mu = np.concatenate(mu_parts)
     t = curve.parameter_at(s)
     p = curve.evaluate(t)
-    F = curve.frames(t, normal0=robot.base_rotation[:, 0])
-    R = np.asarray(F)[..., [1, 2, 0]]
+    R = _frames_along(curve, t, start_frames)
     m = internal_moments(
         s,
         p,
@@ -382,11 +441,10 @@ def inverse(
         spline = fit.curve
         nit += int(fit.nit)
         fit_rms = float(fit.rms_m)
-    kappa = _material_curvatures(robot, spline)
+    kappa, frames = _material_curvatures(robot, spline)
     has_loads = _has_loads(robot, ld)
-    m_load = _load_moment_means(robot, spline, ld) if has_loads else np.zeros_like(kappa)
+    m_load = _load_moment_means(robot, spline, ld, frames) if has_loads else np.zeros_like(kappa)
     coupled = method == "ph-eb-paper"
-    frames = _start_frames(robot, spline) if coupled else None
     P, sec_res, reachable, sec_msg = _ph_eb_pressures(
         robot, kappa, m_load, coupled=coupled, start_frames=frames
     )

@@ -1,0 +1,115 @@
+"""``softshape grasp``: plan a two-finger enclosure grasp from an object's contour."""
+
+from __future__ import annotations
+
+import argparse
+
+from .._validation import SoftshapeError
+from ._output import console, dump_json, fmt, table
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("grasp", help="grasp shapes and pressures from an object's contour")
+    src = p.add_argument_group("object (one of)")
+    src.add_argument("--object", default=None, help="built-in object: ball, mango")
+    src.add_argument("--image", default=None, help="silhouette image (PNG/JPEG)")
+    src.add_argument("--depth", default=None, help="depth image (16-bit PNG in mm, or .npy)")
+    src.add_argument("--contour", default=None, help="CSV of contour points (x_mm,y_mm or x_m,y_m)")
+    p.add_argument("--mm-per-px", type=float, default=None, help="image scale [mm/px]")
+    p.add_argument("--threshold", type=float, default=None, help="image threshold (default Otsu)")
+    p.add_argument(
+        "--depth-window-mm", default=None, help="near,far depth window of the object [mm]"
+    )
+    p.add_argument("--robot", default="fea-2", help="finger robot (default fea-2)")
+    p.add_argument("--width-mm", type=float, default=None, help="gripper width [mm]")
+    p.add_argument("--approach-deg", type=float, default=None, help="approach direction [deg]")
+    p.add_argument("--gravity", action="store_true", help="include the fingers' weight")
+    p.add_argument("--method", choices=["ph-eb", "optimal"], default="ph-eb")
+    p.add_argument("--plot", default=None, help="write the figure (PNG), as the paper's Fig. 8")
+    p.add_argument("--json", action="store_true", help="machine-readable plan (SI units)")
+    p.set_defaults(func=run)
+
+
+def load_contour(args: argparse.Namespace):  # noqa: ANN201
+    """The object's contour from exactly one of --object, --image, --depth, --contour."""
+    from ..planning import (
+        builtin_object,
+        contour_from_csv,
+        contour_from_depth,
+        contour_from_image,
+    )
+
+    given = [k for k in ("object", "image", "depth", "contour") if getattr(args, k)]
+    if len(given) > 1:
+        raise SoftshapeError(f"give one object source, got {', '.join('--' + g for g in given)}")
+    if not given:
+        return builtin_object("mango")
+    kind = given[0]
+    if kind == "object":
+        return builtin_object(args.object)
+    if kind == "contour":
+        return contour_from_csv(args.contour)
+    if args.mm_per_px is None:
+        raise SoftshapeError(f"--{kind} needs --mm-per-px (the image scale at the object)")
+    if kind == "image":
+        return contour_from_image(args.image, mm_per_px=args.mm_per_px, threshold=args.threshold)
+    if args.depth_window_mm is None:
+        raise SoftshapeError("--depth needs --depth-window-mm near,far (the object's depths)")
+    try:
+        near, far = (float(v) for v in args.depth_window_mm.split(","))
+    except ValueError:
+        raise SoftshapeError(
+            f"--depth-window-mm = {args.depth_window_mm!r}: expected two numbers near,far [mm]"
+        ) from None
+    return contour_from_depth(args.depth, mm_per_px=args.mm_per_px, depth_window_mm=(near, far))
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..planning.grasp import plan_grasp
+
+    contour = load_contour(args)
+    plan = plan_grasp(
+        contour,
+        args.robot,
+        approach=args.approach_deg,
+        width_m=None if args.width_mm is None else args.width_mm * 1e-3,
+        gravity=args.gravity,
+        method=args.method,
+    )
+    if args.plot:
+        from ..plotting.shapes import plot_grasp
+
+        plot_grasp(plan, out=args.plot)
+    if args.json:
+        print(dump_json(plan.to_dict()))
+        return 0 if plan.success else 1
+    print_plan(plan)
+    if args.plot:
+        console().print(f"wrote {args.plot}")
+    return 0 if plan.success else 1
+
+
+def print_plan(plan) -> None:  # noqa: ANN001
+    con = console()
+    rows = []
+    for f in plan.fingers:
+        rows.append(
+            [
+                f"{f.side:+d}",
+                ", ".join(fmt(x * 1e3) for x in f.base_position_m[:2]),
+                " / ".join(fmt(p / 1e3) for p in f.pressures_pa),
+                fmt(f.sme_m * 1e3),
+                fmt(f.max_error_m * 1e3),
+                "ok" if f.success else "NOT REACHED",
+            ]
+        )
+    con.print(
+        table(
+            f"{plan.robot_name} grasping {plan.object_name} (width {fmt(plan.width_m * 1e3)} mm)",
+            ["finger", "base x, y [mm]", "P [kPa]", "mean error [mm]", "max error [mm]", ""],
+            rows,
+        )
+    )
+    for f in plan.fingers:
+        if not f.success:
+            con.print(f"finger {f.side:+d}: {f.message}")

@@ -1,0 +1,365 @@
+"""Grasp-shape planning from an object's contour (the paper's Sections IV-B and V-A, Fig. 8).
+
+A parallel enclosure grasp with two soft fingers in the fingers' bending plane:
+
+1. The object's contour lies in the grasp plane (world ``z = 0``, metres, y up). The fingers
+   approach along a unit direction ``a`` (default: the object's principal axis, oriented from
+   the contour's centroid towards its farther end); the palm is on the ``-a`` side.
+2. The two finger bases touch the contour on the palm side at lateral offsets ``+-w/2`` from
+   the axis through the centroid (``w``: the gripper width, default 60 % of the object's width
+   across the approach axis). Each base is clamped tangent to the contour.
+3. Each finger's desired shape is the contour arc of the finger's length from its base,
+   running around its side of the object (away from the axis, then along ``+a``), offset
+   outwards by the finger's half thickness (``half_thickness_m`` of the robot file).
+4. Per finger: the desired shape is expressed in the finger's own frame (the robot file's
+   frame, base at the clamp), fitted with the finger's section lengths, the pressures come
+   from ``robot.inverse`` (gravity off by default) and the predicted shape from the rod model;
+   errors are measured against the desired shape.
+
+The finger is placed by the rigid motion that maps its clamp tangent to the contour tangent at
+the base and its bending direction (away from the chambers) to the contour's inward normal.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .._validation import SoftshapeError, as_finite_float
+from .contour import Contour
+
+__all__ = ["FingerPlan", "GraspPlan", "GraspError", "plan_grasp"]
+
+
+class GraspError(SoftshapeError):
+    """The grasp cannot be planned (geometry, not reachability: that is ``success=False``)."""
+
+
+@dataclass(frozen=True, eq=False)
+class FingerPlan:
+    """One finger of a grasp plan (object frame: the contour's plane is ``z = 0``, metres).
+
+    Attributes
+    ----------
+    side : int
+        ``+1`` or ``-1``: the side of the approach axis.
+    base_position_m : ndarray, shape (3,)
+    base_tangent : ndarray, shape (3,)
+    rotation : ndarray, shape (3, 3)
+        Rotation from the robot file's frame to the object frame (about the robot's base).
+    pressures_pa : ndarray, shape (n_chambers,)
+    desired_m, predicted_m : ndarray, shape (N, 3)
+        Desired shape and the rod model's predicted shape, ``N`` points uniform in arc length.
+    control_points_m : ndarray, shape (n_sections, 6, 3)
+        PH control points of the fitted desired shape (object frame).
+    errors_m : ndarray, shape (N,)
+        Distance between prediction and desired shape along the length.
+    sme_m, max_error_m : float
+    success : bool
+    message : str
+    inverse : InverseResult
+        The inverse solve, in the robot's own frame.
+    """
+
+    side: int
+    base_position_m: np.ndarray
+    base_tangent: np.ndarray
+    rotation: np.ndarray
+    pressures_pa: np.ndarray
+    desired_m: np.ndarray
+    predicted_m: np.ndarray
+    control_points_m: np.ndarray
+    errors_m: np.ndarray
+    sme_m: float
+    max_error_m: float
+    success: bool
+    message: str
+    inverse: Any = field(repr=False)
+
+
+@dataclass(frozen=True, eq=False)
+class GraspPlan:
+    """A two-finger grasp plan: the object, the robot, the two fingers."""
+
+    object_name: str
+    robot_name: str
+    contour: Contour = field(repr=False)
+    approach: np.ndarray
+    width_m: float
+    fingers: tuple[FingerPlan, FingerPlan]
+    gravity: bool
+
+    @property
+    def success(self) -> bool:
+        """Both fingers reach their desired shapes."""
+        return all(f.success for f in self.fingers)
+
+    @property
+    def sme_m(self) -> float:
+        """Mean of the two fingers' shape mean errors [m]."""
+        return float(np.mean([f.sme_m for f in self.fingers]))
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (SI units)."""
+        return {
+            "object": self.object_name,
+            "robot": self.robot_name,
+            "approach": self.approach[:2].tolist(),
+            "width_m": self.width_m,
+            "gravity": self.gravity,
+            "success": self.success,
+            "fingers": [
+                {
+                    "side": f.side,
+                    "base_position_m": f.base_position_m.tolist(),
+                    "base_tangent": f.base_tangent.tolist(),
+                    "pressures_pa": f.pressures_pa.tolist(),
+                    "desired_m": f.desired_m.tolist(),
+                    "predicted_m": f.predicted_m.tolist(),
+                    "control_points_m": f.control_points_m.tolist(),
+                    "sme_m": f.sme_m,
+                    "max_error_m": f.max_error_m,
+                    "success": f.success,
+                    "message": f.message,
+                }
+                for f in self.fingers
+            ],
+        }
+
+
+def _as_contour(obj: object) -> Contour:
+    from .contour import contour_from_points
+    from .objects import builtin_object
+
+    if isinstance(obj, Contour):
+        return obj
+    if isinstance(obj, str):
+        return builtin_object(obj)
+    return contour_from_points(obj, units="m")
+
+
+def _frame(t: np.ndarray, b: np.ndarray) -> np.ndarray:
+    t = t / np.linalg.norm(t)
+    b = b - (b @ t) * t
+    b = b / np.linalg.norm(b)
+    return np.column_stack([t, b, np.cross(t, b)])
+
+
+def _bending_direction(robot: Any) -> np.ndarray:
+    """World direction (robot file frame) towards which a planar finger bends at its base."""
+    c = robot.chambers[0]
+    # bends away from the chamber: -(cos beta d1 + sin beta d2)
+    r0 = np.asarray(robot.base_rotation)
+    return -(math.cos(c.angle_rad) * r0[:, 0] + math.sin(c.angle_rad) * r0[:, 1])
+
+
+def plan_grasp(
+    contour_or_object: object,
+    robot: Any,
+    *,
+    approach: object = None,
+    width_m: float | None = None,
+    gravity: bool = False,
+    method: str = "ph-eb",
+    n_points: int = 200,
+) -> GraspPlan:
+    """Plan a two-finger enclosure grasp of an object with a planar soft finger robot.
+
+    Parameters
+    ----------
+    contour_or_object : Contour, str or array_like (N, 2)
+        The object: a contour, a built-in name (``"ball"``, ``"mango"``) or points [m].
+    robot : Robot or str
+        A planar finger (``fea-1``, ``fea-2`` or a robot file), used for both fingers.
+    approach : array_like (2,) or float, optional
+        Approach direction in the contour's plane (a vector, or an angle in degrees from +x).
+        Default: the principal axis, oriented towards the contour's farther end.
+    width_m : float, optional
+        Gripper width: distance between the two finger bases across the approach axis [m].
+        Default 60 % of the object's width across the axis.
+    gravity : bool
+        Include the fingers' weight (their robot file's gravity, in the finger's own frame).
+    method : {"ph-eb", "optimal"}
+        Inverse method for each finger.
+    n_points : int
+        Points of the desired and predicted shapes in the plan.
+
+    Returns
+    -------
+    GraspPlan
+        ``success=False`` fingers carry the best bounded answer and a message (e.g. an object
+        too small for the fingers to wrap: curvature beyond reach).
+
+    Raises
+    ------
+    GraspError
+        The grasp geometry is impossible: a width wider than the object, fingers longer than
+        half the contour, a non-planar robot.
+    """
+    from ..mechanics.loads import Loads
+    from ..robots import load_robot
+
+    contour = _as_contour(contour_or_object)
+    robot = load_robot(robot)
+    if not robot.is_planar:
+        raise GraspError(
+            f"robot {robot.name!r} is not a planar finger: grasp planning needs fingers that "
+            "bend in the grasp plane (e.g. fea-1, fea-2)"
+        )
+    pts2 = np.asarray(contour.points_m)
+    centroid = np.asarray(contour.centroid_m)
+    if approach is None:
+        a = np.asarray(contour.principal_axis, dtype=float)
+        proj = (pts2 - centroid) @ a
+        if abs(proj.max()) < abs(proj.min()):
+            a = -a
+    elif np.isscalar(approach):
+        ang = math.radians(as_finite_float(approach, "approach", unit="deg"))
+        a = np.array([math.cos(ang), math.sin(ang)])
+    else:
+        a = np.asarray(approach, dtype=float).reshape(-1)
+        if a.shape != (2,) or not np.all(np.isfinite(a)) or np.linalg.norm(a) == 0:
+            raise GraspError(f"approach = {approach!r}: expected a non-zero 2-vector or degrees")
+        a = a / np.linalg.norm(a)
+    b = np.array([-a[1], a[0]])
+    lateral = (pts2 - centroid) @ b
+    object_width = float(lateral.max() - lateral.min())
+    if width_m is None:
+        w = 0.6 * object_width
+    else:
+        w = as_finite_float(width_m, "width_m", unit="m", positive=True)
+    half = w / 2.0
+    for side, extreme in ((1, lateral.max()), (-1, -lateral.min())):
+        if half >= extreme:
+            raise GraspError(
+                f"gripper width {w * 1e3:.1f} mm: the finger base on side {side:+d} would lie "
+                f"{half * 1e3:.1f} mm from the axis, beyond the object's extent there "
+                f"({extreme * 1e3:.1f} mm; object width across the approach "
+                f"{object_width * 1e3:.1f} mm)"
+            )
+    L = robot.length_m
+    if L > 0.5 * contour.length_m:
+        raise GraspError(
+            f"finger length {L * 1e3:.1f} mm exceeds half the contour length "
+            f"({contour.length_m * 500:.1f} mm of {contour.name!r}): the two fingers would "
+            "overlap; use a larger object or shorter fingers"
+        )
+    fingers = []
+    for side in (1, -1):
+        fingers.append(
+            _plan_finger(
+                contour, robot, a=a, b=b, centroid=centroid, offset=side * half, side=side,
+                gravity=gravity, method=method, n_points=n_points, loads_cls=Loads,
+            )
+        )
+    return GraspPlan(
+        object_name=contour.name,
+        robot_name=robot.name,
+        contour=contour,
+        approach=np.array([a[0], a[1], 0.0]),
+        width_m=w,
+        fingers=(fingers[0], fingers[1]),
+        gravity=gravity,
+    )
+
+
+def _base_on_contour(
+    contour: Contour, *, a: np.ndarray, b: np.ndarray, centroid: np.ndarray, offset: float
+) -> float:
+    """Arc length of the palm-side contour point at lateral offset ``offset``."""
+    s = np.asarray(contour.s_m)
+    p = np.asarray(contour.points_m)
+    lat = (p - centroid) @ b - offset
+    lon = (p - centroid) @ a
+    nxt = np.roll(np.arange(p.shape[0]), -1)
+    seg = np.asarray(contour.segment_lengths_m)
+    best = None
+    for i in np.nonzero(np.sign(lat) != np.sign(lat[nxt]))[0]:
+        f = lat[i] / (lat[i] - lat[nxt[i]])
+        x = lon[i] + f * (lon[nxt[i]] - lon[i])
+        if best is None or x < best[0]:
+            best = (x, s[i] + f * seg[i])
+    if best is None:  # pragma: no cover - excluded by the width check
+        raise GraspError(f"no contour point at lateral offset {offset * 1e3:.1f} mm")
+    return float(best[1] % contour.length_m)
+
+
+def _plan_finger(
+    contour: Contour,
+    robot: Any,
+    *,
+    a: np.ndarray,
+    b: np.ndarray,
+    centroid: np.ndarray,
+    offset: float,
+    side: int,
+    gravity: bool,
+    method: str,
+    n_points: int,
+    loads_cls: Any,
+) -> FingerPlan:
+    L = robot.length_m
+    s0 = _base_on_contour(contour, a=a, b=b, centroid=centroid, offset=offset)
+    t = np.asarray(contour.tangent_at(s0))
+    # run around this finger's side: away from the axis first
+    direction = 1 if float(t @ b) * side > 0 else -1
+    arc = contour.arc(s0, L, direction=direction, n=max(400, n_points))
+    ht = float(robot.half_thickness_m)
+    if ht > 0:
+        sarc = s0 + direction * np.linspace(0.0, L, arc.shape[0])
+        arc = arc + ht * np.asarray(contour.normal_at(sarc))
+    desired = np.column_stack([arc, np.zeros(arc.shape[0])])
+    base = desired[0]
+    tan3 = np.array([*(direction * t), 0.0])
+    inward = np.array([*(-np.asarray(contour.normal_at(s0))), 0.0])
+    # rigid motion robot frame -> object frame: tangent to tangent, bending to inward normal
+    f_obj = _frame(tan3, inward)
+    f_rob = _frame(np.asarray(robot.base_tangent), _bending_direction(robot))
+    rot = f_obj @ f_rob.T
+    p_rob0 = np.asarray(robot.base_position_m)
+
+    def to_robot(x: np.ndarray) -> np.ndarray:
+        return (x - base) @ rot + p_rob0  # rot^T (x - base)
+
+    def to_object(x: np.ndarray) -> np.ndarray:
+        return (np.asarray(x) - p_rob0) @ rot.T + base
+
+    target = to_robot(desired)
+    loads = None if gravity else loads_cls(gravity=(0.0, 0.0, 0.0))
+    res = robot.inverse(target, loads=loads, method=method, tol_m=0.01 * L)
+    s = np.linspace(0.0, L, n_points)
+    predicted = to_object(res.shape.at(s))
+    want = to_object(res.shape.at(s) * 0 + _resample(target, s))
+    err = np.linalg.norm(predicted - want, axis=1)
+    cps = to_object(res.target_fit.control_points.reshape(-1, 3)).reshape(-1, 6, 3)
+    msg = res.message
+    if not res.success and res.status == 1:
+        msg = (
+            f"the contour's curvature is beyond the finger's reach ({res.message}); the "
+            "object may be too small for this finger"
+        )
+    return FingerPlan(
+        side=side,
+        base_position_m=base,
+        base_tangent=tan3,
+        rotation=rot,
+        pressures_pa=res.pressures_pa,
+        desired_m=want,
+        predicted_m=predicted,
+        control_points_m=cps,
+        errors_m=err,
+        sme_m=float(res.sme_m),
+        max_error_m=float(res.max_error_m),
+        success=bool(res.success),
+        message=msg,
+        inverse=res,
+    )
+
+
+def _resample(points: np.ndarray, s: np.ndarray) -> np.ndarray:
+    c = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    c = c * (s[-1] / c[-1])
+    return np.column_stack([np.interp(s, c, points[:, j]) for j in range(3)])
