@@ -58,8 +58,17 @@ def run(args: argparse.Namespace) -> int:
         con.print(
             table(
                 "Inverse: target shape (rod model under its loads) -> pressures -> predicted shape",
-                ["robot", "loads", "method", "P [kPa]", "SME [mm]", "SME [% L]", "tip [mm]",
-                 "time [ms]", ""],
+                [
+                    "robot",
+                    "loads",
+                    "method",
+                    "P [kPa]",
+                    "SME [mm]",
+                    "SME [% L]",
+                    "tip [mm]",
+                    "time [ms]",
+                    "",
+                ],
                 rows,
             )
         )

@@ -10,7 +10,7 @@ from .. import __version__
 from .._validation import SoftshapeError
 
 # command name -> module in softshape.cli (each defines ``register(subparsers)``)
-_COMMANDS = ("demo", "robots", "forward", "inverse", "grasp")
+_COMMANDS = ("demo", "robots", "forward", "inverse", "grasp", "calibrate", "sweep")
 
 
 def build_parser() -> argparse.ArgumentParser:

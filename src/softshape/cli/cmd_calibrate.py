@@ -1,0 +1,61 @@
+"""``softshape calibrate``: fit a robot's parameters to measured shapes."""
+
+from __future__ import annotations
+
+import argparse
+
+from ._output import console, fmt, table
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("calibrate", help="identify robot parameters from measured shapes")
+    p.add_argument("--robot", required=True, help="built-in robot or robot file (.toml)")
+    p.add_argument("--data", required=True, help="folder of experiments (docs/calibration.md)")
+    p.add_argument("--params", default="E,psi", help="parameters to fit: E, psi, I, mu")
+    p.add_argument("--holdout", type=float, default=0.2, help="held-out fraction (default 0.2)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--noise-mm", type=float, default=None, help="marker noise sigma per axis")
+    p.add_argument("--out", required=True, help="calibrated robot file to write (.toml)")
+    p.add_argument("--plot", default=None, help="figure: shapes before/after, residuals (PNG)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..calibration import calibrate_from_folder, write_calibrated_robot
+
+    res = calibrate_from_folder(
+        args.robot,
+        args.data,
+        params=args.params,
+        holdout=args.holdout,
+        seed=args.seed,
+        noise_m=None if args.noise_mm is None else args.noise_mm * 1e-3,
+    )
+    con = console()
+    rows = [
+        [
+            r["name"],
+            r["unit"],
+            fmt(r["initial"]),
+            fmt(r["value"]),
+            fmt(r["std_error"]),
+            "yes" if r["identifiable"] else "NO",
+        ]
+        for r in res.table()
+    ]
+    con.print(
+        table(
+            "Calibration",
+            ["parameter", "unit", "initial", "fitted", "std error", "identifiable"],
+            rows,
+        )
+    )
+    con.print(res.message)
+    path = write_calibrated_robot(res, args.out)
+    con.print(f"wrote {path}")
+    if args.plot:
+        from ..calibration import plot_calibration
+
+        plot_calibration(res, args.plot)
+        con.print(f"wrote {args.plot}")
+    return 0 if res.success else 1
