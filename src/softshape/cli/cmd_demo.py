@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
                 rows,
             )
         )
-        grasp_rows, fig = _grasp_demo(out)
+        grasp_rows = _grasp_demo(out)
         con.print(
             table(
                 "Grasp of the mango (paper's Fig. 8): desired shape from the contour",
@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _inverse_demo(robots, out):  # noqa: ANN001, ANN202
+def _inverse_demo(robots, out):
     from ..models.inverse import target_points
 
     rows = []
@@ -121,7 +121,7 @@ def _inverse_demo(robots, out):  # noqa: ANN001, ANN202
     return rows
 
 
-def _grasp_demo(out):  # noqa: ANN001, ANN202
+def _grasp_demo(out):
     from ..planning.grasp import plan_grasp
 
     rows = []
@@ -140,7 +140,6 @@ def _grasp_demo(out):  # noqa: ANN001, ANN202
                     "ok" if f.success else "not within 1 % L",
                 ]
             )
-    fig = None
     if out is not None:
         from ..plotting.shapes import _plt, plot_grasp
 
@@ -151,4 +150,4 @@ def _grasp_demo(out):  # noqa: ANN001, ANN202
         fig.tight_layout()
         fig.savefig(out / "grasp-mango.png", dpi=130)
         plt.close(fig)
-    return rows, fig
+    return rows

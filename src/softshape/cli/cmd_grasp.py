@@ -30,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def load_contour(args: argparse.Namespace):  # noqa: ANN201
+def load_contour(args: argparse.Namespace):
     """The object's contour from exactly one of --object, --image, --depth, --contour."""
     from ..planning import (
         builtin_object,
@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     return 0 if plan.success else 1
 
 
-def print_plan(plan) -> None:  # noqa: ANN001
+def print_plan(plan) -> None:
     con = console()
     rows = []
     for f in plan.fingers:

@@ -31,7 +31,7 @@ import numpy as np
 from .._validation import SoftshapeError, as_finite_float
 from .contour import Contour
 
-__all__ = ["FingerPlan", "GraspPlan", "GraspError", "plan_grasp"]
+__all__ = ["FingerPlan", "GraspError", "GraspPlan", "plan_grasp"]
 
 
 class GraspError(SoftshapeError):

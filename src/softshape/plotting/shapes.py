@@ -170,7 +170,7 @@ def plot_grasp(plan: Any, *, out: str | Path | None = None, ax: Any = None) -> A
     ax.fill(c[:, 0], c[:, 1], color="0.9", zorder=0)
     ax.plot(c[:, 0], c[:, 1], color="0.3", lw=1.0, label=f"object contour ({plan.object_name})")
     for i, f in enumerate(plan.fingers):
-        lab = (lambda s: s) if i == 0 else (lambda s: None)  # noqa: E731
+        lab = (lambda s: s) if i == 0 else (lambda s: None)
         d = f.desired_m * 1e3
         p = f.predicted_m * 1e3
         cp = f.control_points_m.reshape(-1, 3) * 1e3
