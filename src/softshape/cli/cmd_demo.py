@@ -99,6 +99,7 @@ def _inverse_demo(robots, out):
         P = np.array(DEMO_TARGETS.get(r.name, [0.5 * b for b in r.pressure_bounds_pa[:, 1] / 1e3]))
         target = r.forward(P * 1e3, loads=loads).points(400)
         for method in ("ph-eb", "optimal"):
+            r.inverse(target, loads=loads, method=method)  # first call compiles (numba)
             res = r.inverse(target, loads=loads, method=method)
             rows.append(
                 [
