@@ -60,9 +60,19 @@ def _is_unloaded(robot: Robot, loads: Loads) -> bool:
     return not (grav or pl or np.any(loads.tip_force != 0) or np.any(loads.tip_moment != 0))
 
 
-def _material_from_rmf(F: np.ndarray) -> np.ndarray:
-    """Columns ``(tangent, d1, d2)`` of the curves package -> ``[d1 d2 d3]`` (conventions)."""
-    return F[..., [1, 2, 0]]
+def _transport(frame: np.ndarray, tangents: np.ndarray) -> np.ndarray:
+    """Frames along a section: ``frame`` turned by the smallest rotation from its ``d3`` to
+    each tangent (n, 3), shape (n, 3, 3). Exact along a circular arc (the PH-EB section), where
+    the untwisted material frame turns about the binormal.
+    """
+    t0 = frame[:, 2]
+    v = np.cross(t0, tangents)
+    c = tangents @ t0
+    vx = np.zeros((tangents.shape[0], 3, 3))
+    vx[:, 0, 1], vx[:, 0, 2], vx[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    vx[:, 1, 0], vx[:, 2, 0], vx[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    rot = np.eye(3) + vx + (vx @ vx) / (1.0 + np.maximum(c, -1.0 + 1e-12))[:, None, None]
+    return rot @ frame
 
 
 def curve_shape(
@@ -79,28 +89,27 @@ def curve_shape(
     nfev: int = 0,
     solution: Any = None,
 ) -> Shape:
-    """A :class:`Shape` whose stations lie on a PH spline (frames: rotation-minimising).
+    """A :class:`Shape` whose stations lie on a PH spline.
 
-    The frames start from ``base_rotation`` (its ``d1`` seeds the rotation-minimising frame);
-    the material curvature ``u = R^T (r' x r'') / |r'|^3`` is stored, so that the Shape's
-    quintic Hermite interpolation reproduces the curve closely between stations. ``points``
+    The frames start from ``base_rotation`` and are carried along each section by the
+    smallest rotation between tangents (exact for circular-arc sections, the PH-EB
+    assumption); the material curvature ``u = R^T (r' x r'') / |r'|^3`` is stored, so that the
+    Shape's quintic Hermite interpolation reproduces the curve closely between stations. ``points``
     and ``at`` of the returned shape are evaluated on the curve itself.
     """
-    n_sec = curve.n_sections
     t_loc = np.linspace(0.0, 1.0, _STATIONS_PER_SECTION)
     s_all, p_all, r_all, u_all = [], [], [], []
-    d1 = np.asarray(base_rotation)[:, 0]
+    frame = np.asarray(base_rotation, dtype=float)
     breaks = curve.breaks_m
     for k, q in enumerate(curve.sections):
-        F = q.frames(t_loc, normal0=d1)
-        d1 = F[-1, :, 1]
-        R = _material_from_rmf(F)
+        tan = np.asarray(q.tangent(t_loc))
+        R = _transport(frame, tan)
+        frame = R[-1]
         kb = q.curvature(t_loc)
         s_all.append(breaks[k] + np.asarray(q.arc_length(t_loc)))
         p_all.append(q.evaluate(t_loc))
         r_all.append(R)
         u_all.append(np.einsum("nji,nj->ni", R, kb))
-    del n_sec
     s = np.concatenate(s_all)
     shp = PHShape(
         s_m=s,
