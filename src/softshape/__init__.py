@@ -27,6 +27,7 @@ _LAZY = {
     "PHSpline": "softshape.curves",
     "fit_ph": "softshape.curves",
     "FitResult": "softshape.curves",
+    "CurveWarning": "softshape.curves",
     "Loads": "softshape.mechanics.loads",
     "PointLoad": "softshape.mechanics.loads",
     "Shape": "softshape.models.shape",

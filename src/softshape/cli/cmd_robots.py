@@ -18,30 +18,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def key_figures(robot) -> list[dict]:
-    """Per-section figures at full pressure: curvature and bend angle of the unloaded arc.
-
-    With every chamber of a section at its maximum pressure along one bending direction, the
-    unloaded section is a circular arc of curvature ``Psi P / ((E + P) I)`` (robots.md).
-    """
-    out = []
-    for k, s in enumerate(robot.sections):
-        idx = robot.chambers_of_section(k)
-        if not idx:
-            out.append({"kappa_max_1_m": 0.0, "bend_max_deg": 0.0})
-            continue
-        # strongest single chamber of the section (one-sided bending)
-        best = 0.0
-        for i in idx:
-            c = robot.chambers[i]
-            p = c.max_pressure_pa
-            e = s.youngs_modulus_pa + (p if s.pressure_stiffening else 0.0)
-            d = c.moment_direction
-            # bending stiffness about the moment axis
-            ei = e * (d[0] ** 2 * s.second_moment_m4[0] + d[1] ** 2 * s.second_moment_m4[1])
-            best = max(best, c.psi_m3 * p / ei)
-        out.append({"kappa_max_1_m": best, "bend_max_deg": math.degrees(best * s.length_m)})
-    return out
+def key_figures(robot) -> list[dict]:  # noqa: ANN001
+    """Per-section reach: curvature and bend angle of the unloaded arc at full pressure."""
+    return [
+        {"kappa_max_1_m": float(k), "bend_max_deg": math.degrees(float(k) * s.length_m)}
+        for k, s in zip(robot.max_curvatures_1_m, robot.sections, strict=True)
+    ]
 
 
 def run(args: argparse.Namespace) -> int:

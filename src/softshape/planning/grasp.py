@@ -165,6 +165,7 @@ def plan_grasp(
     gravity: bool = False,
     method: str = "ph-eb",
     n_points: int = 200,
+    smooth_m: float | None = None,
 ) -> GraspPlan:
     """Plan a two-finger enclosure grasp of an object with a planar soft finger robot.
 
@@ -186,6 +187,11 @@ def plan_grasp(
         Inverse method for each finger.
     n_points : int
         Points of the desired and predicted shapes in the plan.
+    smooth_m : float, optional
+        Gaussian smoothing along the contour [m] used for the clamp tangent, the inward normal
+        and the curvature check (the pixel staircase of an image contour would otherwise tilt
+        the clamp tangent by degrees); the desired shape itself follows the contour as given.
+        Default: six times the median vertex spacing; ``0`` for none.
 
     Returns
     -------
@@ -203,6 +209,10 @@ def plan_grasp(
     from ..robots import load_robot
 
     contour = _as_contour(contour_or_object)
+    if smooth_m is None:
+        smooth_m = 6.0 * float(np.median(contour.segment_lengths_m))
+    smooth_m = as_finite_float(smooth_m, "smooth_m", unit="m", nonnegative=True)
+    smoothed = contour.smooth(smooth_m) if smooth_m > 0 else contour
     robot = load_robot(robot)
     if not robot.is_planar:
         raise GraspError(
@@ -251,8 +261,18 @@ def plan_grasp(
     for side in (1, -1):
         fingers.append(
             _plan_finger(
-                contour, robot, a=a, b=b, centroid=centroid, offset=side * half, side=side,
-                gravity=gravity, method=method, n_points=n_points, loads_cls=Loads,
+                contour,
+                smoothed,
+                robot,
+                a=a,
+                b=b,
+                centroid=centroid,
+                offset=side * half,
+                side=side,
+                gravity=gravity,
+                method=method,
+                n_points=n_points,
+                loads_cls=Loads,
             )
         )
     return GraspPlan(
@@ -289,6 +309,7 @@ def _base_on_contour(
 
 def _plan_finger(
     contour: Contour,
+    smoothed: Contour,
     robot: Any,
     *,
     a: np.ndarray,
@@ -303,18 +324,20 @@ def _plan_finger(
 ) -> FingerPlan:
     L = robot.length_m
     s0 = _base_on_contour(contour, a=a, b=b, centroid=centroid, offset=offset)
-    t = np.asarray(contour.tangent_at(s0))
+    # the same place on the smoothed contour (smoothing shrinks it slightly)
+    s0_sm = float(np.asarray(smoothed.closest_s(np.asarray(contour.point_at(s0))[None]))[0])
+    t = np.asarray(smoothed.tangent_at(s0_sm))
     # run around this finger's side: away from the axis first
     direction = 1 if float(t @ b) * side > 0 else -1
     arc = contour.arc(s0, L, direction=direction, n=max(400, n_points))
     ht = float(robot.half_thickness_m)
     if ht > 0:
-        sarc = s0 + direction * np.linspace(0.0, L, arc.shape[0])
-        arc = arc + ht * np.asarray(contour.normal_at(sarc))
+        sarc = s0_sm + direction * np.linspace(0.0, L, arc.shape[0])
+        arc = arc + ht * np.asarray(smoothed.normal_at(sarc))
     desired = np.column_stack([arc, np.zeros(arc.shape[0])])
     base = desired[0]
     tan3 = np.array([*(direction * t), 0.0])
-    inward = np.array([*(-np.asarray(contour.normal_at(s0))), 0.0])
+    inward = np.array([*(-np.asarray(smoothed.normal_at(s0_sm))), 0.0])
     # rigid motion robot frame -> object frame: tangent to tangent, bending to inward normal
     f_obj = _frame(tan3, inward)
     f_rob = _frame(np.asarray(robot.base_tangent), _bending_direction(robot))
@@ -336,7 +359,24 @@ def _plan_finger(
     err = np.linalg.norm(predicted - want, axis=1)
     cps = to_object(res.target_fit.control_points.reshape(-1, 3)).reshape(-1, 6, 3)
     msg = res.message
-    if not res.success and res.status == 1:
+    success = bool(res.success)
+    # the contour's own curvature along the finger, against each section's reach
+    kap = _arc_curvature(smoothed, s0_sm, direction, L)
+    br = robot.section_breaks_m
+    reach = robot.max_curvatures_1_m
+    sl = np.linspace(0.0, L, kap.size)
+    k_sec = np.clip(np.searchsorted(br, sl, side="right") - 1, 0, robot.n_sections - 1)
+    over = kap > reach[k_sec] * (1 + 1e-3)
+    if over.any():
+        i = int(np.argmax(kap - reach[k_sec]))
+        success = False
+        msg = (
+            f"the contour's curvature is beyond the finger's reach: {kap[i]:.1f} 1/m "
+            f"(radius {1e3 / kap[i]:.1f} mm) at {sl[i] * 1e3:.1f} mm along the finger, where "
+            f"section {k_sec[i] + 1} bends at most {reach[k_sec[i]]:.1f} 1/m; the object is too "
+            f"small (or too sharp) for this finger. Inverse: {res.message}"
+        )
+    elif not res.success and res.status == 1:
         msg = (
             f"the contour's curvature is beyond the finger's reach ({res.message}); the "
             "object may be too small for this finger"
@@ -353,10 +393,25 @@ def _plan_finger(
         errors_m=err,
         sme_m=float(res.sme_m),
         max_error_m=float(res.max_error_m),
-        success=bool(res.success),
+        success=success,
         message=msg,
         inverse=res,
     )
+
+
+def _arc_curvature(contour: Contour, s0: float, direction: int, length: float) -> np.ndarray:
+    """Curvature magnitude of the contour along the finger's arc (bending towards the object).
+
+    Convex parts (positive signed curvature of the counter-clockwise contour) are what the
+    finger must bend to follow; concave parts bend it the other way (reported as large).
+    """
+    kv = np.asarray(contour.curvature())
+    sv = np.asarray(contour.s_m)
+    L = contour.length_m
+    s = np.mod(s0 + direction * np.linspace(0.0, length, 200), L)
+    k = np.interp(s, np.concatenate([sv, [L]]), np.concatenate([kv, kv[:1]]))
+    # a one-sided finger cannot follow concave parts: count them as beyond reach
+    return np.where(k >= 0, k, np.inf)
 
 
 def _resample(points: np.ndarray, s: np.ndarray) -> np.ndarray:

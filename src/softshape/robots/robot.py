@@ -242,6 +242,24 @@ class Robot:
             return None
         return _ro(self.base_rotation @ self.chambers[0].moment_direction)
 
+    @property
+    def max_curvatures_1_m(self) -> np.ndarray:
+        """Largest unloaded curvature of each section [1/m], shape ``(n_sections,)``.
+
+        The curvature ``Psi P / ((E + P) I)`` of the section's strongest single chamber at its
+        maximum pressure (one-sided bending), the reach of the section without loads.
+        """
+        out = np.zeros(self.n_sections)
+        for k, sec in enumerate(self.sections):
+            for i in self.chambers_of_section(k):
+                c = self.chambers[i]
+                p = c.max_pressure_pa
+                e = sec.youngs_modulus_pa + (p if sec.pressure_stiffening else 0.0)
+                d = c.moment_direction
+                ei = e * (d[0] ** 2 * sec.second_moment_m4[0] + d[1] ** 2 * sec.second_moment_m4[1])
+                out[k] = max(out[k], c.psi_m3 * p / ei)
+        return _ro(out)
+
     def chambers_of_section(self, k: int) -> tuple[int, ...]:
         """Indices (0-based) of the chambers of section ``k`` (0-based)."""
         return tuple(i for i, c in enumerate(self.chambers) if c.section == k)
