@@ -18,7 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def key_figures(robot) -> list[dict]:  # noqa: ANN001
+def key_figures(robot) -> list[dict]:
     """Per-section reach: curvature and bend angle of the unloaded arc at full pressure."""
     return [
         {"kappa_max_1_m": float(k), "bend_max_deg": math.degrees(float(k) * s.length_m)}
