@@ -250,10 +250,10 @@ def _section_start_frames(robot: Robot, curve: PHSpline) -> np.ndarray:
     n = robot.n_sections
     out = np.empty((n, 3, 3))
     out[0] = robot.base_rotation
+    cp = np.asarray(curve.control_points)  # end tangents from the control polygon
     for k in range(1, n):
-        q = curve.sections[k - 1]
-        t0 = q.tangent(0.0)
-        t1 = q.tangent(1.0)
+        t0 = cp[k - 1, 1] - cp[k - 1, 0]
+        t1 = cp[k - 1, 5] - cp[k - 1, 4]
         rot = _rotation_between(t0 / np.linalg.norm(t0), t1 / np.linalg.norm(t1))
         out[k] = rot @ out[k - 1]
     return out
@@ -424,7 +424,9 @@ def inverse(
     L = robot.length_m
     tol = 0.01 * L if tol_m is None else as_finite_float(tol_m, "tol_m", unit="m", positive=True)
     ld = resolve_loads(robot, loads)
-    pts, spline, poly = target_points(robot, target, allow_short=allow_short)
+    pts, spline, poly = target_points(
+        robot, target, allow_short=allow_short, n=N_ERROR_POINTS if evaluate else 2
+    )
     nit = 0
     fit_rms = 0.0
     if spline is None:
@@ -472,7 +474,7 @@ def inverse(
             section_curvatures=kappa,
             load_moments_nm=m_load,
             section_residuals_nm=sec_res,
-            errors_m=np.full(pts.shape[0], nan),
+            errors_m=np.full(N_ERROR_POINTS, nan),
             fit_rms_m=fit_rms,
         )
     shape = forward(robot, P, loads=ld, model="rod", jacobian=method == "optimal")

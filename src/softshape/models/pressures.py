@@ -137,6 +137,8 @@ def solve_section_pressures(
         )
     scale = float(np.linalg.norm(b) + np.linalg.norm(a) * np.max(hi)) or 1.0
     tol = rtol * scale
+    if n == 1:
+        return _single_chamber(a[:, 0], b, float(lo[0]), float(hi[0]), tol)
 
     p = _min_norm_within_bounds(a, b, lo, hi, tol)
     if p is None:
@@ -154,6 +156,27 @@ def solve_section_pressures(
             f"moment residual of {res:.3g} N m"
         )
     return SectionPressureResult(p, res, saturated, bool(success), msg)
+
+
+def _single_chamber(
+    a: np.ndarray, b: np.ndarray, lo: float, hi: float, tol: float
+) -> SectionPressureResult:
+    """One chamber: the least-squares pressure ``a.b / a.a`` clipped to its bounds."""
+    aa = float(a @ a)
+    p = float(a @ b) / aa if aa > 0 else lo
+    p = min(max(p, lo), hi)
+    r = a * p - b
+    res = float(np.sqrt(r @ r))
+    span = max(hi - lo, 1.0)
+    sat = np.array([p <= lo + 1e-9 * span or p >= hi - 1e-9 * span])
+    success = res <= tol * 10
+    msg = (
+        "curvature reached within the pressure bounds"
+        if success
+        else "curvature not reachable within the pressure bounds: best bounded answer leaves "
+        f"a moment residual of {res:.3g} N m"
+    )
+    return SectionPressureResult(np.array([p]), res, sat, bool(success), msg)
 
 
 def _min_norm_within_bounds(
