@@ -90,3 +90,27 @@ def test_bench_sweep_throughput(benchmark, tmp_path, model, workers):
             "backend": r.backend,
         }
     )
+
+
+# ----------------------------------------------------------------------------------------------
+# the real models, batched (softshape sweep's evaluator): cbha, 512 random samples
+# ----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("models", [("rod",), ("ph-eb",)])
+@pytest.mark.parametrize("gravity", [False, True])
+def test_bench_batch_evaluator_cbha(benchmark, models, gravity):
+    pytest.importorskip("pyarrow")
+    import warnings
+
+    import softshape
+    from softshape.sweeps import random_spec
+    from softshape.sweeps.batch import BatchEvaluator
+    from softshape.sweeps.evaluate import evaluate_chunk
+
+    robot = softshape.load_robot("cbha")
+    spec = random_spec("cbha", 512, seed=1, models=models, n_points=21, chunk_size=512)
+    chunk = spec.chunk(0)
+    ev = BatchEvaluator(gravity=gravity)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", softshape.CurveWarning)
+        table = benchmark(evaluate_chunk, robot, chunk, models=models, n_points=21, evaluator=ev)
+    assert table.num_rows == 512

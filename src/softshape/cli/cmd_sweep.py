@@ -14,6 +14,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--payload-kg", default=None, help='tip payloads, e.g. "0,0.1,0.2"')
     p.add_argument("--models", default="rod", help='models, e.g. "rod,ph-eb"')
+    p.add_argument("--no-gravity", action="store_true", help="no self weight (payloads weigh)")
     p.add_argument("--points", type=int, default=21, help="shape points per sample")
     p.add_argument("--chunk-size", type=int, default=512)
     p.add_argument("--out", default="sweep.parquet")
@@ -32,6 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..sweeps import parse_cli_options, run_sweep
+    from ..sweeps.batch import BatchEvaluator
     from ..sweeps.run import SweepInterrupted
 
     spec = parse_cli_options(
@@ -52,11 +54,17 @@ def run(args: argparse.Namespace) -> int:
             scheduler=args.scheduler,
             overwrite=args.overwrite,
             progress=not args.no_progress,
+            evaluator=BatchEvaluator(gravity=not args.no_gravity),
         )
     except SweepInterrupted as exc:
         print(f"softshape sweep: interrupted: {exc.result.message}", file=sys.stderr)
         return 130
     print(res.message)
+    if res.n_samples_run:
+        print(
+            f"{res.n_samples_run} samples in {res.elapsed_s:.2f} s: {res.samples_per_s:.0f} "
+            f"samples/s ({res.backend})"
+        )
     return 0 if res.success else 1
 
 

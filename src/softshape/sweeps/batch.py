@@ -1,0 +1,182 @@
+"""A batched evaluator of the forward models for sweeps (the default of ``softshape sweep``).
+
+Same columns as :class:`~softshape.sweeps.evaluate.ForwardEvaluator`, computed a chunk at a
+time:
+
+- ``rod``: one :func:`~softshape.mechanics.solve_statics` per sample, warm-started from the
+  previous sample of the chunk (chunks have fixed contents, so the results do not depend on the
+  backend or the order in which chunks run).
+- ``ph-eb``: the section end poses of every sample at once, in closed form when the robot
+  carries no load (vectorised circular arcs) and from the rod solves otherwise, then one batched
+  PH construction (``PHSpline.g1_chain`` on ``(m, n + 1, 3)`` poses) and batched points.
+
+The per-sample ``<m>_solve_time_s`` of a batched model is the chunk's time divided by the
+number of samples. The two evaluators agree to the rod solver's tolerance (tested).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .evaluate import ModelColumns, shape_columns
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pyarrow as pa
+
+    from ..robots.robot import Robot
+    from .spec import SampleChunk
+
+__all__ = ["BatchEvaluator"]
+
+
+def _intrinsic_curvatures(robot: Robot, P: np.ndarray) -> np.ndarray:
+    """``u*`` of every section for pressures ``P`` (m, n_chambers) -> (m, n_sections, 3)."""
+    m = P.shape[0]
+    n = robot.n_sections
+    psum = np.zeros((m, n))
+    msum = np.zeros((m, n, 3))
+    for i, c in enumerate(robot.chambers):
+        psum[:, c.section] += P[:, i]
+        msum[:, c.section, :] += P[:, i, None] * (c.psi_m3 * c.moment_direction)[None, :]
+    u = np.empty((m, n, 3))
+    for k, s in enumerate(robot.sections):
+        e = s.youngs_modulus_pa + (psum[:, k] if s.pressure_stiffening else 0.0)
+        ix, iy = s.second_moment_m4
+        u[:, k, 0] = msum[:, k, 0] / (e * ix)
+        u[:, k, 1] = msum[:, k, 1] / (e * iy)
+        u[:, k, 2] = msum[:, k, 2] / (s.shear_modulus_pa * (ix + iy))
+    return u
+
+
+def _arc_poses(robot: Robot, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Section end positions (m, n + 1, 3) and frames (m, n + 1, 3, 3), unloaded robot."""
+    from ..models.arcs import _exp_and_integral
+
+    u = _intrinsic_curvatures(robot, P)
+    m, n = u.shape[:2]
+    lengths = robot.section_lengths_m
+    pos = np.empty((m, n + 1, 3))
+    rot = np.empty((m, n + 1, 3, 3))
+    pos[:, 0] = robot.base_position_m
+    rot[:, 0] = robot.base_rotation
+    for k in range(n):
+        r, d = _exp_and_integral(u[:, k], np.full(m, lengths[k]))
+        pos[:, k + 1] = pos[:, k] + np.einsum("mij,mj->mi", rot[:, k], d)
+        rot[:, k + 1] = rot[:, k] @ r
+    return pos, rot
+
+
+def _transported_tip_frames(robot: Robot, tangents: np.ndarray) -> np.ndarray:
+    """Tip frames of PH-EB shapes (m, 3, 3): the base frame carried section by section by the
+    smallest rotation between the section's end tangents (as ``robot.forward(model="ph-eb")``).
+    """
+    m = tangents.shape[0]
+    frame = np.broadcast_to(np.asarray(robot.base_rotation), (m, 3, 3)).copy()
+    t = tangents / np.linalg.norm(tangents, axis=-1, keepdims=True)
+    for k in range(t.shape[1] - 1):
+        a, b = t[:, k], t[:, k + 1]
+        v = np.cross(a, b)
+        c = np.einsum("mi,mi->m", a, b)
+        vx = np.zeros((m, 3, 3))
+        vx[:, 0, 1], vx[:, 0, 2], vx[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+        vx[:, 1, 0], vx[:, 2, 0], vx[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+        rot = np.eye(3) + vx + (vx @ vx) / (1.0 + np.maximum(c, -1.0 + 1e-12))[:, None, None]
+        frame = rot @ frame
+    return frame
+
+
+@dataclass(frozen=True, eq=False)
+class BatchEvaluator:
+    """Evaluate a chunk of samples with batched models (see the module docstring).
+
+    Parameters
+    ----------
+    gravity : bool
+        Whether the robot's self weight acts; a payload's weight always does.
+    """
+
+    gravity: bool = True
+
+    @property
+    def sweep_id(self) -> str:
+        """Identity of the evaluator, part of a sweep file's spec hash."""
+        return f"BatchEvaluator(gravity={self.gravity})"
+
+    def __call__(
+        self, robot: Robot, chunk: SampleChunk, *, models: Sequence[str], n_points: int
+    ) -> pa.Table:
+        from ..curves import PHSpline
+        from ..mechanics.rod import solve_statics
+        from ..models.forward import _is_unloaded, rod_spec
+
+        m = chunk.n_samples
+        P = np.asarray(chunk.pressures_pa, dtype=np.float64).reshape(m, robot.n_chambers)
+        payload = np.asarray(chunk.payload_kg, dtype=np.float64)
+        records = {model: ModelColumns.empty(m, n_points) for model in models}
+        spec = rod_spec(robot)
+        loads_of: dict[float, Any] = {}
+        for x in np.unique(payload):
+            loads_of[float(x)] = robot.loads(payload_kg=float(x), gravity=self.gravity).resolved(
+                np.asarray(robot.gravity_m_s2)
+            )
+        unloaded = np.array([_is_unloaded(robot, loads_of[float(x)]) for x in payload])
+        need_rod = "rod" in models or ("ph-eb" in models and not unloaded.all())
+        br = robot.section_breaks_m
+        n = robot.n_sections
+        end_pos = np.empty((m, n + 1, 3))
+        end_tan = np.empty((m, n + 1, 3))
+        rod_ok = np.ones(m, dtype=bool)
+        rod_msg = [""] * m
+        rod_dt = np.zeros(m)
+        if need_rod:
+            rec = records.get("rod")
+            prev = None
+            for i in range(m):
+                t0 = time.perf_counter()
+                sol = solve_statics(spec, P[i], loads_of[float(payload[i])], initial=prev)
+                dt = time.perf_counter() - t0
+                rod_dt[i] = dt
+                if sol.success:
+                    prev = sol
+                rod_ok[i] = sol.success
+                rod_msg[i] = "" if sol.success else sol.message
+                end_pos[i] = sol.at(br)
+                end_tan[i] = sol.tangents(br)
+                if rec is not None:
+                    rec.record(i, sol, n_points, dt)
+        if "ph-eb" in models:
+            rec = records["ph-eb"]
+            t0 = time.perf_counter()
+            free = np.flatnonzero(unloaded)
+            if free.size:
+                pos, rot = _arc_poses(robot, P[free])
+                end_pos[free] = pos
+                end_tan[free] = rot[:, :, :, 2]
+                rod_ok[free] = True
+                for i in free:
+                    rod_msg[i] = ""
+            planar = robot.is_planar
+            curve = PHSpline.g1_chain(
+                end_pos,
+                end_tan,
+                np.broadcast_to(robot.section_lengths_m, (m, n)),
+                angles="planar" if planar else "optimal",
+                normal=robot.bending_plane_normal if planar else None,
+            )
+            pts = curve.points(n_points)
+            cps = np.asarray(curve.control_points)
+            dt = (time.perf_counter() - t0) / m
+            rec.time_s[:] = dt + np.where(unloaded, 0.0, rod_dt)  # loaded: the rod solve too
+            rec.success[:] = rod_ok
+            rec.nit[:] = 0
+            rec.message[:] = rod_msg
+            rec.tip[:] = end_pos[:, -1]
+            rec.rot[:] = _transported_tip_frames(robot, end_tan)
+            rec.points[:] = pts
+            rec.cps[:] = [cps[i].reshape(-1, 3) for i in range(m)]
+        return shape_columns(records, models=models, n_points=n_points)
