@@ -10,7 +10,17 @@ from .. import __version__
 from .._validation import SoftshapeError
 
 # command name -> module in softshape.cli (each defines ``register(subparsers)``)
-_COMMANDS = ("demo", "robots", "forward", "inverse", "grasp", "calibrate", "sweep")
+_COMMANDS = (
+    "demo",
+    "robots",
+    "forward",
+    "inverse",
+    "grasp",
+    "calibrate",
+    "sweep",
+    "validate",
+    "bench",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -55,9 +55,12 @@ def resolve_loads(robot: Robot, loads: Loads | None) -> Loads:
 
 
 def _is_unloaded(robot: Robot, loads: Loads) -> bool:
-    grav = any(s.linear_density_kg_m > 0 for s in robot.sections) and np.any(loads.gravity != 0)
-    pl = any(np.any(p.force != 0) or np.any(p.moment != 0) for p in loads.point_loads)
-    return not (grav or pl or np.any(loads.tip_force != 0) or np.any(loads.tip_moment != 0))
+    """True when nothing loads the robot (no weight, no wrench): closed-form shapes apply."""
+    if loads.tip_force.any() or loads.tip_moment.any():
+        return False
+    if any(p.force.any() or p.moment.any() for p in loads.point_loads):
+        return False
+    return not (loads.gravity.any() and any(s.linear_density_kg_m > 0 for s in robot.sections))
 
 
 def _transport(frame: np.ndarray, tangents: np.ndarray) -> np.ndarray:

@@ -24,6 +24,7 @@ under the returned pressures and the loads, and whose errors are measured agains
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -206,10 +207,9 @@ def target_points(
         if curve.ndim != 0:
             raise SoftshapeError("target: expected a single PHSpline, not a batch")
         lengths = np.asarray(curve.lengths)
-        if lengths.shape == robot.section_lengths_m.shape and np.allclose(
-            lengths, robot.section_lengths_m, rtol=1e-9, atol=0
-        ):
-            return curve.points(n), curve, None
+        own = robot.section_lengths_m
+        if lengths.shape == own.shape and float(np.max(np.abs(lengths - own) / own)) <= 1e-9:
+            return (curve.points(n) if n > 2 else None), curve, None
         target = curve.points(max(n, 400))
     pts = as_array(target, "target", shape=(None, 3), unit="m")
     if pts.shape[0] < 2:
@@ -344,6 +344,32 @@ def _ph_eb_pressures(
         sec = robot.sections[k]
         idx = list(robot.chambers_of_section(k))
         ch = [robot.chambers[i] for i in idx]
+        if len(idx) == 1 and not coupled:
+            # one chamber (the fingers): P = a.b / a.a in closed form, clipped to the bounds
+            c = ch[0]
+            d0, d1 = math.sin(c.angle_rad), -math.cos(c.angle_rad)
+            ik0 = sec.second_moment_m4[0] * float(kappa[k, 0])
+            ik1 = sec.second_moment_m4[1] * float(kappa[k, 1])
+            st = 1.0 if sec.pressure_stiffening else 0.0
+            a0, a1 = c.psi_m3 * d0 - st * ik0, c.psi_m3 * d1 - st * ik1
+            e = sec.youngs_modulus_pa
+            b0 = e * ik0 - float(m_load[k, 0])
+            b1 = e * ik1 - float(m_load[k, 1])
+            aa = a0 * a0 + a1 * a1
+            lo, hi = float(bounds[idx[0], 0]), float(bounds[idx[0], 1])
+            p = (a0 * b0 + a1 * b1) / aa if aa > 0 else lo
+            p = min(max(p, lo), hi)
+            res = math.hypot(a0 * p - b0, a1 * p - b1)
+            tol = 1e-8 * (math.hypot(b0, b1) + math.sqrt(aa) * hi)
+            P[idx[0]] = p
+            residuals[k] = res
+            if res > tol:
+                ok = False
+                msgs.append(
+                    f"section {k + 1}: curvature not reachable within the pressure bounds: "
+                    f"best bounded answer leaves a moment residual of {res:.3g} N m"
+                )
+            continue
         a, b = section_system(
             kappa=kappa[k],
             moment_load=m_load[k],

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass, field
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -190,22 +191,22 @@ class Robot:
     def n_chambers(self) -> int:
         return len(self.chambers)
 
-    @property
+    @cached_property
     def section_lengths_m(self) -> np.ndarray:
         """Section lengths [m], shape ``(n_sections,)``."""
         return _ro([s.length_m for s in self.sections])
 
-    @property
+    @cached_property
     def section_breaks_m(self) -> np.ndarray:
         """Arc lengths of the section ends, ``(0, l1, l1 + l2, ..., L)`` [m]."""
         return _ro(np.concatenate([[0.0], np.cumsum(self.section_lengths_m)]))
 
-    @property
+    @cached_property
     def length_m(self) -> float:
         """Total length ``L`` [m]."""
         return float(np.sum(self.section_lengths_m))
 
-    @property
+    @cached_property
     def pressure_bounds_pa(self) -> np.ndarray:
         """Pressure bounds [Pa], shape ``(n_chambers, 2)``: columns min, max."""
         return _ro(
@@ -214,12 +215,12 @@ class Robot:
             ).reshape(-1, 2)
         )
 
-    @property
+    @cached_property
     def base_tangent(self) -> np.ndarray:
         """Clamp tangent ``d3`` in the world frame, shape ``(3,)``."""
         return _ro(self.base_rotation[:, 2])
 
-    @property
+    @cached_property
     def is_planar(self) -> bool:
         """True when every chamber bends about one material axis and gravity stays in the plane.
 
@@ -235,14 +236,14 @@ class Robot:
         normal = self.base_rotation @ a0
         return bool(abs(float(normal @ self.gravity_m_s2)) < 1e-9)
 
-    @property
+    @cached_property
     def bending_plane_normal(self) -> np.ndarray | None:
         """World-frame normal of the bending plane of a planar robot, else ``None``."""
         if not self.is_planar:
             return None
         return _ro(self.base_rotation @ self.chambers[0].moment_direction)
 
-    @property
+    @cached_property
     def max_curvatures_1_m(self) -> np.ndarray:
         """Largest unloaded curvature of each section [1/m], shape ``(n_sections,)``.
 

@@ -1,0 +1,38 @@
+"""softshape.validation: the paper's experiments reproduced, the validation report, benchmarks.
+
+- :func:`run_all` (:mod:`.experiments`): the six experiments of ``softshape validate``;
+- :func:`write_report` (:mod:`.report`): ``report.md``, ``results.json`` and the figures;
+- :func:`run_bench` (:mod:`.bench`): the speed table of ``softshape bench``.
+
+Importing this package is cheap: the submodules load on first use.
+"""
+
+from __future__ import annotations
+
+from importlib import import_module
+from typing import Any
+
+_LAZY = {
+    "run_all": "softshape.validation.experiments",
+    "write_report": "softshape.validation.report",
+    "accuracy_checks": "softshape.validation.report",
+    "run_bench": "softshape.validation.bench",
+    "machine_info": "softshape.validation.bench",
+    "write_interactive": "softshape.validation.interactive",
+}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'softshape.validation' has no attribute {name!r}") from None
+    value = getattr(import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
