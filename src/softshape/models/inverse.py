@@ -230,14 +230,22 @@ def shape_errors(shape: Shape, target_pts: np.ndarray) -> tuple[float, float, fl
 # ------------------------------------------------------------------------------------------
 def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The smallest rotation taking unit vector ``a`` to unit vector ``b`` (Rodrigues)."""
-    v = np.cross(a, b)
-    c = float(a @ b)
+    ax, ay, az = float(a[0]), float(a[1]), float(a[2])
+    bx, by, bz = float(b[0]), float(b[1]), float(b[2])
+    c = ax * bx + ay * by + az * bz
     if c < -1.0 + 1e-12:  # opposite: half turn about any axis perpendicular to a
         axis = np.cross(a, np.eye(3)[int(np.argmin(np.abs(a)))])
         axis /= np.linalg.norm(axis)
         return 2.0 * np.outer(axis, axis) - np.eye(3)
-    vx = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-    return np.eye(3) + vx + vx @ vx / (1.0 + c)
+    vx, vy, vz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    f = 1.0 / (1.0 + c)
+    return np.array(
+        [
+            [1.0 - f * (vy * vy + vz * vz), -vz + f * vx * vy, vy + f * vx * vz],
+            [vz + f * vx * vy, 1.0 - f * (vx * vx + vz * vz), -vx + f * vy * vz],
+            [-vy + f * vx * vz, vx + f * vy * vz, 1.0 - f * (vx * vx + vy * vy)],
+        ]
+    )
 
 
 def _section_start_frames(robot: Robot, curve: PHSpline) -> np.ndarray:
@@ -269,7 +277,7 @@ def _material_curvatures(robot: Robot, curve: PHSpline) -> tuple[np.ndarray, np.
     Returns the curvatures and the start frames.
     """
     frames = _section_start_frames(robot, curve)
-    W = np.array([np.asarray(q.mean_curvature()) for q in curve.sections])
+    W = np.array([q._integral_darboux(0.0, None, mean=True).reshape(3) for q in curve.sections])
     return np.einsum("kji,kj->ki", frames, W), frames
 
 
