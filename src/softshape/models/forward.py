@@ -33,6 +33,20 @@ MODELS = ("rod", "ph-eb")
 _STATIONS_PER_SECTION = 9
 
 
+def _bernstein_matrix(degree: int, t: np.ndarray) -> np.ndarray:
+    from math import comb
+
+    j = np.arange(degree + 1)
+    c = np.array([comb(degree, i) for i in j], dtype=float)
+    return c * t[:, None] ** j * (1.0 - t[:, None]) ** (degree - j)
+
+
+_T_STATIONS = np.linspace(0.0, 1.0, _STATIONS_PER_SECTION)
+_B5 = _bernstein_matrix(5, _T_STATIONS)  # positions and arc length (quintics)
+_B4 = _bernstein_matrix(4, _T_STATIONS)  # hodograph
+_B3 = _bernstein_matrix(3, _T_STATIONS)  # second derivative
+
+
 def rod_spec(robot: Robot) -> Any:
     """The robot's :class:`~softshape.mechanics.RodSpec`, built once per robot object."""
     cache = robot.__dict__.setdefault("_softshape_cache", {})
@@ -100,17 +114,22 @@ def curve_shape(
     Shape's quintic Hermite interpolation reproduces the curve closely between stations. ``points``
     and ``at`` of the returned shape are evaluated on the curve itself.
     """
-    t_loc = np.linspace(0.0, 1.0, _STATIONS_PER_SECTION)
     s_all, p_all, r_all, u_all = [], [], [], []
     frame = np.asarray(base_rotation, dtype=float)
     breaks = curve.breaks_m
+    cps = np.asarray(curve.control_points)
     for k, q in enumerate(curve.sections):
-        tan = np.asarray(q.tangent(t_loc))
+        cp = cps[k]
+        d1 = 5.0 * np.diff(cp, axis=0)
+        r1 = _B4 @ d1  # hodograph at the stations
+        r2 = _B3 @ (4.0 * np.diff(d1, axis=0))
+        sig = np.sqrt(np.einsum("ni,ni->n", r1, r1))
+        tan = r1 / sig[:, None]
         R = _transport(frame, tan)
         frame = R[-1]
-        kb = q.curvature(t_loc)
-        s_all.append(breaks[k] + np.asarray(q.arc_length(t_loc)))
-        p_all.append(q.evaluate(t_loc))
+        kb = np.cross(r1, r2) / (sig**3)[:, None]
+        s_all.append(breaks[k] + _B5 @ np.asarray(q._arc))
+        p_all.append(_B5 @ cp)
         r_all.append(R)
         u_all.append(np.einsum("nji,nj->ni", R, kb))
     s = np.concatenate(s_all)
