@@ -705,20 +705,22 @@ def _bezier(ctrl: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.einsum("nk,...kd->...nd", B, ctrl)
 
 
+#: Bernstein (degree 4) to power basis
+_BERNSTEIN4_TO_POWER = np.array(
+    [
+        [1, 0, 0, 0, 0],
+        [-4, 4, 0, 0, 0],
+        [6, -12, 6, 0, 0],
+        [-4, 12, -12, 4, 0],
+        [1, -4, 6, -4, 1],
+    ],
+    dtype=np.float64,
+)
+
+
 def _power_hodograph(cp: np.ndarray) -> np.ndarray:
     """Power-basis coefficients (5, 3) of r'(t) from control points (6, 3)."""
-    H = 5.0 * np.diff(cp, axis=0)  # Bernstein coefficients of degree 4
-    M = np.array(
-        [
-            [1, 0, 0, 0, 0],
-            [-4, 4, 0, 0, 0],
-            [6, -12, 6, 0, 0],
-            [-4, 12, -12, 4, 0],
-            [1, -4, 6, -4, 1],
-        ],
-        dtype=np.float64,
-    )
-    return M @ H
+    return _BERNSTEIN4_TO_POWER @ (5.0 * (cp[1:] - cp[:-1]))
 
 
 def _warn_flags(flags: np.ndarray, info: np.ndarray, what: str = "curve") -> None:

@@ -195,7 +195,6 @@ def target_points(
     from ..curves import PHSpline
 
     L = robot.length_m
-    s = np.linspace(0.0, L, n)
     curve = None
     if isinstance(target, Shape):
         curve = target.curve if isinstance(target.curve, PHSpline) else None
@@ -215,7 +214,7 @@ def target_points(
     if pts.shape[0] < 2:
         raise SoftshapeError(f"target has {pts.shape[0]} point(s): expected at least 2")
     poly = _prepare_points(robot, pts, allow_short=allow_short)
-    return _resample_polyline(poly, s), None, poly
+    return _resample_polyline(poly, np.linspace(0.0, L, n)), None, poly
 
 
 def shape_errors(shape: Shape, target_pts: np.ndarray) -> tuple[float, float, float, np.ndarray]:
@@ -262,7 +261,7 @@ def _section_start_frames(robot: Robot, curve: PHSpline) -> np.ndarray:
     for k in range(1, n):
         t0 = cp[k - 1, 1] - cp[k - 1, 0]
         t1 = cp[k - 1, 5] - cp[k - 1, 4]
-        rot = _rotation_between(t0 / np.linalg.norm(t0), t1 / np.linalg.norm(t1))
+        rot = _rotation_between(t0 / math.sqrt(t0 @ t0), t1 / math.sqrt(t1 @ t1))
         out[k] = rot @ out[k - 1]
     return out
 

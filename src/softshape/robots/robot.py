@@ -261,9 +261,16 @@ class Robot:
                 out[k] = max(out[k], c.psi_m3 * p / ei)
         return _ro(out)
 
+    @cached_property
+    def _section_chambers(self) -> tuple[tuple[int, ...], ...]:
+        return tuple(
+            tuple(i for i, c in enumerate(self.chambers) if c.section == k)
+            for k in range(self.n_sections)
+        )
+
     def chambers_of_section(self, k: int) -> tuple[int, ...]:
         """Indices (0-based) of the chambers of section ``k`` (0-based)."""
-        return tuple(i for i, c in enumerate(self.chambers) if c.section == k)
+        return self._section_chambers[k]
 
     def scenario(self, name: str) -> Scenario:
         """The named load case; raises listing the known names."""
