@@ -20,6 +20,7 @@ _COMMANDS = (
     "sweep",
     "validate",
     "bench",
+    "run",
 )
 
 

@@ -16,7 +16,30 @@ from .drivers import (
     RecordingDriver,
 )
 
+# heavier parts load on first access (they import the models and the rod solver)
+_LAZY = {
+    "Controller": "softshape.control.controller",
+    "RunSummary": "softshape.control.controller",
+    "SimulatedRobot": "softshape.control.simulated",
+    "ShapeSensor": "softshape.control.sensors",
+    "SimulatedShapeSensor": "softshape.control.sensors",
+    "MotiveCsvSensor": "softshape.control.sensors",
+    "Trajectory": "softshape.control.trajectory",
+    "SerialDriver": "softshape.control.serial_driver",
+    "FakeDevice": "softshape.control.fake_device",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        from importlib import import_module
+
+        return getattr(import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'softshape.control' has no attribute {name!r}")
+
+
 __all__ = [
+    *_LAZY,
     "Ack",
     "DriverClosedError",
     "DriverError",

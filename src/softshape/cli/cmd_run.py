@@ -1,0 +1,354 @@
+"""``softshape run``: the real-time shape controller on a simulated or real robot."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import sys
+from typing import Any
+
+import numpy as np
+
+from .._validation import SoftshapeError
+from ._common import add_load_options, add_robot_option, loads_from_args
+from ._output import console, dump_json, fmt, table
+
+#: exit status of a run stopped by a signal (128 + signal number, the shell's convention)
+_SIGNAL_EXIT = {"signal SIGINT": 130, "signal SIGTERM": 143}
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "run",
+        help="run the shape controller (simulated robot by default) along a trajectory",
+        description=(
+            "Drive a robot along a trajectory of target shapes: feed-forward from the inverse "
+            "model, integral correction from a shape sensor, bound and slew limits, watchdog. "
+            "Without --targets, a built-in demonstration trajectory through reachable shapes."
+        ),
+    )
+    add_robot_option(p)
+    p.add_argument(
+        "--targets",
+        default=None,
+        help="trajectory CSV (time_s + point or control-point columns in mm or m, see "
+        "docs/control.md); default: the built-in demonstration",
+    )
+    p.add_argument(
+        "--driver",
+        default="sim",
+        help="sim (simulated robot, default), fake (simulated microcontroller on a "
+        "pseudo-terminal, needs pyserial) or serial:PORT (e.g. serial:/dev/ttyACM0)",
+    )
+    p.add_argument("--rate", type=float, default=500.0, help="control rate [Hz] (default 500)")
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="control time [s] (default: the trajectory's; 10 s for a single target)",
+    )
+    p.add_argument("--log", default=None, help="write the per-cycle log (CSV) to this file")
+    p.add_argument(
+        "--sensor",
+        default=None,
+        help="none, sim (simulated motion capture at 120 Hz, the default with --driver sim) or "
+        "motive:FILE.csv (replay of an OptiTrack Motive export)",
+    )
+    p.add_argument(
+        "--markers", default=None, help="Motive markers of the robot, base to tip, comma-separated"
+    )
+    p.add_argument(
+        "--marker-s-mm",
+        default=None,
+        help="arc lengths of the markers [mm], comma-separated (default: uniform base to tip)",
+    )
+    p.add_argument(
+        "--mismatch",
+        type=float,
+        default=0.0,
+        help="stiffness mismatch of the simulated plant: its Young's moduli are (1 + m) times "
+        "the model's (e.g. 0.2)",
+    )
+    p.add_argument(
+        "--psi-mismatch",
+        type=float,
+        default=0.0,
+        help="mismatch of the simulated chambers' Psi: (1 + m) times the model's",
+    )
+    p.add_argument("--method", choices=["ph-eb", "ph-eb-paper", "optimal"], default="ph-eb")
+    p.add_argument("--ki", type=float, default=10.0, help="integral gain [1/s] (default 10)")
+    p.add_argument(
+        "--slew-kpa-s", type=float, default=500.0, help="slew limit [kPa/s] (default 500)"
+    )
+    p.add_argument(
+        "--watchdog-ms", type=float, default=100.0, help="watchdog deadline [ms] (default 100)"
+    )
+    p.add_argument(
+        "--end",
+        choices=["ramp", "vent", "hold"],
+        default="ramp",
+        help="at the end: ramp down and vent (default), vent at once, or hold the pressures",
+    )
+    p.add_argument(
+        "--sim-clock",
+        action="store_true",
+        help="simulated time (--driver sim): as fast as possible and deterministic",
+    )
+    p.add_argument(
+        "--rt-priority",
+        type=int,
+        default=None,
+        help="run the loop with the SCHED_FIFO real-time policy at this priority (1-99; Linux, "
+        "root or CAP_SYS_NICE)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the simulated errors and noise")
+    add_load_options(p)
+    p.add_argument("--quiet", action="store_true", help="no live status line")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON (SI units)")
+    p.set_defaults(func=run)
+
+
+def _floats(text: str, name: str, scale: float = 1.0) -> np.ndarray:
+    try:
+        vals = [float(v) * scale for v in text.replace(";", ",").split(",") if v.strip()]
+    except ValueError:
+        raise SoftshapeError(f"{name} = {text!r}: expected comma-separated numbers") from None
+    if not vals:
+        raise SoftshapeError(f"{name} = {text!r}: expected at least one number")
+    return np.asarray(vals)
+
+
+def _make_driver(args: argparse.Namespace, robot: Any, loads: Any, stack: contextlib.ExitStack):
+    from ..control.simulated import SimulatedRobot
+
+    spec = args.driver
+    if spec == "sim":
+        sim = SimulatedRobot(
+            robot,
+            loads=loads,
+            stiffness_scale=1.0 + args.mismatch,
+            psi_scale=1.0 + args.psi_mismatch,
+            clock="sim" if args.sim_clock else "real",
+            seed=args.seed,
+        )
+        stack.callback(sim.close)
+        return sim
+    if args.mismatch or args.psi_mismatch:
+        raise SoftshapeError("--mismatch and --psi-mismatch apply to --driver sim only")
+    if args.sim_clock:
+        raise SoftshapeError("--sim-clock needs --driver sim (hardware runs in real time)")
+    try:
+        from ..control.serial_driver import SerialDriver
+    except ImportError as exc:  # pragma: no cover - the module itself has no hard deps
+        raise SoftshapeError(str(exc)) from None
+    bounds = robot.pressure_bounds_pa[:, 1]
+    try:
+        if spec == "fake":
+            from ..control.fake_device import FakeDevice
+
+            dev = FakeDevice(robot.n_chambers, max_pressure_pa=bounds, seed=args.seed)
+            stack.enter_context(dev)
+            drv = SerialDriver(dev.port, n_channels=robot.n_chambers, max_pressure_pa=bounds)
+        elif spec.startswith("serial:") and len(spec) > len("serial:"):
+            drv = SerialDriver(
+                spec[len("serial:") :], n_channels=robot.n_chambers, max_pressure_pa=bounds
+            )
+        else:
+            raise SoftshapeError(
+                f"--driver = {spec!r}: expected sim, fake or serial:PORT (e.g. serial:/dev/ttyACM0)"
+            )
+    except ImportError as exc:
+        raise SoftshapeError(str(exc)) from None
+    stack.callback(drv.close)
+    return drv
+
+
+def _make_sensor(args: argparse.Namespace, robot: Any, driver: Any):
+    from ..control.sensors import MotiveCsvSensor, SimulatedShapeSensor
+    from ..control.simulated import SimulatedRobot
+
+    spec = args.sensor
+    if spec is None:
+        spec = "sim" if isinstance(driver, SimulatedRobot) else "none"
+    if spec == "none":
+        return None
+    if spec == "sim":
+        if not isinstance(driver, SimulatedRobot):
+            raise SoftshapeError(
+                "--sensor sim needs --driver sim (it observes the simulated plant)"
+            )
+        return SimulatedShapeSensor(driver, seed=args.seed + 1)
+    if spec.startswith("motive:") and len(spec) > len("motive:"):
+        markers = None if args.markers is None else [m.strip() for m in args.markers.split(",")]
+        s = None if args.marker_s_mm is None else _floats(args.marker_s_mm, "--marker-s-mm", 1e-3)
+        return MotiveCsvSensor(spec[len("motive:") :], robot, markers=markers, arc_lengths_m=s)
+    raise SoftshapeError(f"--sensor = {spec!r}: expected none, sim or motive:FILE.csv")
+
+
+class _Status:
+    """The live status line (rich, on stderr, only on a terminal)."""
+
+    def __init__(self, enabled: bool, robot: Any) -> None:
+        self.live = None
+        self.L = robot.length_m
+        if not enabled:
+            return
+        from rich.console import Console
+
+        con = Console(stderr=True, highlight=False)
+        if not con.is_terminal:
+            return
+        from rich.live import Live
+
+        self.live = Live(console=con, auto_refresh=False, transient=True)
+        self.live.start()
+
+    def __call__(self, st: Any) -> None:
+        if self.live is None:
+            return
+        from rich.text import Text
+
+        sme = (
+            f"SME {st.sme_m * 1e3:.3f} mm ({100 * st.sme_m / self.L:.2f} % L)"
+            if math.isfinite(st.sme_m)
+            else "SME -"
+        )
+        line = (
+            f"{st.phase} {st.time_s:6.1f} s  {st.rate_hz:5.0f} Hz  worst "
+            f"{st.worst_latency_s * 1e3:.3f} ms  missed {st.missed_deadlines}  {sme}"
+        )
+        if st.saturations:
+            line += f"  sat {st.saturations}"
+        self.live.update(Text(line), refresh=True)
+
+    def close(self) -> None:
+        if self.live is not None:
+            self.live.stop()
+            self.live = None
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..control.controller import Controller
+    from ..control.trajectory import Trajectory, demo_trajectory
+    from ..robots import load_robot
+
+    robot = load_robot(args.robot)
+    loads = loads_from_args(robot, args)
+    if not args.rate > 0:
+        raise SoftshapeError(f"--rate = {args.rate}: expected a positive rate [Hz]")
+    if args.duration is not None and not args.duration >= 0:
+        raise SoftshapeError(f"--duration = {args.duration}: expected a time >= 0 s")
+    for name in ("mismatch", "psi_mismatch"):
+        if not getattr(args, name) > -1.0:
+            flag = "--" + name.replace("_", "-")
+            raise SoftshapeError(f"{flag} = {getattr(args, name)}: expected a value > -1")
+    if args.targets:
+        traj = Trajectory.read_csv(args.targets)
+    else:
+        traj = demo_trajectory(robot, loads=loads)
+    duration = args.duration
+    if duration is None and traj.end_s <= 0:
+        duration = 10.0
+    with contextlib.ExitStack() as stack:
+        driver = _make_driver(args, robot, loads, stack)
+        sensor = _make_sensor(args, robot, driver)
+        ctl = Controller(
+            robot,
+            driver,
+            rate_hz=args.rate,
+            method=args.method,
+            loads=loads,
+            sensor=sensor,
+            slew_pa_s=args.slew_kpa_s * 1e3,
+            ki=args.ki,
+            watchdog_s=args.watchdog_ms * 1e-3,
+        )
+        plan = ctl.plan(traj)
+        status = _Status(not args.quiet, robot)
+        try:
+            summary = ctl.run(
+                plan,
+                duration_s=duration,
+                log=args.log,
+                end=args.end,
+                on_status=status,
+                realtime_priority=args.rt_priority,
+            )
+        finally:
+            status.close()
+    code = 0 if summary.success else _SIGNAL_EXIT.get(summary.stop_reason, 1)
+    if args.json:
+        out = {"robot": robot.name, "driver": args.driver, **summary.to_dict()}
+        out["plan"] = {
+            "nodes": plan.n_nodes,
+            "invalid_nodes": plan.n_invalid,
+            "setup_time_s": plan.setup_time_s,
+            "inverse_time_mean_s": float(np.mean(plan.inverse_times_s)),
+        }
+        print(dump_json(out))
+        return code
+    _print_summary(robot, summary, plan, args)
+    return code
+
+
+def _print_summary(robot: Any, s: Any, plan: Any, args: argparse.Namespace) -> None:
+    con = console()
+    L = robot.length_m
+
+    def ms(x: float) -> str:
+        return fmt(x * 1e3) if math.isfinite(x) else "-"
+
+    def mm(x: float) -> str:
+        return f"{fmt(x * 1e3)} mm ({fmt(100 * x / L, 3)} % L)" if math.isfinite(x) else "-"
+
+    rows = [
+        ["achieved rate", f"{fmt(s.rate_hz)} Hz (asked {fmt(args.rate)} Hz)"],
+        [
+            "cycle latency p50 / p99 / max",
+            f"{ms(s.latency_p50_s)} / {ms(s.latency_p99_s)} / {ms(s.latency_max_s)} ms",
+        ],
+        ["missed deadlines", str(s.missed_deadlines)],
+        [
+            "cycles (control / ramp-down)",
+            f"{s.n_cycles} ({s.n_control_cycles} / {s.rampdown_cycles})",
+        ],
+        [f"final SME ({s.sme_source})", mm(s.sme_m)],
+    ]
+    if s.sme_history_m.size:
+        h = s.sme_history_m[np.isfinite(s.sme_history_m)]
+        if h.size:
+            rows.append(
+                ["SME over time: mean / max", f"{mm(float(np.mean(h)))} / {mm(float(np.max(h)))}"]
+            )
+    if s.sme_source == "plant" and math.isfinite(s.sme_sensor_m):
+        rows.append(["final marker error (sensor)", mm(s.sme_sensor_m)])
+    rows += [
+        ["saturated / slew-limited cycles", f"{s.saturations} / {s.slew_limited}"],
+        ["held cycles (invalid targets)", str(s.held_cycles)],
+        ["sensor measurements", str(s.measurements)],
+        ["vented", "yes" if s.vented else "no"],
+        ["stop", s.stop_reason],
+    ]
+    if s.log_path:
+        rows.append(["log", s.log_path])
+    con.print(table(f"softshape run: {robot.name}, {args.driver}", ["", "value"], rows))
+    for m in s.messages:
+        con.print(f"note: {m}")
+    del plan
+
+
+def main(argv: list[str] | None = None) -> int:  # pragma: no cover - convenience
+    parser = argparse.ArgumentParser(prog="softshape-run")
+    sub = parser.add_subparsers(dest="command")
+    register(sub)
+    args = parser.parse_args(["run", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return int(args.func(args) or 0)
+    except SoftshapeError as exc:
+        print(f"softshape run: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,159 @@
+"""``softshape run``: options, JSON summary, trajectory files, drivers and sensors, errors.
+
+The command is registered in ``softshape.cli.main._COMMANDS`` by the project; these tests add
+it there for the duration of a test, so they work before and after.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import softshape.cli.main as cli_main
+from softshape import load_robot
+from softshape.control.controller import read_log
+from softshape.control.trajectory import Trajectory
+from softshape.mechanics.loads import Loads
+
+MOTIVE = Path(__file__).resolve().parents[1] / "data" / "motive"
+KEYS = (
+    "rate_hz",
+    "latency_p50_s",
+    "latency_p99_s",
+    "latency_max_s",
+    "missed_deadlines",
+    "sme_m",
+    "saturations",
+    "vented",
+)
+
+
+@pytest.fixture(autouse=True)
+def _run_registered(monkeypatch):
+    if "run" not in cli_main._COMMANDS:
+        monkeypatch.setattr(cli_main, "_COMMANDS", (*cli_main._COMMANDS, "run"))
+
+
+def run_json(capsys, *argv: str) -> tuple[int, dict]:
+    code = cli_main.main(["run", *argv, "--json", "--quiet"])
+    out = capsys.readouterr().out
+    return code, json.loads(out)
+
+
+def test_demo_closed_loop_json(capsys, tmp_path):
+    log = tmp_path / "run.csv"
+    code, d = run_json(
+        capsys,
+        "--robot",
+        "fea-2",
+        "--sim-clock",
+        "--mismatch",
+        "0.2",
+        "--no-gravity",
+        "--duration",
+        "3",
+        "--log",
+        str(log),
+    )
+    assert code == 0
+    for k in KEYS:
+        assert k in d
+    assert d["rate_hz"] == pytest.approx(500.0)
+    assert d["vented"] is True and d["missed_deadlines"] == 0
+    assert d["sme_source"] == "plant" and d["measurements"] > 300
+    assert d["sme_m"] is not None and d["sme_m"] < 0.005 * 0.12
+    lg = read_log(log)
+    assert len(lg["cycle"]) == d["n_cycles"]  # one row per cycle (the last one vented)
+    assert "vent" in lg["flags"][-1]
+    assert "cmd_P1_pa" in lg and "meas_P2_pa" in lg
+
+
+def test_open_loop_misses_with_a_mismatch(capsys):
+    code, d = run_json(
+        capsys,
+        "--robot",
+        "fea-2",
+        "--sim-clock",
+        "--mismatch",
+        "0.2",
+        "--no-gravity",
+        "--sensor",
+        "none",
+        "--duration",
+        "1.9",  # the first pose (reached at 1 s, held to 2 s)
+    )
+    assert code == 0 and d["sme_m"] > 0.005 * 0.12 and d["measurements"] == 0
+
+
+def test_targets_file_and_table_output(capsys, tmp_path):
+    robot = load_robot("cbha")
+    no = Loads(gravity=(0.0, 0.0, 0.0))
+    keys = [
+        robot.forward(np.asarray(P, float), loads=no).points(400)
+        for P in ([0] * 6, [40e3, 0, 0, 0, 40e3, 0])
+    ]
+    path = Trajectory.from_points([0.0, 0.5], keys).write_csv(tmp_path / "traj.csv")
+    code = cli_main.main(
+        ["run", "--robot", "cbha", "--targets", str(path), "--sim-clock", "--no-gravity"]
+    )
+    out = capsys.readouterr().out
+    assert code == 0
+    for text in ("achieved rate", "latency p50 / p99 / max", "missed deadlines", "final SME"):
+        assert text in out
+    assert "10 s for a single target" not in out
+
+
+def test_motive_sensor_replay(capsys):
+    code, d = run_json(
+        capsys,
+        "--robot",
+        "fea-2",
+        "--sim-clock",
+        "--no-gravity",
+        "--duration",
+        "0.5",
+        "--sensor",
+        f"motive:{MOTIVE / 'finger_mm_v123.csv'}",
+        "--markers",
+        "M1,M2,M3,M4",
+        "--marker-s-mm",
+        "0,30,60,90",
+    )
+    assert code == 0 and d["measurements"] == 12  # the 12 frames of the take, once
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("serial") is None or not hasattr(os, "openpty"),
+    reason="pyserial and pseudo-terminals needed",
+)
+def test_fake_device_driver(capsys):
+    code, d = run_json(capsys, "--robot", "fea-2", "--driver", "fake", "--duration", "0.3")
+    assert code == 0 and d["vented"] and d["n_cycles"] >= 100
+    assert d["sme_source"] == "none" and d["sme_m"] is None
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["--driver", "usb"], "--driver = 'usb'"),
+        (["--driver", "fake", "--sensor", "sim"], "--sensor sim needs --driver sim"),
+        (["--sensor", "camera"], "--sensor = 'camera'"),
+        (["--targets", "no-such-file.csv"], "no such trajectory file"),
+        (["--rate", "0"], "--rate"),
+        (["--mismatch", "-2"], "--mismatch"),
+        (["--driver", "fake", "--mismatch", "0.2"], "apply to --driver sim only"),
+        (["--driver", "fake", "--sim-clock"], "--sim-clock needs --driver sim"),
+        (["--marker-s-mm", "a,b", "--sensor", "motive:x.csv"], "no such file|--marker-s-mm"),
+    ],
+)
+def test_errors_exit_2_with_a_message(capsys, argv, match):
+    code = cli_main.main(["run", "--robot", "fea-2", "--quiet", *argv])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert re.search(match, err), err

@@ -1,0 +1,426 @@
+"""Safety of the control loop: bounds and slew limits whatever the target, watchdog, driver
+failures, exceptions, signals, crash-proof log, residual pressure ramp-down.
+
+Runs use the simulated clock where time does not matter; the tests about the watchdog, the
+serial link and signals run in real time with generous margins (hundreds of ms).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from softshape import load_robot
+from softshape.control.controller import Controller, read_log
+from softshape.control.drivers import DriverTimeout, NullDriver, RecordingDriver
+from softshape.control.sensors import SimulatedShapeSensor
+from softshape.control.simulated import SimClock, SimulatedRobot
+from softshape.control.trajectory import Trajectory
+from softshape.mechanics.loads import Loads
+
+NO_LOAD = Loads(gravity=(0.0, 0.0, 0.0))
+SRC = Path(__file__).resolve().parents[2] / "src"
+
+
+@pytest.fixture(scope="module")
+def fea2():
+    return load_robot("fea-2")
+
+
+@pytest.fixture(scope="module")
+def cbha():
+    return load_robot("cbha")
+
+
+@pytest.fixture(autouse=True)
+def _no_leaked_threads():
+    yield
+    alive = [
+        t.name
+        for t in threading.enumerate()
+        if t.name in ("softshape-watchdog", "softshape-fake-device")
+    ]
+    assert not alive, f"threads left running: {alive}"
+
+
+def check_limits(commands: np.ndarray, hi: np.ndarray, step: np.ndarray, start: np.ndarray):
+    """Every command within [0, hi]; consecutive commands (vents excepted) within the slew."""
+    ok = np.all(np.isfinite(commands), axis=1)
+    cmds = commands[ok]
+    assert np.all(cmds >= 0.0) and np.all(cmds <= hi)
+    prev = np.clip(start, 0.0, hi)
+    for row, good in zip(commands, ok, strict=True):
+        if not good:  # a vent: the chambers drop to 0, nothing is commanded after it
+            prev = np.zeros_like(prev)
+            continue
+        assert np.all(np.abs(row - prev) <= step * (1 + 1e-12) + 1e-9), (row, prev, step)
+        prev = row
+
+
+# ------------------------------------------------------------------------------ limits
+
+
+def _bad_targets(robot, rng):
+    L = robot.length_m
+    s = np.linspace(0, L, 60)
+    good = robot.forward(
+        rng.uniform(0.1, 0.6) * robot.pressure_bounds_pa[:, 1], loads=NO_LOAD
+    ).points(300)
+    nan = good.copy()
+    nan[rng.integers(0, 300)] = np.nan
+    inf = good.copy()
+    inf[-1, 0] = np.inf
+    curl = np.c_[np.sin(200 * s) / 200, -(1 - np.cos(200 * s)) / 200, 0 * s]  # 200 /m
+    if robot.base_tangent[2] > 0.5:  # cbha: along +z
+        curl = curl[:, [1, 2, 0]]
+    walk = np.cumsum(rng.normal(0, L / 20, (60, 3)), axis=0)
+    walk -= walk[0]
+    return {
+        "good": good,
+        "nan": nan,
+        "inf": inf,
+        "huge": good * 1e4,
+        "far": good + 10.0,
+        "curl": curl,
+        "walk": walk,
+        "backwards": -good,
+        "short": good[:5],
+        "point": np.zeros((2, 3)),
+    }
+
+
+@pytest.mark.parametrize("name", ["fea-2", "cbha"])
+def test_bounds_and_slew_hold_for_absurd_targets(name):
+    robot = load_robot(name)
+    rng = np.random.default_rng(42)
+    targets = _bad_targets(robot, rng)
+    keys = list(targets)
+    for trial in range(4):
+        order = rng.permutation(keys)[:5]
+        traj = Trajectory.from_points(np.arange(5) * 0.3, [targets[k] for k in order])
+        residual = rng.uniform(0, 1, robot.n_chambers) * robot.pressure_bounds_pa[:, 1]
+        sim = SimulatedRobot(
+            robot, loads=NO_LOAD, clock="sim", record=True, residual_pa=residual, seed=trial
+        )
+        slew = rng.uniform(50e3, 2e6)
+        ctl = Controller(
+            robot,
+            sim,
+            loads=NO_LOAD,
+            sensor=SimulatedShapeSensor(sim, seed=trial) if trial % 2 else None,
+            slew_pa_s=slew,
+            ki=50.0,
+            ff_substeps=1,
+        )
+        s = ctl.run(traj, duration_s=1.6)
+        assert s.stop_reason == "completed" and s.vented
+        check_limits(sim.commands_pa, ctl.hi, np.full(robot.n_chambers, slew / 500), residual)
+        bad = {"nan", "inf", "huge", "far", "curl", "walk", "backwards", "short", "point"}
+        if bad & set(order):
+            assert s.held_cycles > 0 or ctl.last_plan.n_invalid > 0
+
+
+@settings(
+    max_examples=20, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    data=st.lists(
+        st.lists(
+            st.one_of(
+                st.floats(min_value=-1e6, max_value=1e6),
+                st.sampled_from([np.nan, np.inf, -np.inf, 0.0, 60.0, 120.0]),
+            ),
+            min_size=9,
+            max_size=9,
+        ),
+        min_size=1,
+        max_size=3,
+    ),
+    slew=st.floats(min_value=1e3, max_value=1e7),
+    ki=st.floats(min_value=0.0, max_value=1e3),
+)
+def test_bounds_and_slew_hold_for_arbitrary_numbers(fea2, data, slew, ki):
+    # targets of three arbitrary points (scaled to the robot) after the base
+    frames = []
+    for row in data:
+        pts = np.vstack([fea2.base_position_m, np.asarray(row).reshape(3, 3) * 1e-3])
+        frames.append(pts)
+    traj = Trajectory.from_points(np.arange(len(frames)) * 0.05, frames)
+    sim = SimulatedRobot(fea2, loads=NO_LOAD, clock="sim", record=True, residual_pa=[30e3, 0])
+    ctl = Controller(
+        fea2, sim, loads=NO_LOAD, sensor=SimulatedShapeSensor(sim), slew_pa_s=slew, ki=ki
+    )
+    ctl.run(traj, duration_s=0.2)
+    check_limits(sim.commands_pa, ctl.hi, np.full(2, slew / 500), np.array([30e3, 0.0]))
+
+
+def test_residual_pressure_is_ramped_down_first(fea2, tmp_path):
+    sim = SimulatedRobot(
+        fea2,
+        loads=NO_LOAD,
+        clock="sim",
+        record=True,
+        residual_pa=[40e3, 10e3],
+        time_constant_s=0.0,
+        accuracy=0.0,
+    )
+    target = fea2.forward(np.array([20e3, 20e3]), loads=NO_LOAD).points(400)
+    ctl = Controller(fea2, sim, loads=NO_LOAD, slew_pa_s=100e3)  # 200 Pa per cycle
+    s = ctl.run(target, duration_s=0.5, log=tmp_path / "r.csv", end="hold")
+    step = 100e3 / 500
+    n = int(np.ceil(40e3 / step))
+    assert s.rampdown_cycles == n
+    c = sim.commands_pa
+    np.testing.assert_allclose(c[:n, 0], np.maximum(40e3 - step * np.arange(1, n + 1), 0.0))
+    np.testing.assert_allclose(c[:n, 1], np.maximum(10e3 - step * np.arange(1, n + 1), 0.0))
+    assert np.all(c[n - 1] == 0.0)  # down to zero before control starts
+    lg = read_log(tmp_path / "r.csv")
+    assert np.all(lg["phase"][:n] == "rampdown") and lg["phase"][n] == "control"
+    assert np.isnan(lg["traj_s"][:n]).all() and lg["traj_s"][n] == 0.0
+    assert any("residual pressure" in m for m in s.messages)
+    check_limits(c, ctl.hi, np.full(2, step), np.array([40e3, 10e3]))
+
+
+# ------------------------------------------------------------------------------ watchdog
+
+
+def test_watchdog_vents_a_stalled_loop(fea2):
+    drv = RecordingDriver(2, max_pressure_pa=55e3)
+    ctl = Controller(fea2, drv, loads=NO_LOAD, rate_hz=200.0, watchdog_s=0.1)
+    target = fea2.forward(np.array([20e3, 20e3]), loads=NO_LOAD).points(300)
+    stall: dict[str, float] = {}
+
+    def on_cycle(k: int) -> None:
+        if k == 30:
+            stall["t0"] = time.perf_counter()
+            time.sleep(0.8)  # the loop hangs (e.g. a blocking call)
+            stall["t1"] = time.perf_counter()
+
+    s = ctl.run(target, duration_s=5.0, on_cycle=on_cycle)
+    assert s.stop_reason.startswith("watchdog: control loop stalled")
+    assert "deadline 100 ms" in s.stop_reason and s.vented and not s.success
+    kinds = [e[0] for e in drv.events]
+    i_vent = kinds.index("vent")
+    t_vent = drv.events[i_vent][1]
+    assert stall["t0"] + 0.1 <= t_vent < stall["t1"]  # vented during the stall
+    assert "set" not in kinds[i_vent:]  # and nothing commanded afterwards
+
+
+class _StopsAcknowledging(NullDriver):
+    def __init__(self, after: int) -> None:
+        super().__init__(2, max_pressure_pa=55e3)
+        self.after = after
+        self.n_set = 0
+
+    def set_pressures(self, pressures_pa):  # type: ignore[override]
+        self.n_set += 1
+        if self.n_set > self.after:
+            raise DriverTimeout("no ack", seq=self.n_set, timeout_s=0.005, elapsed_s=0.005)
+        return super().set_pressures(pressures_pa)
+
+
+def test_driver_that_stops_acknowledging_is_vented_after_the_deadline(fea2):
+    drv = _StopsAcknowledging(after=50)
+    ctl = Controller(fea2, drv, loads=NO_LOAD, watchdog_s=0.05, clock=SimClock())
+    target = fea2.forward(np.array([20e3, 20e3]), loads=NO_LOAD).points(300)
+    s = ctl.run(target, duration_s=2.0)
+    assert s.stop_reason.startswith("driver: no acknowledgement for")
+    assert s.vented and drv.n_vents >= 1
+    # tolerated for the deadline (50 ms at 500 Hz: 25 cycles), then vented
+    assert 25 <= s.driver_timeouts <= 27
+
+
+needs_serial = pytest.mark.skipif(
+    importlib.util.find_spec("serial") is None or not hasattr(os, "openpty"),
+    reason="pyserial (extra 'hardware') and pseudo-terminals needed",
+)
+
+
+@needs_serial
+def test_silent_device_over_serial_is_vented(fea2):
+    from softshape.control.fake_device import FakeDevice
+    from softshape.control.serial_driver import SerialDriver
+
+    with FakeDevice(2, max_pressure_pa=55e3, mode="silent", after=40) as dev:
+        with SerialDriver(dev.port, timeout_s=0.004, handshake_timeout_s=5.0) as drv:
+            ctl = Controller(fea2, drv, loads=NO_LOAD, rate_hz=200.0, watchdog_s=0.06)
+            target = fea2.forward(np.array([20e3, 20e3]), loads=NO_LOAD).points(300)
+            s = ctl.run(target, duration_s=5.0)
+            assert s.stop_reason.startswith("driver: no acknowledgement")
+            assert s.vented and s.driver_timeouts >= 2
+            lines = dev.received_lines
+            last_set = max(i for i, ln in enumerate(lines) if ln.startswith(b"SET"))
+            assert any(ln.startswith(b"VENT") for ln in lines[last_set:])
+
+
+@needs_serial
+def test_device_fault_stops_at_once(fea2):
+    from softshape.control.fake_device import FakeDevice
+    from softshape.control.serial_driver import SerialDriver
+
+    with FakeDevice(2, max_pressure_pa=55e3, mode="fault", after=20) as dev:
+        with SerialDriver(dev.port, timeout_s=0.5, handshake_timeout_s=5.0) as drv:
+            ctl = Controller(fea2, drv, loads=NO_LOAD, rate_hz=200.0)
+            target = fea2.forward(np.array([20e3, 20e3]), loads=NO_LOAD).points(300)
+            s = ctl.run(target, duration_s=5.0)
+            assert (
+                s.stop_reason.startswith("driver: DriverFault") and "OVERPRESSURE" in s.stop_reason
+            )
+            assert s.vented and s.n_cycles == 21
+            assert dev.fault is not None and np.all(dev.setpoints_pa == 0)
+
+
+@needs_serial
+def test_residual_pressure_of_a_serial_device_is_ramped_down(fea2):
+    from softshape.control.fake_device import FakeDevice
+    from softshape.control.serial_driver import SerialDriver
+
+    with FakeDevice(2, max_pressure_pa=55e3, residual_pa=[30e3, 12e3], accuracy=0.0) as dev:
+        with SerialDriver(dev.port, timeout_s=0.5, handshake_timeout_s=5.0) as drv:
+            ctl = Controller(fea2, drv, loads=NO_LOAD, rate_hz=200.0, slew_pa_s=600e3)
+            s = ctl.run(np.array([[0.0, 0, 0], [0.12, 0, 0]]), duration_s=0.05)
+            cmds = np.asarray(dev.commands, dtype=float)
+    n = s.rampdown_cycles
+    assert n == 10  # 30 kPa at 3 kPa per cycle
+    np.testing.assert_allclose(cmds[:n, 0], 30e3 - 3e3 * np.arange(1, n + 1), atol=1.0)
+    assert np.all(np.diff(cmds[:n, 0]) < 0)
+
+
+# ------------------------------------------------------------------------------ exceptions
+
+
+def test_an_exception_vents_logs_and_propagates(fea2, tmp_path):
+    sim = SimulatedRobot(fea2, loads=NO_LOAD, clock="sim")
+    ctl = Controller(fea2, sim, loads=NO_LOAD)
+    target = fea2.forward(np.array([20e3, 20e3]), loads=NO_LOAD).points(300)
+
+    def boom(k: int) -> None:
+        if k == 10:
+            raise RuntimeError("bug in a callback")
+
+    with pytest.raises(RuntimeError, match="bug in a callback"):
+        ctl.run(target, duration_s=1.0, log=tmp_path / "e.csv", on_cycle=boom)
+    assert sim.n_vents == 1
+    lg = read_log(tmp_path / "e.csv")
+    assert "error" in lg["flags"][-1] and "vent" in lg["flags"][-1]
+    assert len(lg["cycle"]) == 12  # 11 cycles and the error row
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+class _BuggyDriver(NullDriver):
+    def set_pressures(self, pressures_pa):  # type: ignore[override]
+        if np.any(np.asarray(pressures_pa) > 1e3):
+            raise ZeroDivisionError("firmware bug")
+        return super().set_pressures(pressures_pa)
+
+
+def test_a_driver_bug_vents_and_propagates(fea2):
+    drv = _BuggyDriver(2, max_pressure_pa=55e3)
+    ctl = Controller(fea2, drv, loads=NO_LOAD, clock=SimClock())
+    with pytest.raises(ZeroDivisionError):
+        ctl.run(fea2.forward(np.array([20e3, 20e3]), loads=NO_LOAD).points(300), duration_s=1)
+    assert drv.n_vents == 1
+
+
+# ------------------------------------------------------------------------------ processes
+
+_SCRIPT = """
+import json, os, signal, sys
+import numpy as np
+from softshape import load_robot
+from softshape.control.controller import Controller
+from softshape.control.simulated import SimulatedRobot
+from softshape.mechanics.loads import Loads
+
+mode, log = sys.argv[1], sys.argv[2]
+robot = load_robot("fea-2")
+no = Loads(gravity=(0.0, 0.0, 0.0))
+sim = SimulatedRobot(robot, loads=no, record=True, clock="sim" if mode == "kill" else "real")
+ctl = Controller(robot, sim, loads=no, rate_hz=200.0)
+target = robot.forward(np.array([20e3, 20e3]), loads=no).points(300)
+
+def on_cycle(k):
+    if mode == "kill" and k == 150:
+        os.kill(os.getpid(), signal.SIGKILL)
+
+s = ctl.run(target, duration_s=60.0, log=log, on_cycle=on_cycle)
+c = sim.commands_pa
+vent_rows = np.flatnonzero(np.isnan(c[:, 0]))
+print(json.dumps({
+    "stop_reason": s.stop_reason, "vented": s.vented, "n_vents": sim.n_vents,
+    "after_vent": int(len(c) - 1 - vent_rows[0]) if vent_rows.size else -1,
+    "true_pressure_after": sim.pressures_pa().tolist(),
+}))
+"""
+
+
+def _spawn(tmp_path: Path, mode: str) -> tuple[subprocess.Popen, Path]:
+    script = tmp_path / "run.py"
+    script.write_text(textwrap.dedent(_SCRIPT))
+    log = tmp_path / "log.csv"
+    env = dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen(
+        [sys.executable, str(script), mode, str(log)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    return proc, log
+
+
+def _wait_rows(log: Path, n: int, proc: subprocess.Popen, timeout: float = 120.0) -> None:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if proc.poll() is not None:
+            raise AssertionError(f"child ended early: {proc.communicate()}")
+        if log.exists() and log.read_text().count("\n") > n:
+            return
+        time.sleep(0.05)
+    proc.kill()
+    raise AssertionError("the child never started its loop")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signals_vent_before_exit(tmp_path, sig):
+    proc, log = _spawn(tmp_path, "signal")
+    try:
+        _wait_rows(log, 40, proc)
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    res = json.loads(out.strip().splitlines()[-1])
+    assert res["stop_reason"] == f"signal {sig.name}"
+    assert res["vented"] and res["n_vents"] == 1 and res["after_vent"] == 0
+    lg = read_log(log)
+    assert "vent" in lg["flags"][-1] and "stop" in lg["flags"][-1]
+
+
+def test_log_is_complete_up_to_a_crash(tmp_path):
+    proc, log = _spawn(tmp_path, "kill")
+    proc.communicate(timeout=120)
+    assert proc.returncode == -signal.SIGKILL
+    text = log.read_text()
+    assert text.endswith("\n")  # no torn row
+    lg = read_log(log)
+    head = text.splitlines()[0].split(",")
+    rows = [r.split(",") for r in text.splitlines()[1:]]
+    assert all(len(r) == len(head) for r in rows)
+    # every cycle up to the crash: rows 0..150 (the callback of cycle 150 runs after its row)
+    np.testing.assert_array_equal(lg["cycle"], np.arange(151))
