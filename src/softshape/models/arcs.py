@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["arc_points", "section_end_poses"]
+__all__ = ["arc_points", "section_end_poses", "smallest_rotations"]
 
 
 def _skew(u: np.ndarray) -> np.ndarray:
@@ -23,6 +23,30 @@ def _skew(u: np.ndarray) -> np.ndarray:
     return np.stack(
         [np.stack([o, -z, y], -1), np.stack([z, o, -x], -1), np.stack([-y, x, o], -1)], -2
     )
+
+
+def smallest_rotations(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Smallest rotations taking unit vectors ``a`` to unit vectors ``b`` (Rodrigues).
+
+    Parameters
+    ----------
+    a, b : ndarray, shape (n, 3)
+        Unit vectors (``a`` may be a single ``(3,)`` vector, broadcast).
+
+    Returns
+    -------
+    ndarray, shape (n, 3, 3)
+        ``R @ a = b`` with the rotation axis ``a x b``: the transport of an untwisted frame
+        along a circular arc, which turns about the binormal. Antiparallel pairs (undefined
+        axis) are clamped to a near-half turn.
+    """
+    a = np.broadcast_to(a, b.shape)
+    v = np.cross(a, b)
+    c = np.einsum("ni,ni->n", a, b)
+    vx = np.zeros((b.shape[0], 3, 3))
+    vx[:, 0, 1], vx[:, 0, 2], vx[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    vx[:, 1, 0], vx[:, 2, 0], vx[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    return np.eye(3) + vx + (vx @ vx) / (1.0 + np.maximum(c, -1.0 + 1e-12))[:, None, None]
 
 
 def _coefficients(w: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -82,14 +82,9 @@ def _transport(frame: np.ndarray, tangents: np.ndarray) -> np.ndarray:
     each tangent (n, 3), shape (n, 3, 3). Exact along a circular arc (the PH-EB section), where
     the untwisted material frame turns about the binormal.
     """
-    t0 = frame[:, 2]
-    v = np.cross(t0, tangents)
-    c = tangents @ t0
-    vx = np.zeros((tangents.shape[0], 3, 3))
-    vx[:, 0, 1], vx[:, 0, 2], vx[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
-    vx[:, 1, 0], vx[:, 2, 0], vx[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
-    rot = np.eye(3) + vx + (vx @ vx) / (1.0 + np.maximum(c, -1.0 + 1e-12))[:, None, None]
-    return rot @ frame
+    from .arcs import smallest_rotations
+
+    return smallest_rotations(frame[:, 2], tangents) @ frame
 
 
 def curve_shape(

@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._validation import SoftshapeError, as_array, as_finite_float
+from .arcs import smallest_rotations
 from .forward import forward, resolve_loads, rod_spec
 from .load_moments import internal_moments, section_mean
 from .pressures import section_system, solve_section_pressures
@@ -289,13 +290,7 @@ def _frames_along(curve: PHSpline, t: np.ndarray, start_frames: np.ndarray) -> n
     tan = np.asarray(curve.tangent(t))
     k = np.minimum(np.floor(t).astype(int), curve.n_sections - 1)
     t0 = np.array([np.asarray(q.tangent(0.0)) for q in curve.sections])[k]
-    v = np.cross(t0, tan)
-    c = np.einsum("ni,ni->n", t0, tan)
-    vx = np.zeros((t.size, 3, 3))
-    vx[:, 0, 1], vx[:, 0, 2], vx[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
-    vx[:, 1, 0], vx[:, 2, 0], vx[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
-    rot = np.eye(3) + vx + (vx @ vx) / (1.0 + np.maximum(c, -1.0 + 1e-12))[:, None, None]
-    return rot @ start_frames[k]
+    return smallest_rotations(t0, tan) @ start_frames[k]
 
 
 def _load_moment_means(

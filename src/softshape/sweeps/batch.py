@@ -78,15 +78,10 @@ def _transported_tip_frames(robot: Robot, tangents: np.ndarray) -> np.ndarray:
     m = tangents.shape[0]
     frame = np.broadcast_to(np.asarray(robot.base_rotation), (m, 3, 3)).copy()
     t = tangents / np.linalg.norm(tangents, axis=-1, keepdims=True)
+    from ..models.arcs import smallest_rotations
+
     for k in range(t.shape[1] - 1):
-        a, b = t[:, k], t[:, k + 1]
-        v = np.cross(a, b)
-        c = np.einsum("mi,mi->m", a, b)
-        vx = np.zeros((m, 3, 3))
-        vx[:, 0, 1], vx[:, 0, 2], vx[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
-        vx[:, 1, 0], vx[:, 2, 0], vx[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
-        rot = np.eye(3) + vx + (vx @ vx) / (1.0 + np.maximum(c, -1.0 + 1e-12))[:, None, None]
-        frame = rot @ frame
+        frame = smallest_rotations(t[:, k], t[:, k + 1]) @ frame
     return frame
 
 
