@@ -100,3 +100,29 @@ def test_rod_jacobian_through_forward():
         dp[i] = h
         fd = (r.forward(P + dp).tip_position - r.forward(P - dp).tip_position) / (2 * h)
         np.testing.assert_allclose(J[:, i], fd, atol=1e-6 * np.abs(J).max())
+
+
+def test_unloaded_3d_sections_use_the_optimal_member_in_closed_form():
+    """Without loads the cbha's sections are exact arcs: the best planar candidate in each
+    arc's plane (the closed-form branch of forward) is the energy-optimal PH quintic."""
+    from softshape.curves import PHSpline
+    from softshape.models.arcs import section_end_poses
+
+    r = softshape.load_robot("cbha")
+    rng = np.random.default_rng(4)
+    for _ in range(30):
+        P = rng.uniform(0, 150e3, 6)
+        ph = r.forward(P, loads=NO_G, model="ph-eb")
+        # the same closed-form section end poses, with the global energy minimisation
+        _, ustar = r.rod_spec().section_stiffness(P)
+        pos, rots = section_end_poses(
+            ustar,
+            r.section_lengths_m,
+            base_position_m=r.base_position_m,
+            base_rotation=r.base_rotation,
+        )
+        opt = PHSpline.g1_chain(pos, rots[:, :, 2], r.section_lengths_m, angles="optimal")
+        np.testing.assert_allclose(ph.curve.control_points, opt.control_points, atol=1e-12)
+        np.testing.assert_allclose(
+            ph.curve.section_bending_energies(), opt.section_bending_energies(), rtol=1e-12
+        )

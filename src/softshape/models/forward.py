@@ -77,6 +77,20 @@ def _is_unloaded(robot: Robot, loads: Loads) -> bool:
     return not (loads.gravity.any() and any(s.linear_density_kg_m > 0 for s in robot.sections))
 
 
+def arc_plane_normals(ustar: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+    """World normals of the planes of circular-arc sections, shape (..., n_sections, 3).
+
+    ``ustar`` (..., n, 3) material curvatures, ``rotations`` (..., n + 1, 3, 3) section-end
+    frames: the normal is the bending axis ``R_k u*_k / |u*_k|`` (``d1`` of a straight section).
+    """
+    u = np.asarray(ustar)
+    r = np.asarray(rotations)[..., :-1, :, :]
+    axis = np.einsum("...ij,...j->...i", r, u)
+    norm = np.linalg.norm(axis, axis=-1, keepdims=True)
+    straight = norm < 1e-12
+    return np.where(straight, r[..., :, 0], axis / np.where(straight, 1.0, norm))
+
+
 def _transport(frame: np.ndarray, tangents: np.ndarray) -> np.ndarray:
     """Frames along a section: ``frame`` turned by the smallest rotation from its ``d3`` to
     each tangent (n, 3), shape (n, 3, 3). Exact along a circular arc (the PH-EB section), where
@@ -226,6 +240,9 @@ def forward(
     t0 = time.perf_counter()
     lengths = robot.section_lengths_m
     sol = None
+    planar = robot.is_planar
+    angles: str = "planar" if planar else "optimal"
+    normal = robot.bending_plane_normal if planar else None
     if _is_unloaded(robot, ld):
         _, ustar = spec.section_stiffness(p)
         pos, rots = section_end_poses(
@@ -236,6 +253,11 @@ def forward(
         )
         tangents = rots[:, :, 2]
         success, status, message, residual, nit, nfev = True, 0, "closed form (no loads)", 0.0, 0, 0
+        if not planar:
+            # every section is an exact circular arc, whose energy-optimal PH quintic is its
+            # best planar candidate (tests/models/test_forward.py): a closed form instead of the
+            # angle search, in each arc's own plane
+            angles, normal = "planar", arc_plane_normals(ustar, rots)
     else:
         sol = solve_statics(spec, p, ld, initial=warm, **kw)
         br = robot.section_breaks_m
@@ -243,14 +265,7 @@ def forward(
         tangents = sol.tangents(br)
         success, status, message = sol.success, sol.status, sol.message
         residual, nit, nfev = sol.residual, sol.nit, sol.nfev
-    planar = robot.is_planar
-    curve = PHSpline.g1_chain(
-        pos,
-        tangents,
-        lengths,
-        angles="planar" if planar else "optimal",
-        normal=robot.bending_plane_normal if planar else None,
-    )
+    curve = PHSpline.g1_chain(pos, tangents, lengths, angles=angles, normal=normal)
     del t0
     return curve_shape(
         curve,

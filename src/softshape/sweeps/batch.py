@@ -53,9 +53,11 @@ def _intrinsic_curvatures(robot: Robot, P: np.ndarray) -> np.ndarray:
     return u
 
 
-def _arc_poses(robot: Robot, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Section end positions (m, n + 1, 3) and frames (m, n + 1, 3, 3), unloaded robot."""
+def _arc_poses(robot: Robot, P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Section end positions (m, n + 1, 3), frames (m, n + 1, 3, 3) and arc-plane normals
+    (m, n, 3) of the unloaded robot."""
     from ..models.arcs import _exp_and_integral
+    from ..models.forward import arc_plane_normals
 
     u = _intrinsic_curvatures(robot, P)
     m, n = u.shape[:2]
@@ -68,7 +70,7 @@ def _arc_poses(robot: Robot, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r, d = _exp_and_integral(u[:, k], np.full(m, lengths[k]))
         pos[:, k + 1] = pos[:, k] + np.einsum("mij,mj->mi", rot[:, k], d)
         rot[:, k + 1] = rot[:, k] @ r
-    return pos, rot
+    return pos, rot, arc_plane_normals(u, rot)
 
 
 def _transported_tip_frames(robot: Robot, tangents: np.ndarray) -> np.ndarray:
@@ -106,6 +108,7 @@ class BatchEvaluator:
         self, robot: Robot, chunk: SampleChunk, *, models: Sequence[str], n_points: int
     ) -> pa.Table:
         from ..curves import PHSpline
+        from ..curves.ph_spline import _nb_spline_points_batch
         from ..mechanics.rod import solve_statics
         from ..models.forward import _is_unloaded, rod_spec
 
@@ -148,23 +151,40 @@ class BatchEvaluator:
             rec = records["ph-eb"]
             t0 = time.perf_counter()
             free = np.flatnonzero(unloaded)
+            loaded = np.flatnonzero(~unloaded)
+            normals = np.zeros((m, n, 3))
             if free.size:
-                pos, rot = _arc_poses(robot, P[free])
+                pos, rot, nrm = _arc_poses(robot, P[free])
                 end_pos[free] = pos
                 end_tan[free] = rot[:, :, :, 2]
+                normals[free] = nrm
                 rod_ok[free] = True
                 for i in free:
                     rod_msg[i] = ""
             planar = robot.is_planar
-            curve = PHSpline.g1_chain(
-                end_pos,
-                end_tan,
-                np.broadcast_to(robot.section_lengths_m, (m, n)),
-                angles="planar" if planar else "optimal",
-                normal=robot.bending_plane_normal if planar else None,
+            lengths = np.broadcast_to(robot.section_lengths_m, (m, n))
+            cp_all = np.empty((m, n, 6, 3))
+            arc_all = np.empty((m, n, 6))
+            # as robot.forward(model="ph-eb"): unloaded sections are arcs (best planar candidate
+            # in each arc's plane), loaded 3D sections take the energy-optimal angles
+            groups = [(free, "planar", normals[free] if not planar else None), (loaded, None, None)]
+            for idx, rule, nrm in groups:
+                if idx.size == 0:
+                    continue
+                if planar:
+                    rule, nrm = "planar", robot.bending_plane_normal
+                elif rule is None:
+                    rule = "optimal"
+                sub = PHSpline.g1_chain(
+                    end_pos[idx], end_tan[idx], lengths[idx], angles=rule, normal=nrm
+                )
+                cp_all[idx] = np.asarray(sub.control_points)
+                arc_all[idx] = np.stack([np.asarray(q._arc) for q in sub.sections], axis=-2)
+            pts = np.empty((m, n_points, 3))
+            _nb_spline_points_batch(
+                np.ascontiguousarray(cp_all), np.ascontiguousarray(arc_all), n_points, pts
             )
-            pts = curve.points(n_points)
-            cps = np.asarray(curve.control_points)
+            cps = cp_all
             dt = (time.perf_counter() - t0) / m
             rec.time_s[:] = dt + np.where(unloaded, 0.0, rod_dt)  # loaded: the rod solve too
             rec.success[:] = rod_ok
