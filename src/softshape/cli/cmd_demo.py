@@ -138,7 +138,13 @@ def _grasp_demo(out):
                     " / ".join(fmt(p / 1e3, 3) for p in f.pressures_pa),
                     fmt(f.sme_m * 1e3, 3),
                     fmt(f.max_error_m * 1e3, 3),
-                    "ok" if f.success else "not within 1 % L",
+                    "ok"
+                    if f.success
+                    else (
+                        "curvature beyond reach"
+                        if "beyond the finger's reach" in f.message
+                        else "not within 1 % L"
+                    ),
                 ]
             )
     if out is not None:
