@@ -260,9 +260,15 @@ def forward(
             angles, normal = "planar", arc_plane_normals(ustar, rots)
     else:
         sol = solve_statics(spec, p, ld, initial=warm, **kw)
-        br = robot.section_breaks_m
-        pos = sol.at(br)
-        tangents = sol.tangents(br)
+        # the section ends are stations of the rod solution: take them exactly
+        idx = np.searchsorted(sol.s_m, robot.section_breaks_m, side="left")
+        idx = np.minimum(idx, sol.s_m.shape[0] - 1)
+        if np.allclose(sol.s_m[idx], robot.section_breaks_m, rtol=0, atol=1e-12):
+            pos = sol.p[idx]
+            tangents = sol.R[idx][:, :, 2]
+        else:  # pragma: no cover - the solver always places stations at the section ends
+            br = robot.section_breaks_m
+            pos, tangents = sol.at(br), sol.tangents(br)
         success, status, message = sol.success, sol.status, sol.message
         residual, nit, nfev = sol.residual, sol.nit, sol.nfev
     curve = PHSpline.g1_chain(pos, tangents, lengths, angles=angles, normal=normal)
