@@ -16,56 +16,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from softshape.mechanics import Loads, PointLoad, RodChamber, RodSection, RodSpec, solve_statics
+import softshape
+from softshape.mechanics import Loads, PointLoad, RodSection, RodSpec, solve_statics
 
 ACCURACY = 1e-6  # fraction of L
 
 
-def _cbha() -> RodSpec:
-    E, nu = 1.1e9, 0.45
-    secs = [
-        RodSection(
-            length_m=ln,
-            youngs_modulus_pa=E,
-            shear_modulus_pa=E / (2 * (1 + nu)),
-            second_moment_m4=(I, I),
-            linear_density_kg_m=mu,
-        )
-        for ln, I, mu in ((0.170, 8.0e-10, 0.60), (0.130, 5.0e-10, 0.45))
-    ]
-    ch = [
-        RodChamber(section=k, angle_rad=np.deg2rad(b), psi_m3=psi)
-        for k, psi in ((0, 3.6e-5), (1, 2.4e-5))
-        for b in (90.0, 210.0, 330.0)
-    ]
-    return RodSpec(sections=secs, chambers=ch)
-
-
-def _fea2() -> RodSpec:
-    E, nu = 0.4e6, 0.45
-    secs = [
-        RodSection(
-            length_m=ln,
-            youngs_modulus_pa=E,
-            shear_modulus_pa=E / (2 * (1 + nu)),
-            second_moment_m4=1.6e-8,
-            linear_density_kg_m=0.23,
-        )
-        for ln in (0.057, 0.063)
-    ]
-    base = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]).T
-    return RodSpec(
-        sections=secs,
-        base_rotation=base,
-        chambers=[RodChamber(section=k, angle_rad=np.pi / 2, psi_m3=4.8e-6) for k in range(2)],
-    )
-
-
-CBHA = _cbha()
+# the built-in robot files (their parameters are robots.md's, tests/robots checks it)
+CBHA = softshape.load_robot("cbha").rod_spec()
 CBHA_P = np.array([150e3, 0.0, 0.0, 0.0, 0.0, 0.0])
 CBHA_NEAR = CBHA_P + np.array([2e3, 0.0, 1e3, 0.0, 1.5e3, 0.0])  # a control-loop step
 CBHA_LOADS = Loads(gravity=(0.0, 0.0, -9.81), tip_force=(0.0, 0.0, -0.2 * 9.81))
-FEA2 = _fea2()
+FEA2 = softshape.load_robot("fea-2").rod_spec()
 FEA2_P = np.array([30e3, 30e3])
 FEA2_NEAR = FEA2_P + np.array([1e3, -1e3])
 FEA2_LOADS = Loads(gravity=(0.0, -9.81, 0.0))
