@@ -11,7 +11,6 @@
 
 from __future__ import annotations
 
-import time
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -237,7 +236,6 @@ def forward(
     from ..curves import PHSpline
     from .arcs import section_end_poses
 
-    t0 = time.perf_counter()
     lengths = robot.section_lengths_m
     sol = None
     planar = robot.is_planar
@@ -272,7 +270,6 @@ def forward(
         success, status, message = sol.success, sol.status, sol.message
         residual, nit, nfev = sol.residual, sol.nit, sol.nfev
     curve = PHSpline.g1_chain(pos, tangents, lengths, angles=angles, normal=normal)
-    del t0
     return curve_shape(
         curve,
         base_rotation=robot.base_rotation,
