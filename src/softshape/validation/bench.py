@@ -335,6 +335,13 @@ def _targets(robot: Any, loads: Any, n: int, seed: int) -> list[np.ndarray]:
     return [robot.forward(rng.uniform(lo, hi), loads=loads).points(400) for _ in range(n)]
 
 
+def _spline_targets(robot: Any, loads: Any, n: int, seed: int) -> list[Any]:
+    """Desired shapes known by their control points (the paper's case): PH-EB splines."""
+    rng = np.random.default_rng(seed)
+    lo, hi = robot.pressure_bounds_pa.T
+    return [robot.forward(rng.uniform(lo, hi), loads=loads, model="ph-eb").curve for _ in range(n)]
+
+
 def run_bench(*, quick: bool = False, peers: bool = False) -> dict[str, Any]:
     """Median times of every model and method (the ``softshape bench`` table).
 
@@ -405,38 +412,46 @@ def run_bench(*, quick: bool = False, peers: bool = False) -> dict[str, Any]:
         free_t = [(t,) for t in _targets(cbha, no, n_t, 101)]
         pay_t = [(t,) for t in _targets(cbha, pay, n_t, 102)]
         fea_t = [(t,) for t in _targets(fea2, None, n_t, 103)]
+        for rb, lab in ((fea2, "fea-2"), (cbha, "cbha")):
+            spl = [(t,) for t in _spline_targets(rb, no, n_t, 104)]
+            add(
+                f"inverse ph-eb, {lab} free, PHSpline target, pressures only",
+                "inverse",
+                lambda t, rb=rb: rb.inverse(t, loads=no, evaluate=False),
+                spl,
+            )
         add(
-            "inverse ph-eb, cbha free, pressures only",
+            "inverse ph-eb, cbha free, 400 points (fit_ph incl.), pressures only",
             "inverse",
             lambda t: cbha.inverse(t, loads=no, evaluate=False),
             free_t,
         )
         add(
-            "inverse ph-eb, cbha free, with rod prediction",
+            "inverse ph-eb, cbha free, 400 points, with rod prediction",
             "inverse",
             lambda t: cbha.inverse(t, loads=no),
             free_t,
         )
         add(
-            "inverse ph-eb, cbha load-aware (200 g), pressures only",
+            "inverse ph-eb, cbha load-aware (200 g), 400 points, pressures only",
             "inverse",
             lambda t: cbha.inverse(t, loads=pay, evaluate=False),
             pay_t,
         )
         add(
-            "inverse ph-eb, cbha load-aware (200 g), with rod prediction",
+            "inverse ph-eb, cbha load-aware (200 g), 400 points, with rod prediction",
             "inverse",
             lambda t: cbha.inverse(t, loads=pay),
             pay_t,
         )
         add(
-            "inverse optimal, cbha load-aware (200 g)",
+            "inverse optimal, cbha load-aware (200 g), 400 points",
             "inverse",
             lambda t: cbha.inverse(t, loads=pay, method="optimal"),
             pay_t,
         )
         add(
-            "inverse ph-eb, fea-2 gravity, pressures only",
+            "inverse ph-eb, fea-2 gravity, 400 points, pressures only",
             "inverse",
             lambda t: fea2.inverse(t, evaluate=False),
             fea_t,
