@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
@@ -133,6 +133,16 @@ class Scenario:
     tip_mass_kg: float
     tip_force_n: tuple[float, float, float]
     tip_moment_nm: tuple[float, float, float]
+
+
+def _factors(value: object, name: str, n: int) -> np.ndarray:
+    f = as_array(value, name)
+    f = np.full(n, float(f)) if f.ndim == 0 else np.array(f, dtype=np.float64)
+    if f.shape != (n,) or not np.all(np.isfinite(f)) or np.any(f <= 0):
+        raise SoftshapeError(
+            f"{name} = {value!r}: expected a positive factor, scalar or one per item ({n})"
+        )
+    return f
 
 
 def _ro(a: Any) -> np.ndarray:
@@ -315,6 +325,60 @@ class Robot:
                     f"{c.max_pressure_pa / 1e3:g}] kPa"
                 )
         return p
+
+    # -- variants ------------------------------------------------------------------------
+    def scaled(
+        self,
+        *,
+        E: object = 1.0,
+        psi: object = 1.0,
+        I: object = 1.0,
+        mu: object = 1.0,
+        name: str | None = None,
+    ) -> Robot:
+        """A copy with parameters multiplied by factors (a plant that differs, a calibration).
+
+        Parameters
+        ----------
+        E, I, mu : float or array_like, shape (n_sections,)
+            Factors on every section's Young's modulus (the shear modulus follows, the
+            Poisson ratio is kept), second moments of area and linear density.
+        psi : float or array_like, shape (n_chambers,)
+            Factors on every chamber's moment per unit pressure ``Psi``.
+        name : str, optional
+            Name of the copy (default: the robot's).
+
+        Returns
+        -------
+        Robot
+            Same type as ``self``; ``self`` when every factor is 1 and no name is given.
+        """
+        ns, nc = self.n_sections, self.n_chambers
+        fE = _factors(E, "E", ns)
+        fI = _factors(I, "I", ns)
+        fmu = _factors(mu, "mu", ns)
+        fpsi = _factors(psi, "psi", nc)
+        if name is None and all(np.all(f == 1.0) for f in (fE, fI, fmu, fpsi)):
+            return self
+        sections = tuple(
+            replace(
+                s,
+                youngs_modulus_pa=s.youngs_modulus_pa * float(fE[k]),
+                second_moment_m4=(
+                    s.second_moment_m4[0] * float(fI[k]),
+                    s.second_moment_m4[1] * float(fI[k]),
+                ),
+                linear_density_kg_m=s.linear_density_kg_m * float(fmu[k]),
+                radius_m=s.radius_m if fI[k] == 1.0 else None,
+            )
+            for k, s in enumerate(self.sections)
+        )
+        chambers = tuple(
+            replace(c, psi_m3=c.psi_m3 * float(fpsi[j])) for j, c in enumerate(self.chambers)
+        )
+        return replace(
+            self, sections=sections, chambers=chambers, name=self.name if name is None else name
+        )
 
     # -- bridges to the mechanics -----------------------------------------------------------
     def rod_spec(self) -> RodSpec:
