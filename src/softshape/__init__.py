@@ -19,10 +19,14 @@ __version__ = "0.1.0"
 # public name -> module that defines it (imported on first access)
 _LAZY = {
     "SoftshapeError": "softshape._validation",
-    "Robot": "softshape.robots.robot",
+    "Robot": "softshape.models.robot",
+    "RobotDescription": "softshape.robots.robot",
     "RobotFileError": "softshape.robots.robot",
-    "load_robot": "softshape.robots.robot",
-    "builtin_robot_names": "softshape.robots.robot",
+    "load_robot": "softshape.models.robot",
+    "builtin_robot_names": "softshape.robots.files",
+    "RodStatus": "softshape._status",
+    "InverseStatus": "softshape._status",
+    "SweepStatus": "softshape._status",
     "PHQuintic": "softshape.curves",
     "PHSpline": "softshape.curves",
     "fit_ph": "softshape.curves",

@@ -35,7 +35,7 @@ from softshape.calibration import (
     write_experiments,
 )
 from softshape.mechanics import solve_statics
-from softshape.robots import robot_from_dict
+from softshape.models.robot import robot_from_dict
 
 SIGMA = 0.35e-3  # marker noise, standard deviation per axis [m]
 FLOOR = SIGMA * math.sqrt(8.0 / math.pi)  # mean 3D distance of that noise [m]

@@ -94,7 +94,7 @@ def test_builders_match_robots_md_tables():
 
 
 def test_builders_agree_with_the_robot_files_when_available():
-    robots = pytest.importorskip("softshape.robots")
+    robots = pytest.importorskip("softshape.models.robot")
     if not hasattr(robots, "load_robot"):
         pytest.skip("softshape.robots.load_robot not available yet")
     for name, mine in (("fea-1", fea1()), ("fea-2", fea2()), ("cbha", cbha())):

@@ -61,19 +61,3 @@ def test_straight_and_tiny_curvature_are_stable():
         expected_y = -(0.1 * th / 2) if kappa else 0.0  # first order
         np.testing.assert_allclose(pos[1, 2], 0.1 * (1 - th**2 / 6), rtol=1e-12)
         np.testing.assert_allclose(pos[1, 1], expected_y, rtol=1e-6, atol=1e-18)
-
-
-def test_rotation_between_is_the_smallest_rotation():
-    from softshape.models.inverse import _rotation_between
-
-    rng = np.random.default_rng(0)
-    for _ in range(1000):
-        a, b = rng.normal(size=(2, 3))
-        a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
-        R = _rotation_between(a, b)
-        np.testing.assert_allclose(R @ a, b, atol=1e-12)
-        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
-        # the axis a x b is fixed: no twist about it
-        ax = np.cross(a, b)
-        np.testing.assert_allclose(R @ ax, ax, atol=1e-12)
-    np.testing.assert_allclose(_rotation_between(a, -a) @ a, -a, atol=1e-12)

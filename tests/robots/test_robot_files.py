@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import softshape
-from softshape.robots import RobotFileError, builtin_robot_names, load_robot, robot_from_dict
+from softshape import load_robot
+from softshape.robots import RobotFileError, builtin_robot_names, robot_from_dict
 
 GOOD = """
 name = "tpu-rod"

@@ -31,7 +31,7 @@ import numpy as np
 from .._validation import SoftshapeError, as_array, as_finite_float
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..robots.robot import Robot
+    from ..models.robot import Robot
 
 __all__ = [
     "CalibrationWarning",
@@ -610,7 +610,7 @@ def load_experiments(
         Missing files or columns, bad numbers (the message names the file, line and column),
         unknown experiment ids or markers; an invalid experiment unless ``skip_invalid``.
     """
-    from ..robots.robot import Robot
+    from ..models.robot import Robot
 
     if not isinstance(robot, Robot):
         raise SoftshapeError(f"robot = {type(robot).__name__}: expected a softshape Robot")

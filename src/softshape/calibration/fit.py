@@ -35,7 +35,7 @@ from .experiments import CalibrationWarning, Experiment, check_experiments
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..mechanics.rod import RodSolution, RodSpec
-    from ..robots.robot import Robot
+    from ..models.robot import Robot
 
 __all__ = [
     "PARAMETER_KINDS",
@@ -730,8 +730,9 @@ def calibrate(
     """
     from scipy.optimize import least_squares
 
-    from ..robots.robot import Robot, robot_from_dict
-    from .writer import apply_scales, robot_data
+    from ..models.robot import Robot, robot_from_dict
+    from ..robots.files import robot_data
+    from ..robots.files import scaled_robot_data as apply_scales
 
     if not isinstance(robot, Robot):
         raise SoftshapeError(f"robot = {type(robot).__name__}: expected a softshape Robot")
@@ -1089,7 +1090,7 @@ def calibrate_from_folder(
     -------
     CalibrationResult
     """
-    from ..robots.robot import load_robot
+    from ..models.robot import load_robot
     from .experiments import load_experiments
 
     rob = load_robot(robot)

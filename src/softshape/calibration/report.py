@@ -16,7 +16,7 @@ import numpy as np
 from .._validation import SoftshapeError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..robots.robot import Robot
+    from ..models.robot import Robot
     from .experiments import Experiment
     from .fit import CalibrationResult
 

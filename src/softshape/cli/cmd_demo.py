@@ -36,7 +36,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..curves import CurveWarning
-    from ..robots import builtin_robot_names, load_robot
+    from ..models.robot import load_robot
+    from ..robots import builtin_robot_names
 
     con = console()
     out = None if args.no_plots else Path(args.out)

@@ -28,7 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..io.points_csv import write_points_csv
-    from ..robots import load_robot
+    from ..models.robot import load_robot
 
     robot = load_robot(args.robot)
     P = parse_kpa_list(args.pressure_kpa, n=robot.n_chambers)

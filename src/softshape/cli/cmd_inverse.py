@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..io.points_csv import read_points_csv
     from ..models.inverse import target_points
-    from ..robots import load_robot
+    from ..models.robot import load_robot
 
     robot = load_robot(args.robot)
     target = read_points_csv(args.target)

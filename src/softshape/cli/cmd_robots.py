@@ -27,7 +27,8 @@ def key_figures(robot) -> list[dict]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..robots import builtin_robot_names, load_robot
+    from ..models.robot import load_robot
+    from ..robots import builtin_robot_names
 
     if args.action == "list" and args.name is None:
         robots = [load_robot(n) for n in builtin_robot_names()]

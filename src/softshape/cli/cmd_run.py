@@ -231,7 +231,7 @@ class _Status:
 def run(args: argparse.Namespace) -> int:
     from ..control.controller import Controller
     from ..control.trajectory import Trajectory, demo_trajectory
-    from ..robots import load_robot
+    from ..models.robot import load_robot
 
     robot = load_robot(args.robot)
     loads = loads_from_args(robot, args)

@@ -103,7 +103,7 @@ from .trajectory import Trajectory
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..mechanics.loads import Loads
-    from ..robots.robot import Robot
+    from ..models.robot import Robot
 
 __all__ = [
     "LOG_FLAGS",

@@ -30,7 +30,7 @@ from .simulated import RealClock, make_clock
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..curves import FitResult, PHSpline
-    from ..robots.robot import Robot
+    from ..models.robot import Robot
     from .simulated import SimulatedRobot
 
 __all__ = [

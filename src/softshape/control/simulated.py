@@ -39,7 +39,7 @@ from .fake_device import regulator_step
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..mechanics.loads import Loads
-    from ..robots.robot import Robot
+    from ..models.robot import Robot
 
 __all__ = ["RealClock", "SimClock", "SimulatedRobot", "make_clock", "mismatched_robot"]
 

@@ -54,7 +54,7 @@ from .._validation import SoftshapeError, as_finite_float
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..mechanics.loads import Loads
-    from ..robots.robot import Robot
+    from ..models.robot import Robot
 
 __all__ = [
     "N_POINTS",

@@ -14,39 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["arc_points", "section_end_poses", "smallest_rotations"]
+from .._geometry import skew
 
-
-def _skew(u: np.ndarray) -> np.ndarray:
-    x, y, z = u[..., 0], u[..., 1], u[..., 2]
-    o = np.zeros_like(x)
-    return np.stack(
-        [np.stack([o, -z, y], -1), np.stack([z, o, -x], -1), np.stack([-y, x, o], -1)], -2
-    )
-
-
-def smallest_rotations(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Smallest rotations taking unit vectors ``a`` to unit vectors ``b`` (Rodrigues).
-
-    Parameters
-    ----------
-    a, b : ndarray, shape (n, 3)
-        Unit vectors (``a`` may be a single ``(3,)`` vector, broadcast).
-
-    Returns
-    -------
-    ndarray, shape (n, 3, 3)
-        ``R @ a = b`` with the rotation axis ``a x b``: the transport of an untwisted frame
-        along a circular arc, which turns about the binormal. Antiparallel pairs (undefined
-        axis) are clamped to a near-half turn.
-    """
-    a = np.broadcast_to(a, b.shape)
-    v = np.cross(a, b)
-    c = np.einsum("ni,ni->n", a, b)
-    vx = np.zeros((b.shape[0], 3, 3))
-    vx[:, 0, 1], vx[:, 0, 2], vx[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
-    vx[:, 1, 0], vx[:, 2, 0], vx[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
-    return np.eye(3) + vx + (vx @ vx) / (1.0 + np.maximum(c, -1.0 + 1e-12))[:, None, None]
+__all__ = ["arc_points", "section_end_poses"]
 
 
 def _coefficients(w: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -66,7 +36,7 @@ def _coefficients(w: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, ...]:
 def _exp_and_integral(u: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``exp(s[u]x)`` and ``(integral_0^s exp(t[u]x) dt) e3`` for ``u`` (..., 3), ``s`` (...)."""
     w = np.linalg.norm(u, axis=-1)
-    k = _skew(u)
+    k = skew(u)
     k2 = k @ k
     a, b, c = _coefficients(w, s)
     eye = np.eye(3)
@@ -83,33 +53,37 @@ def section_end_poses(
     base_position_m: np.ndarray,
     base_rotation: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Poses at the section ends of a robot made of circular arcs.
+    """Poses at the section ends of robots made of circular arcs.
 
     Parameters
     ----------
-    ustar : ndarray, shape (n_sections, 3)
-        Material curvature of each section [1/m].
+    ustar : ndarray, shape (..., n_sections, 3)
+        Material curvature of each section [1/m]; leading axes are a batch of robots.
     lengths_m : ndarray, shape (n_sections,)
+        Section lengths [m].
     base_position_m : ndarray, shape (3,)
+        Clamp position [m].
     base_rotation : ndarray, shape (3, 3)
+        Clamp frame (columns ``d1 d2 d3``).
 
     Returns
     -------
-    positions : ndarray, shape (n_sections + 1, 3)
+    positions : ndarray, shape (..., n_sections + 1, 3)
         Base first [m].
-    rotations : ndarray, shape (n_sections + 1, 3, 3)
+    rotations : ndarray, shape (..., n_sections + 1, 3, 3)
     """
     u = np.asarray(ustar, dtype=float)
     lengths = np.asarray(lengths_m, dtype=float)
-    rot, disp = _exp_and_integral(u, lengths)
-    n = u.shape[0]
-    pos = np.empty((n + 1, 3))
-    rots = np.empty((n + 1, 3, 3))
-    pos[0] = base_position_m
-    rots[0] = base_rotation
+    rot, disp = _exp_and_integral(u, np.broadcast_to(lengths, u.shape[:-1]))
+    batch, n = u.shape[:-2], u.shape[-2]
+    pos = np.empty((*batch, n + 1, 3))
+    rots = np.empty((*batch, n + 1, 3, 3))
+    pos[..., 0, :] = base_position_m
+    rots[..., 0, :, :] = base_rotation
     for k in range(n):
-        pos[k + 1] = pos[k] + rots[k] @ disp[k]
-        rots[k + 1] = rots[k] @ rot[k]
+        r = rots[..., k, :, :]
+        pos[..., k + 1, :] = pos[..., k, :] + (r @ disp[..., k, :, None])[..., 0]
+        rots[..., k + 1, :, :] = r @ rot[..., k, :, :]
     return pos, rots
 
 

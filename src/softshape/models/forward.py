@@ -11,17 +11,20 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from math import comb
+from typing import Any
 
 import numpy as np
 
-from .._validation import SoftshapeError
+from .._geometry import transport_frames
+from .._status import RodStatus
+from .._validation import SoftshapeError, as_array
+from ..curves import PHSpline
+from ..mechanics.loads import Loads
+from ..mechanics.rod import RodSolution, RodSpec, solve_statics
+from ..robots.robot import RobotDescription
+from .arcs import section_end_poses
 from .shape import Shape
-
-if TYPE_CHECKING:  # pragma: no cover
-    from ..curves import PHSpline
-    from ..mechanics.loads import Loads
-    from ..robots.robot import Robot
 
 __all__ = ["MODELS", "curve_shape", "forward", "resolve_loads", "rod_spec"]
 
@@ -33,8 +36,6 @@ _STATIONS_PER_SECTION = 9
 
 
 def _bernstein_matrix(degree: int, t: np.ndarray) -> np.ndarray:
-    from math import comb
-
     j = np.arange(degree + 1)
     c = np.array([comb(degree, i) for i in j], dtype=float)
     return c * t[:, None] ** j * (1.0 - t[:, None]) ** (degree - j)
@@ -46,20 +47,13 @@ _B4 = _bernstein_matrix(4, _T_STATIONS)  # hodograph
 _B3 = _bernstein_matrix(3, _T_STATIONS)  # second derivative
 
 
-def rod_spec(robot: Robot) -> Any:
-    """The robot's :class:`~softshape.mechanics.RodSpec`, built once per robot object."""
-    cache = robot.__dict__.setdefault("_softshape_cache", {})
-    spec = cache.get("rod_spec")
-    if spec is None:
-        spec = robot.rod_spec()
-        cache["rod_spec"] = spec
-    return spec
+def rod_spec(robot: RobotDescription) -> RodSpec:
+    """The robot's :class:`~softshape.mechanics.RodSpec` (``robot.rod_spec()``, built once)."""
+    return robot.rod_spec()
 
 
-def resolve_loads(robot: Robot, loads: Loads | None) -> Loads:
+def resolve_loads(robot: RobotDescription, loads: Loads | None) -> Loads:
     """``None`` -> the robot's default scenario; a ``gravity=None`` -> the robot's gravity."""
-    from ..mechanics.loads import Loads
-
     if loads is None:
         return robot.default_loads()
     if not isinstance(loads, Loads):
@@ -67,7 +61,7 @@ def resolve_loads(robot: Robot, loads: Loads | None) -> Loads:
     return loads.resolved(np.asarray(robot.gravity_m_s2))
 
 
-def _is_unloaded(robot: Robot, loads: Loads) -> bool:
+def _is_unloaded(robot: RobotDescription, loads: Loads) -> bool:
     """True when nothing loads the robot (no weight, no wrench): closed-form shapes apply."""
     if loads.tip_force.any() or loads.tip_moment.any():
         return False
@@ -90,16 +84,6 @@ def arc_plane_normals(ustar: np.ndarray, rotations: np.ndarray) -> np.ndarray:
     return np.where(straight, r[..., :, 0], axis / np.where(straight, 1.0, norm))
 
 
-def _transport(frame: np.ndarray, tangents: np.ndarray) -> np.ndarray:
-    """Frames along a section: ``frame`` turned by the smallest rotation from its ``d3`` to
-    each tangent (n, 3), shape (n, 3, 3). Exact along a circular arc (the PH-EB section), where
-    the untwisted material frame turns about the binormal.
-    """
-    from .arcs import smallest_rotations
-
-    return smallest_rotations(frame[:, 2], tangents) @ frame
-
-
 def curve_shape(
     curve: PHSpline,
     *,
@@ -107,7 +91,7 @@ def curve_shape(
     model: str = "ph-eb",
     pressures_pa: np.ndarray | None = None,
     success: bool = True,
-    status: int = 0,
+    status: int = RodStatus.CONVERGED,
     message: str = "",
     residual: float = 0.0,
     nit: int = 0,
@@ -133,7 +117,7 @@ def curve_shape(
         r2 = _B3 @ (4.0 * np.diff(d1, axis=0))
         sig = np.sqrt(np.einsum("ni,ni->n", r1, r1))
         tan = r1 / sig[:, None]
-        R = _transport(frame, tan)
+        R = transport_frames(frame, tan)
         frame = R[-1]
         kb = np.cross(r1, r2) / (sig**3)[:, None]
         s_all.append(breaks[k] + _B5 @ np.asarray(q._arc))
@@ -165,8 +149,6 @@ class PHShape(Shape):
 
     def at(self, s: object) -> np.ndarray:
         """Positions at arc lengths ``s`` (..., 3) [m], exact on the PH spline."""
-        from .._validation import as_array
-
         sa = as_array(s, "s", unit="m")
         lo, hi = 0.0, float(self.curve.length)
         if np.any(sa < lo - 1e-12) or np.any(sa > hi * (1 + 1e-12)):
@@ -184,20 +166,20 @@ class PHShape(Shape):
 
 
 def forward(
-    robot: Robot,
+    robot: RobotDescription,
     pressures_pa: object,
     *,
     loads: Loads | None = None,
     model: str = "rod",
     tol_m: float | None = None,
-    initial: Any = None,
+    initial: Shape | RodSolution | None = None,
     jacobian: bool = False,
 ) -> Shape:
     """Shape of ``robot`` under chamber pressures and loads.
 
     Parameters
     ----------
-    robot : Robot
+    robot : RobotDescription
     pressures_pa : array_like, shape (n_chambers,)
         Gauge pressures [Pa] within the chambers' bounds (``[]`` for a robot without
         chambers).
@@ -205,7 +187,7 @@ def forward(
         ``None``: the robot's default scenario (its own weight under its default gravity).
     model : {"rod", "ph-eb"}
     tol_m : float, optional
-        Accuracy of the rod solve [m] (default ``1e-6 L``... the solver's default).
+        Accuracy of the rod solve [m] (default: the solver's).
     initial : Shape or RodSolution, optional
         Warm start of the rod solve (rod model, or PH-EB under loads).
     jacobian : bool
@@ -215,15 +197,14 @@ def forward(
     Returns
     -------
     Shape
-        ``success=False`` with a message when the rod solve failed.
+        ``success=False`` with a message (``status`` a :class:`~softshape.RodStatus`) when
+        the rod solve failed.
     """
-    from ..mechanics.rod import solve_statics
-
     if model not in MODELS:
         raise SoftshapeError(f"model = {model!r}: expected one of {', '.join(MODELS)}")
     p = robot.check_pressures(pressures_pa)
     ld = resolve_loads(robot, loads)
-    spec = rod_spec(robot)
+    spec = robot.rod_spec()
     kw: dict[str, Any] = {}
     if tol_m is not None:
         kw["tol_m"] = float(tol_m)
@@ -233,16 +214,13 @@ def forward(
         return Shape.from_rod_solution(sol, pressures_pa=p)
 
     # PH-EB
-    from ..curves import PHSpline
-    from .arcs import section_end_poses
-
     lengths = robot.section_lengths_m
     sol = None
     planar = robot.is_planar
     angles: str = "planar" if planar else "optimal"
     normal = robot.bending_plane_normal if planar else None
     if _is_unloaded(robot, ld):
-        _, ustar = spec.section_stiffness(p)
+        _, ustar = robot.section_stiffness(p)
         pos, rots = section_end_poses(
             ustar,
             lengths,
@@ -250,7 +228,8 @@ def forward(
             base_rotation=robot.base_rotation,
         )
         tangents = rots[:, :, 2]
-        success, status, message, residual, nit, nfev = True, 0, "closed form (no loads)", 0.0, 0, 0
+        success, status, message = True, RodStatus.CONVERGED, "closed form (no loads)"
+        residual, nit, nfev = 0.0, 0, 0
         if not planar:
             # every section is an exact circular arc, whose energy-optimal PH quintic is its
             # best planar candidate (tests/models/test_forward.py): a closed form instead of the

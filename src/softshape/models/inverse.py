@@ -27,23 +27,24 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
+from scipy.optimize import least_squares
 
+from .._geometry import polyline_arc_lengths, resample_at, smallest_rotations
+from .._status import InverseStatus
 from .._validation import SoftshapeError, as_array, as_finite_float
-from .arcs import smallest_rotations
-from .forward import forward, resolve_loads, rod_spec
+from ..curves import PHSpline, fit_ph
+from ..mechanics.loads import Loads
+from ..mechanics.rod import RodSolution, solve_statics
+from ..robots.robot import RobotDescription
+from .forward import _is_unloaded, forward, resolve_loads
 from .load_moments import internal_moments, section_mean
 from .pressures import section_system, solve_section_pressures
 from .shape import Shape
 
-if TYPE_CHECKING:  # pragma: no cover
-    from ..curves import PHSpline
-    from ..mechanics.loads import Loads
-    from ..robots.robot import Robot
-
-__all__ = ["METHODS", "InverseResult", "inverse", "shape_errors", "target_points"]
+__all__ = ["METHODS", "InverseResult", "InverseStatus", "inverse", "shape_errors", "target_points"]
 
 METHODS = ("ph-eb", "ph-eb-paper", "optimal")
 
@@ -53,13 +54,14 @@ N_ERROR_POINTS = 400
 #: relative shortfall of a target's polyline length still taken as spanning the robot
 SHORT_TOLERANCE = 0.01
 
-#: status codes of :class:`InverseResult`
+#: the plain message of each status of :class:`InverseResult` (details are added to it)
 STATUS = {
-    0: "target reached",
-    1: "a section's curvature is not reachable within the pressure bounds",
-    2: "the rod solve of the predicted shape failed",
-    3: "the predicted shape misses the target by more than the tolerance",
-    4: "the least-squares solve did not converge",
+    InverseStatus.REACHED: "target reached",
+    InverseStatus.UNREACHABLE: "a section's curvature is not reachable within the pressure bounds",
+    InverseStatus.PREDICTION_FAILED: "the rod solve of the predicted shape failed",
+    InverseStatus.MISSED_TOLERANCE: "the predicted shape misses the target by more than the "
+    "tolerance",
+    InverseStatus.NOT_CONVERGED: "the least-squares solve did not converge",
 }
 
 
@@ -71,8 +73,9 @@ class InverseResult:
     ----------
     pressures_pa : ndarray, shape (n_chambers,)
         Chamber pressures [Pa], always within the chambers' bounds.
-    shape : Shape
-        The robot's predicted shape under these pressures and the loads (rod model).
+    shape : Shape or None
+        The robot's predicted shape under these pressures and the loads (rod model);
+        ``None`` with ``evaluate=False`` (pressures only).
     target_fit : PHSpline
         The PH spline of the robot's section lengths fitted to the target.
     sme_m : float
@@ -87,10 +90,13 @@ class InverseResult:
     success : bool
         The target is reached: every section's curvature within the bounds, the rod solve
         converged and ``sme_m <= tol_m``.
-    status : int
-        0 reached; 1 unreachable curvature; 2 rod solve failed; 3 error above tolerance;
-        4 least squares did not converge.
+    status : InverseStatus
+        ``REACHED`` (0), ``UNREACHABLE`` (1, a section's curvature beyond the pressure
+        bounds), ``PREDICTION_FAILED`` (2, the rod solve failed), ``MISSED_TOLERANCE`` (3,
+        error above the tolerance), ``NOT_CONVERGED`` (4, the ``"optimal"`` least squares
+        stopped before converging, e.g. its evaluation budget spent). See ``docs/results.md``.
     message : str
+        Why, in words.
     nit : int
         Iterations (fit + pressure solve + least squares).
     time_s : float
@@ -109,14 +115,14 @@ class InverseResult:
     """
 
     pressures_pa: np.ndarray
-    shape: Shape
-    target_fit: Any
+    shape: Shape | None
+    target_fit: PHSpline
     sme_m: float
     mte_m: float
     max_error_m: float
     saturated: np.ndarray
     success: bool
-    status: int
+    status: InverseStatus
     message: str
     nit: int
     time_s: float
@@ -134,16 +140,7 @@ class InverseResult:
 # ------------------------------------------------------------------------------------------
 # targets
 # ------------------------------------------------------------------------------------------
-def _polyline_lengths(points: np.ndarray) -> np.ndarray:
-    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
-
-
-def _resample_polyline(points: np.ndarray, s: np.ndarray) -> np.ndarray:
-    c = _polyline_lengths(points)
-    return np.column_stack([np.interp(s, c, points[:, j]) for j in range(3)])
-
-
-def _prepare_points(robot: Robot, pts: np.ndarray, *, allow_short: bool) -> np.ndarray:
+def _prepare_points(robot: RobotDescription, pts: np.ndarray, *, allow_short: bool) -> np.ndarray:
     """Target polyline from the base, cut at the robot's length (or extended if short)."""
     L = robot.length_m
     base = np.asarray(robot.base_position_m)
@@ -156,7 +153,7 @@ def _prepare_points(robot: Robot, pts: np.ndarray, *, allow_short: bool) -> np.n
         )
     if gap > 1e-12 * L:
         pts = np.vstack([base, pts])
-    c = _polyline_lengths(pts)
+    c = polyline_arc_lengths(pts)
     total = float(c[-1])
     # a polyline through coarse or noisy points mis-measures length by a little: within
     # SHORT_TOLERANCE it is taken to span the robot (the fit rescales its arc lengths)
@@ -170,17 +167,17 @@ def _prepare_points(robot: Robot, pts: np.ndarray, *, allow_short: bool) -> np.n
         d = pts[-1] - pts[-2]
         d = d / np.linalg.norm(d)
         pts = np.vstack([pts, pts[-1] + (L - total) * d])
-        c = _polyline_lengths(pts)
+        c = polyline_arc_lengths(pts)
         total = float(c[-1])
     if total > L:
         keep = c < L
-        end = _resample_polyline(pts, np.array([L]))
+        end = resample_at(pts, np.array([L]))
         pts = np.vstack([pts[keep], end])
     return pts
 
 
 def target_points(
-    robot: Robot, target: object, *, n: int = N_ERROR_POINTS, allow_short: bool = False
+    robot: RobotDescription, target: object, *, n: int = N_ERROR_POINTS, allow_short: bool = False
 ) -> tuple[np.ndarray, PHSpline | None, np.ndarray | None]:
     """The target as ``n`` points uniform in arc length over the robot's length.
 
@@ -193,8 +190,6 @@ def target_points(
     polyline : ndarray, shape (M, 3) or None
         The (cut) target polyline to fit otherwise.
     """
-    from ..curves import PHSpline
-
     L = robot.length_m
     curve = None
     if isinstance(target, Shape):
@@ -215,7 +210,7 @@ def target_points(
     if pts.shape[0] < 2:
         raise SoftshapeError(f"target has {pts.shape[0]} point(s): expected at least 2")
     poly = _prepare_points(robot, pts, allow_short=allow_short)
-    return _resample_polyline(poly, np.linspace(0.0, L, n)), None, poly
+    return resample_at(poly, np.linspace(0.0, L, n)), None, poly
 
 
 def shape_errors(shape: Shape, target_pts: np.ndarray) -> tuple[float, float, float, np.ndarray]:
@@ -228,27 +223,7 @@ def shape_errors(shape: Shape, target_pts: np.ndarray) -> tuple[float, float, fl
 # ------------------------------------------------------------------------------------------
 # the PH-EB inverse step
 # ------------------------------------------------------------------------------------------
-def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The smallest rotation taking unit vector ``a`` to unit vector ``b`` (Rodrigues)."""
-    ax, ay, az = float(a[0]), float(a[1]), float(a[2])
-    bx, by, bz = float(b[0]), float(b[1]), float(b[2])
-    c = ax * bx + ay * by + az * bz
-    if c < -1.0 + 1e-12:  # opposite: half turn about any axis perpendicular to a
-        axis = np.cross(a, np.eye(3)[int(np.argmin(np.abs(a)))])
-        axis /= np.linalg.norm(axis)
-        return 2.0 * np.outer(axis, axis) - np.eye(3)
-    vx, vy, vz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
-    f = 1.0 / (1.0 + c)
-    return np.array(
-        [
-            [1.0 - f * (vy * vy + vz * vz), -vz + f * vx * vy, vy + f * vx * vz],
-            [vz + f * vx * vy, 1.0 - f * (vx * vx + vz * vz), -vx + f * vy * vz],
-            [-vy + f * vx * vz, vx + f * vy * vz, 1.0 - f * (vx * vx + vy * vy)],
-        ]
-    )
-
-
-def _section_start_frames(robot: Robot, curve: PHSpline) -> np.ndarray:
+def _section_start_frames(robot: RobotDescription, curve: PHSpline) -> np.ndarray:
     """Material frames ``[d1 d2 d3]`` at the section starts, shape (n_sections, 3, 3).
 
     The base frame is carried from section to section by the smallest rotation between the
@@ -258,16 +233,21 @@ def _section_start_frames(robot: Robot, curve: PHSpline) -> np.ndarray:
     n = robot.n_sections
     out = np.empty((n, 3, 3))
     out[0] = robot.base_rotation
-    cp = np.asarray(curve.control_points)  # end tangents from the control polygon
+    if n == 1:
+        return out
+    cp = np.asarray(curve.control_points)[:-1]  # end tangents from the control polygon
+    t0 = cp[:, 1] - cp[:, 0]
+    t1 = cp[:, 5] - cp[:, 4]
+    turns = smallest_rotations(
+        t0 / np.linalg.norm(t0, axis=-1, keepdims=True),
+        t1 / np.linalg.norm(t1, axis=-1, keepdims=True),
+    )
     for k in range(1, n):
-        t0 = cp[k - 1, 1] - cp[k - 1, 0]
-        t1 = cp[k - 1, 5] - cp[k - 1, 4]
-        rot = _rotation_between(t0 / math.sqrt(t0 @ t0), t1 / math.sqrt(t1 @ t1))
-        out[k] = rot @ out[k - 1]
+        out[k] = turns[k - 1] @ out[k - 1]
     return out
 
 
-def _material_curvatures(robot: Robot, curve: PHSpline) -> tuple[np.ndarray, np.ndarray]:
+def _material_curvatures(robot: RobotDescription, curve: PHSpline) -> tuple[np.ndarray, np.ndarray]:
     """Mean curvature of each section (corrected Eq. 40) in its material frame, (n, 3) [1/m].
 
     ``kappa_k = F_k^T (1/l_k) int_section kappa b ds`` with ``F_k`` the material frame at the
@@ -294,7 +274,7 @@ def _frames_along(curve: PHSpline, t: np.ndarray, start_frames: np.ndarray) -> n
 
 
 def _load_moment_means(
-    robot: Robot, curve: PHSpline, loads: Loads, start_frames: np.ndarray
+    robot: RobotDescription, curve: PHSpline, loads: Loads, start_frames: np.ndarray
 ) -> np.ndarray:
     """Mean internal moment of the loads over each section, material frame (n_sections, 3)."""
     nsec = robot.n_sections
@@ -328,7 +308,7 @@ def _load_moment_means(
 
 
 def _ph_eb_pressures(
-    robot: Robot,
+    robot: RobotDescription,
     kappa: np.ndarray,
     m_load: np.ndarray,
     *,
@@ -401,7 +381,7 @@ def _ph_eb_pressures(
 # public
 # ------------------------------------------------------------------------------------------
 def inverse(
-    robot: Robot,
+    robot: RobotDescription,
     target: object,
     *,
     loads: Loads | None = None,
@@ -458,8 +438,6 @@ def inverse(
     nit = 0
     fit_rms = 0.0
     if spline is None:
-        from ..curves import fit_ph
-
         fit = fit_ph(
             poly,
             robot.section_lengths_m,
@@ -494,8 +472,10 @@ def inverse(
             max_error_m=nan,
             saturated=saturated,
             success=reachable,
-            status=0 if reachable else 1,
-            message=STATUS[0] if reachable else f"target not reachable ({sec_msg})",
+            status=InverseStatus.REACHED if reachable else InverseStatus.UNREACHABLE,
+            message=STATUS[InverseStatus.REACHED]
+            if reachable
+            else f"target not reachable ({sec_msg})",
             nit=nit,
             time_s=time.perf_counter() - t_start,
             method=method,
@@ -507,21 +487,26 @@ def inverse(
         )
     shape = forward(robot, P, loads=ld, model="rod", jacobian=method == "optimal")
     nit += 1
-    ls_ok = True
+    ls_ok, ls_msg = True, ""
     if method == "optimal":
-        P, shape, n_ls, ls_ok = _optimal(robot, P, shape, pts, ld, max_nfev, n_fit_points)
+        P, shape, n_ls, ls_ok, ls_msg = _optimal(robot, P, shape, pts, ld, max_nfev, n_fit_points)
         nit += n_ls
         reachable = True  # judged on the final error below
     sme, mte, mx, d = shape_errors(shape, pts)
     saturated = (P <= bounds[:, 0] + 1e-9 * span) | (P >= bounds[:, 1] - 1e-9 * span)
     if not shape.success:
-        status, msg = 2, f"rod solve of the predicted shape failed: {shape.message}"
+        status = InverseStatus.PREDICTION_FAILED
+        msg = f"rod solve of the predicted shape failed: {shape.message}"
     elif not reachable:
-        status, msg = 1, f"target not reachable within the pressure bounds ({sec_msg})"
+        status = InverseStatus.UNREACHABLE
+        msg = f"target not reachable within the pressure bounds ({sec_msg})"
     elif not ls_ok:
-        status, msg = 4, STATUS[4]
+        status, msg = (
+            InverseStatus.NOT_CONVERGED,
+            f"{STATUS[InverseStatus.NOT_CONVERGED]}: {ls_msg}",
+        )
     elif sme > tol:
-        status = 3
+        status = InverseStatus.MISSED_TOLERANCE
         msg = (
             f"predicted shape misses the target: mean error {sme * 1e3:.3f} mm > tolerance "
             f"{tol * 1e3:.3f} mm"
@@ -530,8 +515,8 @@ def inverse(
             names = ", ".join(c.name for c, s in zip(robot.chambers, saturated, strict=True) if s)
             msg += f" (saturated: {names})"
     else:
-        status, msg = 0, STATUS[0]
-    if status == 3 and method != "optimal" and not saturated.any():
+        status, msg = InverseStatus.REACHED, STATUS[InverseStatus.REACHED]
+    if status == InverseStatus.MISSED_TOLERANCE and method != "optimal" and not saturated.any():
         msg += "; method='optimal' may do better"
     return InverseResult(
         pressures_pa=P,
@@ -541,7 +526,7 @@ def inverse(
         mte_m=mte,
         max_error_m=mx,
         saturated=saturated,
-        success=status == 0,
+        success=status == InverseStatus.REACHED,
         status=status,
         message=msg,
         nit=nit,
@@ -555,37 +540,35 @@ def inverse(
     )
 
 
-def _has_loads(robot: Robot, loads: Loads) -> bool:
-    from .forward import _is_unloaded
-
+def _has_loads(robot: RobotDescription, loads: Loads) -> bool:
     return not _is_unloaded(robot, loads)
 
 
 def _optimal(
-    robot: Robot,
+    robot: RobotDescription,
     p0: np.ndarray,
     shape0: Shape,
     target_pts: np.ndarray,
     loads: Loads,
     max_nfev: int,
     n_pts: int,
-) -> tuple[np.ndarray, Shape, int, bool]:
-    """Bounded least squares on the rod model, started from ``p0`` (the PH-EB answer)."""
-    from scipy.optimize import least_squares
+) -> tuple[np.ndarray, Shape, int, bool, str]:
+    """Bounded least squares on the rod model, started from ``p0`` (the PH-EB answer).
 
-    from ..mechanics.rod import solve_statics
-
-    spec = rod_spec(robot)
+    Returns the pressures, their rod shape, the rod solves used, whether the least squares
+    converged (scipy ``status > 0``; ``0`` is the evaluation budget spent) and its message.
+    """
+    spec = robot.rod_spec()
     L = robot.length_m
     s = np.linspace(0.0, L, n_pts)
-    tgt = _resample_polyline(target_pts, s)
+    tgt = resample_at(target_pts, s)
     bounds = robot.pressure_bounds_pa
     lo, hi = bounds[:, 0], bounds[:, 1]
     span = np.maximum(hi - lo, 1.0)
     scale = 1.0 / (L * np.sqrt(n_pts))
     state: dict[str, Any] = {"sol": shape0.solution, "x": None}
 
-    def solve(x: np.ndarray) -> Any:
+    def solve(x: np.ndarray) -> RodSolution:
         if state["x"] is not None and np.array_equal(x, state["x"]):
             return state["sol"]
         P = np.clip(lo + x * span, lo, hi)
@@ -619,5 +602,4 @@ def _optimal(
     P = np.clip(lo + res.x * span, lo, hi)
     sol = solve_statics(spec, P, loads, initial=state["sol"])
     shape = Shape.from_rod_solution(sol, pressures_pa=P)
-    ok = bool(res.success) or res.status == 0
-    return P, shape, int(res.nfev), ok
+    return P, shape, int(res.nfev), bool(res.success), str(res.message)

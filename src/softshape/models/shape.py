@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from .._status import RodStatus
 from .._validation import SoftshapeError, as_array
 from ..mechanics.rod import RodSolution, StationCurveMixin, StationJacobians
 
@@ -56,8 +57,10 @@ class Shape(StationCurveMixin):
     pressures_pa : array_like, shape (n_chambers,)
         Chamber pressures of this shape [Pa].
     success, status, message, residual, nit, nfev :
-        Solver report (scipy style): ``residual`` is the boundary-condition residual of the
-        model, ``nit`` its iteration count, ``nfev`` its function evaluations.
+        Solver report (scipy style): ``status`` is a :class:`~softshape.RodStatus` (``0``
+        converged; the closed-form and PH-EB models report the rod solve they used, or ``0``),
+        ``residual`` the boundary-condition residual of the model, ``nit`` its iteration
+        count, ``nfev`` its function evaluations. See ``docs/results.md``.
     jacobians : StationJacobians, optional
         Pressure derivatives (tip pose and stations).
     solution : object, optional
@@ -84,7 +87,7 @@ class Shape(StationCurveMixin):
     model: str = ""
     pressures_pa: np.ndarray = field(default_factory=lambda: np.zeros(0))
     success: bool = True
-    status: int = 0
+    status: RodStatus = RodStatus.CONVERGED
     message: str = ""
     residual: float = 0.0
     nit: int = 0
@@ -121,7 +124,7 @@ class Shape(StationCurveMixin):
             )
         set_(self, "model", str(self.model))
         set_(self, "success", bool(self.success))
-        set_(self, "status", int(self.status))
+        set_(self, "status", RodStatus(int(self.status)))
         set_(self, "message", str(self.message))
         set_(self, "residual", float(self.residual))
         set_(self, "nit", int(self.nit))

@@ -206,7 +206,7 @@ def plan_grasp(
         half the contour, a non-planar robot.
     """
     from ..mechanics.loads import Loads
-    from ..robots import load_robot
+    from ..models.robot import load_robot
 
     contour = _as_contour(contour_or_object)
     if smooth_m is None:

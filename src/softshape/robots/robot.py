@@ -1,32 +1,25 @@
-"""Robots as data: immutable :class:`Robot` objects loaded from TOML description files."""
+"""Robots as data: the immutable :class:`RobotDescription` (sections, chambers, base, loads).
+
+A description knows its geometry, its pressure bounds, its loads and its rod-mechanics
+:class:`~softshape.mechanics.RodSpec`; the models (``forward``, ``inverse``) are added on top of
+it by :class:`softshape.models.robot.Robot`, which is what :func:`softshape.load_robot`
+returns. Files are read and written by :mod:`softshape.robots.files`.
+"""
 
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from importlib import resources
-from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any, Self
 
 import numpy as np
 
-from .._validation import SoftshapeError, as_array
+from .._validation import SoftshapeError, as_array, as_finite_float
+from ..mechanics.loads import Loads
+from ..mechanics.rod import RodChamber, RodSection, RodSpec
 
-if TYPE_CHECKING:  # pragma: no cover
-    from ..mechanics.loads import Loads
-    from ..mechanics.rod import RodSpec
-
-__all__ = [
-    "Chamber",
-    "Robot",
-    "RobotFileError",
-    "Scenario",
-    "Section",
-    "builtin_robot_names",
-    "load_robot",
-]
+__all__ = ["Chamber", "RobotDescription", "RobotFileError", "Scenario", "Section"]
 
 
 class RobotFileError(SoftshapeError):
@@ -151,11 +144,32 @@ def _ro(a: Any) -> np.ndarray:
     return out
 
 
-@dataclass(frozen=True)
-class Robot:
-    """An immutable soft continuum robot: sections, chambers, base pose and gravity.
+class _cached_once(cached_property):
+    """A :class:`functools.cached_property` whose first stored value wins.
 
-    Build one with :func:`load_robot`. Arrays are read-only float64.
+    Concurrent first accesses may each compute the value, but all of them return the one
+    object stored first (``dict.setdefault`` is atomic), so a robot hands out one value per
+    attribute for its whole life. Frozen dataclasses allow it: the value goes into the
+    instance ``__dict__`` directly, not through ``__setattr__``; ``dataclasses.replace`` makes
+    a new object with an empty cache.
+    """
+
+    def __get__(self, instance: Any, owner: type | None = None) -> Any:
+        if instance is None:
+            return self
+        cache = instance.__dict__
+        try:
+            return cache[self.attrname]
+        except KeyError:
+            return cache.setdefault(self.attrname, self.func(instance))
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """An immutable soft continuum robot as data: sections, chambers, base pose and gravity.
+
+    Read one with :func:`softshape.robots.load_robot_description` (or
+    :func:`softshape.load_robot`, which adds the models). Arrays are read-only float64.
 
     Attributes
     ----------
@@ -201,22 +215,22 @@ class Robot:
     def n_chambers(self) -> int:
         return len(self.chambers)
 
-    @cached_property
+    @_cached_once
     def section_lengths_m(self) -> np.ndarray:
         """Section lengths [m], shape ``(n_sections,)``."""
         return _ro([s.length_m for s in self.sections])
 
-    @cached_property
+    @_cached_once
     def section_breaks_m(self) -> np.ndarray:
         """Arc lengths of the section ends, ``(0, l1, l1 + l2, ..., L)`` [m]."""
         return _ro(np.concatenate([[0.0], np.cumsum(self.section_lengths_m)]))
 
-    @cached_property
+    @_cached_once
     def length_m(self) -> float:
         """Total length ``L`` [m]."""
         return float(np.sum(self.section_lengths_m))
 
-    @cached_property
+    @_cached_once
     def pressure_bounds_pa(self) -> np.ndarray:
         """Pressure bounds [Pa], shape ``(n_chambers, 2)``: columns min, max."""
         return _ro(
@@ -225,12 +239,12 @@ class Robot:
             ).reshape(-1, 2)
         )
 
-    @cached_property
+    @_cached_once
     def base_tangent(self) -> np.ndarray:
         """Clamp tangent ``d3`` in the world frame, shape ``(3,)``."""
         return _ro(self.base_rotation[:, 2])
 
-    @cached_property
+    @_cached_once
     def is_planar(self) -> bool:
         """True when every chamber bends about one material axis and gravity stays in the plane.
 
@@ -246,32 +260,85 @@ class Robot:
         normal = self.base_rotation @ a0
         return bool(abs(float(normal @ self.gravity_m_s2)) < 1e-9)
 
-    @cached_property
+    @_cached_once
     def bending_plane_normal(self) -> np.ndarray | None:
         """World-frame normal of the bending plane of a planar robot, else ``None``."""
         if not self.is_planar:
             return None
         return _ro(self.base_rotation @ self.chambers[0].moment_direction)
 
-    @cached_property
+    @_cached_once
     def max_curvatures_1_m(self) -> np.ndarray:
         """Largest unloaded curvature of each section [1/m], shape ``(n_sections,)``.
 
-        The curvature ``Psi P / ((E + P) I)`` of the section's strongest single chamber at its
-        maximum pressure (one-sided bending), the reach of the section without loads.
+        The curvature ``|u*|`` (:meth:`section_stiffness`) that the section's strongest single
+        chamber makes at its maximum pressure (one-sided bending), the reach of the section
+        without loads.
         """
         out = np.zeros(self.n_sections)
-        for k, sec in enumerate(self.sections):
-            for i in self.chambers_of_section(k):
-                c = self.chambers[i]
-                p = c.max_pressure_pa
-                e = sec.youngs_modulus_pa + (p if sec.pressure_stiffening else 0.0)
-                d = c.moment_direction
-                ei = e * (d[0] ** 2 * sec.second_moment_m4[0] + d[1] ** 2 * sec.second_moment_m4[1])
-                out[k] = max(out[k], c.psi_m3 * p / ei)
+        if not self.chambers:
+            return _ro(out)
+        _, ustar = self.section_stiffness(np.diag(self.pressure_bounds_pa[:, 1]))
+        for i, c in enumerate(self.chambers):
+            out[c.section] = max(out[c.section], float(np.linalg.norm(ustar[i, c.section])))
         return _ro(out)
 
-    @cached_property
+    @_cached_once
+    def _stiffness_terms(self) -> tuple[np.ndarray, ...]:
+        """Arrays of :meth:`section_stiffness`: chamber incidence ``(n, nc)``, moment per
+        pascal ``(nc, 3)`` [m^3], ``E`` ``(n,)``, stiffening flags ``(n,)``, ``(Ix, Iy, 0)`` and
+        ``(0, 0, G J)`` ``(n, 3)``."""
+        n, nc = self.n_sections, self.n_chambers
+        incidence = np.zeros((n, nc))
+        for j, c in enumerate(self.chambers):
+            incidence[c.section, j] = 1.0
+        moment = np.array([c.psi_m3 * c.moment_direction for c in self.chambers]).reshape(nc, 3)
+        e = np.array([s.youngs_modulus_pa for s in self.sections])
+        stiff = np.array([float(s.pressure_stiffening) for s in self.sections])
+        i3 = np.array([[*s.second_moment_m4, 0.0] for s in self.sections])
+        gj3 = np.array([[0.0, 0.0, s.torsional_stiffness_nm2] for s in self.sections])
+        return incidence, moment, e, stiff, i3, gj3
+
+    def section_stiffness(self, pressures_pa: object) -> tuple[np.ndarray, np.ndarray]:
+        """Stiffness and intrinsic curvature of every section under chamber pressures.
+
+        Each section is a uniform rod: bending stiffnesses ``(E + s P) Ix``, ``(E + s P) Iy``
+        (``P`` the sum of the section's chamber pressures, ``s`` 1 with pressure stiffening,
+        else 0) and torsional stiffness ``G J``; its chambers' moment ``sum Psi_i P_i d_i``
+        bends it with the intrinsic curvature ``u* = M / K`` (material frame).
+
+        Parameters
+        ----------
+        pressures_pa : array_like, shape (..., n_chambers)
+            Gauge pressures [Pa], leading batch axes allowed (not checked against the bounds:
+            see :meth:`check_pressures`).
+
+        Returns
+        -------
+        K : ndarray, shape (..., n_sections, 3)
+            Diagonal stiffness ``(K1, K2, K3)`` [N m^2].
+        ustar : ndarray, shape (..., n_sections, 3)
+            Intrinsic curvature [1/m].
+
+        Raises
+        ------
+        SoftshapeError
+            A section whose ``E + P`` is not positive (a vacuum beyond Young's modulus).
+        """
+        incidence, moment, e, stiff, i3, gj3 = self._stiffness_terms
+        P = np.asarray(pressures_pa, dtype=np.float64)
+        e_eff = e + (P @ incidence.T) * stiff  # (..., n)
+        if not np.all(e_eff > 0):
+            k = int(np.argmax(~(e_eff > 0)) % self.n_sections)
+            raise SoftshapeError(
+                f"pressures_pa: section {k + 1} has E + P <= 0 Pa "
+                "(pressure stiffening with a vacuum larger than Young's modulus)"
+            )
+        K = e_eff[..., None] * i3 + gj3
+        M = np.einsum("kc,...c,ci->...ki", incidence, P, moment)
+        return K, M / K
+
+    @_cached_once
     def _section_chambers(self) -> tuple[tuple[int, ...], ...]:
         return tuple(
             tuple(i for i, c in enumerate(self.chambers) if c.section == k)
@@ -335,7 +402,7 @@ class Robot:
         I: object = 1.0,
         mu: object = 1.0,
         name: str | None = None,
-    ) -> Robot:
+    ) -> Self:
         """A copy with parameters multiplied by factors (a plant that differs, a calibration).
 
         Parameters
@@ -350,8 +417,9 @@ class Robot:
 
         Returns
         -------
-        Robot
-            Same type as ``self``; ``self`` when every factor is 1 and no name is given.
+        RobotDescription
+            Of the same type as ``self`` (a :class:`softshape.Robot` stays one); ``self``
+            when every factor is 1 and no name is given.
         """
         ns, nc = self.n_sections, self.n_chambers
         fE = _factors(E, "E", ns)
@@ -382,9 +450,14 @@ class Robot:
 
     # -- bridges to the mechanics -----------------------------------------------------------
     def rod_spec(self) -> RodSpec:
-        """The rod-mechanics description of this robot (:class:`softshape.mechanics.RodSpec`)."""
-        from ..mechanics.rod import RodChamber, RodSection, RodSpec
+        """The rod-mechanics description of this robot (:class:`softshape.mechanics.RodSpec`).
 
+        Built on the first call; every later call returns the same object.
+        """
+        return self._rod_spec
+
+    @_cached_once
+    def _rod_spec(self) -> RodSpec:
         return RodSpec(
             sections=tuple(
                 RodSection(
@@ -423,9 +496,6 @@ class Robot:
         gravity : bool or array_like, optional
             ``True``: the robot's default gravity; ``False``: none; or a vector [m/s^2].
         """
-        from .._validation import as_finite_float
-        from ..mechanics.loads import Loads
-
         if gravity is True:
             g = np.array(self.gravity_m_s2)
         elif gravity is False or gravity is None:
@@ -448,42 +518,6 @@ class Robot:
         """The robot's default scenario: its own weight under its default gravity."""
         return self.loads()
 
-    # -- models (defined in softshape.models; imported lazily) ------------------------------
-    def forward(
-        self,
-        pressures_pa: object,
-        *,
-        loads: Loads | None = None,
-        model: str = "rod",
-        **options: Any,
-    ) -> Any:
-        """Shape of the robot under pressures and loads.
-
-        Parameters
-        ----------
-        pressures_pa : array_like, shape (n_chambers,)
-            Chamber gauge pressures [Pa], within the chambers' bounds.
-        loads : Loads, optional
-            External loads; ``None`` is the robot's default scenario (its own weight).
-        model : {"rod", "ph-eb"}
-            ``"rod"``: the Kirchhoff rod solution; ``"ph-eb"``: the paper's PH-EB model.
-
-        Returns
-        -------
-        Shape
-        """
-        from ..models.forward import forward
-
-        return forward(self, pressures_pa, loads=loads, model=model, **options)
-
-    def inverse(
-        self, target: object, *, loads: Loads | None = None, method: str = "ph-eb", **options: Any
-    ) -> Any:
-        """Chamber pressures that give a target shape (see :func:`softshape.models.inverse`)."""
-        from ..models.inverse import inverse
-
-        return inverse(self, target, loads=loads, method=method, **options)
-
     def summary(self) -> dict[str, Any]:
         """Key figures in SI units (for tables and JSON)."""
         return {
@@ -496,197 +530,3 @@ class Robot:
             "max_pressure_pa": self.pressure_bounds_pa[:, 1].tolist(),
             "planar": self.is_planar,
         }
-
-
-# ---------------------------------------------------------------------------------------
-# loading
-# ---------------------------------------------------------------------------------------
-
-_BUILTIN_PACKAGE = "softshape.robots"
-
-
-def _data_dir():
-    return resources.files(_BUILTIN_PACKAGE).joinpath("data")
-
-
-def builtin_robot_names() -> tuple[str, ...]:
-    """Names of the robots shipped with softshape (``fea-1``, ``fea-2``, ``cbha``)."""
-    files = _data_dir()
-    return tuple(
-        sorted(
-            (p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml")),
-            key=lambda n: (n != "fea-1", n != "fea-2", n),
-        )
-    )
-
-
-def _format_loc(loc: tuple[Any, ...]) -> str:
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part + 1}]"  # people count sections and chambers from 1
-        else:
-            out += ("." if out else "") + str(part)
-    return out
-
-
-def _validation_message(source: str, exc: Any) -> str:
-    lines = [f"{source}: invalid robot description ({exc.error_count()} problem(s)):"]
-    for err in exc.errors():
-        loc = _format_loc(tuple(err["loc"]))
-        kind = err["type"]
-        msg = err["msg"]
-        if msg.startswith("Value error, "):
-            msg = msg[len("Value error, ") :]
-        if kind == "missing":
-            text = "missing required key"
-        elif kind == "extra_forbidden":
-            text = f"unknown key (value {err.get('input')!r}); check its spelling"
-        else:
-            text = msg
-            if "input" in err and kind not in ("value_error", "assertion_error"):
-                text += f" (got {err['input']!r})"
-        lines.append(f"  - {loc or '<top level>'}: {text}" if loc else f"  - {text}")
-    return "\n".join(lines)
-
-
-def robot_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> Robot:
-    """Validate a parsed robot description and build the :class:`Robot`.
-
-    Raises
-    ------
-    RobotFileError
-        Naming ``source``, each offending key and what was expected.
-    """
-    from pydantic import ValidationError
-
-    from .schema import RobotFile
-
-    try:
-        f = RobotFile.model_validate(data)
-    except ValidationError as exc:
-        raise RobotFileError(_validation_message(source, exc)) from None
-
-    sections = []
-    for s in f.section:
-        if s.radius_m is not None:
-            i = math.pi * s.radius_m**4 / 4.0
-            second = (i, i)
-        else:
-            assert s.second_moment_m4 is not None
-            second = (float(s.second_moment_m4[0]), float(s.second_moment_m4[1]))
-        if s.linear_density_kg_m is not None:
-            mu = s.linear_density_kg_m
-        elif s.density_kg_m3 is not None:
-            assert s.radius_m is not None
-            mu = s.density_kg_m3 * math.pi * s.radius_m**2
-        else:
-            mu = 0.0
-        sections.append(
-            Section(
-                length_m=s.length_m,
-                youngs_modulus_pa=s.youngs_modulus_pa,
-                poisson_ratio=s.poisson_ratio,
-                second_moment_m4=second,
-                linear_density_kg_m=mu,
-                pressure_stiffening=s.pressure_stiffening,
-                name=s.name or f"section {len(sections) + 1}",
-                radius_m=s.radius_m,
-            )
-        )
-    chambers = tuple(
-        Chamber(
-            section=c.section - 1,
-            angle_rad=math.radians(c.angle_deg),
-            psi_m3=c.psi,
-            min_pressure_pa=c.min_pressure_pa,
-            max_pressure_pa=c.max_pressure_pa,
-            name=c.name or f"P{i + 1}",
-        )
-        for i, c in enumerate(f.chamber)
-    )
-    d1 = np.asarray(f.base.d1, dtype=float)
-    d3 = np.asarray(f.base.d3, dtype=float)
-    d1 = d1 / np.linalg.norm(d1)
-    d3 = d3 - (d3 @ d1) * d1
-    d3 = d3 / np.linalg.norm(d3)
-    d2 = np.cross(d3, d1)
-    rot = np.column_stack([d1, d2, d3]) + 0.0  # no negative zeros
-    scenarios = tuple(
-        Scenario(
-            name=s.name,
-            description=s.description,
-            tip_mass_kg=s.tip_mass_kg,
-            tip_force_n=tuple(s.tip_force_n),  # type: ignore[arg-type]
-            tip_moment_nm=tuple(s.tip_moment_nm),  # type: ignore[arg-type]
-        )
-        for s in f.scenario
-    )
-    return Robot(
-        name=f.name,
-        description=f.description,
-        sections=tuple(sections),
-        chambers=chambers,
-        base_position_m=_ro(f.base.position_m),
-        base_rotation=_ro(rot),
-        gravity_m_s2=_ro(f.base.gravity_m_s2),
-        scenarios=scenarios,
-        half_thickness_m=f.half_thickness_m,
-        calibration=f.calibration,
-        source=source,
-    )
-
-
-def load_robot(name_or_path: str | Path) -> Robot:
-    """Load a built-in robot by name or a robot description file (TOML) by path.
-
-    Parameters
-    ----------
-    name_or_path : str or path
-        ``"fea-1"``, ``"fea-2"``, ``"cbha"`` (see :func:`builtin_robot_names`) or the path of
-        a ``.toml`` file.
-
-    Returns
-    -------
-    Robot
-
-    Raises
-    ------
-    RobotFileError
-        Unknown name, unreadable file, TOML syntax error, or invalid contents (the message
-        names the file, the key and what was expected).
-
-    Examples
-    --------
-    >>> import softshape
-    >>> robot = softshape.load_robot("fea-2")
-    >>> round(robot.length_m, 3)
-    0.12
-    """
-    if isinstance(name_or_path, Robot):
-        return name_or_path
-    text_name = str(name_or_path)
-    path = Path(text_name)
-    builtin = builtin_robot_names()
-    if text_name in builtin and not path.exists():
-        res = _data_dir().joinpath(f"{text_name}.toml")
-        raw = res.read_text(encoding="utf-8")
-        source = f"{text_name} (built-in)"
-    else:
-        if not path.exists():
-            raise RobotFileError(
-                f"no robot named {text_name!r}: not a built-in robot "
-                f"({', '.join(builtin)}) and no such file"
-            )
-        if path.is_dir():
-            raise RobotFileError(f"{path}: is a directory, expected a robot file (.toml)")
-        try:
-            raw = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise RobotFileError(f"{path}: cannot read robot file: {exc}") from None
-        source = str(path)
-    try:
-        data = tomllib.loads(raw)
-    except tomllib.TOMLDecodeError as exc:
-        raise RobotFileError(f"{source}: not valid TOML: {exc}") from None
-    return robot_from_dict(data, source=source)

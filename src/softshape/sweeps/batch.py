@@ -19,57 +19,39 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._geometry import smallest_rotations
+from ..curves import PHSpline
+from ..curves.ph_spline import _nb_spline_points_batch
+from ..mechanics.rod import solve_statics
+from ..models.arcs import section_end_poses
+from ..models.forward import _is_unloaded, arc_plane_normals
+from ..models.robot import Robot, load_robot
+from ..robots.robot import RobotDescription
 from .evaluate import ModelColumns, shape_columns
 
 if TYPE_CHECKING:  # pragma: no cover
     import pyarrow as pa
 
-    from ..robots.robot import Robot
     from .spec import SampleChunk
 
 __all__ = ["BatchEvaluator"]
 
 
-def _intrinsic_curvatures(robot: Robot, P: np.ndarray) -> np.ndarray:
-    """``u*`` of every section for pressures ``P`` (m, n_chambers) -> (m, n_sections, 3)."""
-    m = P.shape[0]
-    n = robot.n_sections
-    psum = np.zeros((m, n))
-    msum = np.zeros((m, n, 3))
-    for i, c in enumerate(robot.chambers):
-        psum[:, c.section] += P[:, i]
-        msum[:, c.section, :] += P[:, i, None] * (c.psi_m3 * c.moment_direction)[None, :]
-    u = np.empty((m, n, 3))
-    for k, s in enumerate(robot.sections):
-        e = s.youngs_modulus_pa + (psum[:, k] if s.pressure_stiffening else 0.0)
-        ix, iy = s.second_moment_m4
-        u[:, k, 0] = msum[:, k, 0] / (e * ix)
-        u[:, k, 1] = msum[:, k, 1] / (e * iy)
-        u[:, k, 2] = msum[:, k, 2] / (s.shear_modulus_pa * (ix + iy))
-    return u
-
-
 def _arc_poses(robot: Robot, P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Section end positions (m, n + 1, 3), frames (m, n + 1, 3, 3) and arc-plane normals
-    (m, n, 3) of the unloaded robot."""
-    from ..models.arcs import _exp_and_integral
-    from ..models.forward import arc_plane_normals
-
-    u = _intrinsic_curvatures(robot, P)
-    m, n = u.shape[:2]
-    lengths = robot.section_lengths_m
-    pos = np.empty((m, n + 1, 3))
-    rot = np.empty((m, n + 1, 3, 3))
-    pos[:, 0] = robot.base_position_m
-    rot[:, 0] = robot.base_rotation
-    for k in range(n):
-        r, d = _exp_and_integral(u[:, k], np.full(m, lengths[k]))
-        pos[:, k + 1] = pos[:, k] + np.einsum("mij,mj->mi", rot[:, k], d)
-        rot[:, k + 1] = rot[:, k] @ r
+    (m, n, 3) of the unloaded robot under pressures ``P`` (m, n_chambers)."""
+    _, u = robot.section_stiffness(P)
+    pos, rot = section_end_poses(
+        u,
+        robot.section_lengths_m,
+        base_position_m=robot.base_position_m,
+        base_rotation=robot.base_rotation,
+    )
     return pos, rot, arc_plane_normals(u, rot)
 
 
@@ -77,13 +59,11 @@ def _transported_tip_frames(robot: Robot, tangents: np.ndarray) -> np.ndarray:
     """Tip frames of PH-EB shapes (m, 3, 3): the base frame carried section by section by the
     smallest rotation between the section's end tangents (as ``robot.forward(model="ph-eb")``).
     """
-    m = tangents.shape[0]
-    frame = np.broadcast_to(np.asarray(robot.base_rotation), (m, 3, 3)).copy()
     t = tangents / np.linalg.norm(tangents, axis=-1, keepdims=True)
-    from ..models.arcs import smallest_rotations
-
-    for k in range(t.shape[1] - 1):
-        frame = smallest_rotations(t[:, k], t[:, k + 1]) @ frame
+    turns = smallest_rotations(t[:, :-1], t[:, 1:])  # (m, n, 3, 3)
+    frame = np.broadcast_to(np.asarray(robot.base_rotation), (turns.shape[0], 3, 3))
+    for k in range(turns.shape[1]):
+        frame = turns[:, k] @ frame
     return frame
 
 
@@ -105,18 +85,24 @@ class BatchEvaluator:
         return f"BatchEvaluator(gravity={self.gravity})"
 
     def __call__(
-        self, robot: Robot, chunk: SampleChunk, *, models: Sequence[str], n_points: int
+        self,
+        robot: Robot | RobotDescription | str | Path,
+        chunk: SampleChunk,
+        *,
+        models: Sequence[str],
+        n_points: int,
     ) -> pa.Table:
-        from ..curves import PHSpline
-        from ..curves.ph_spline import _nb_spline_points_batch
-        from ..mechanics.rod import solve_statics
-        from ..models.forward import _is_unloaded, rod_spec
+        """Output columns of ``chunk`` (one row per sample) for ``models``.
 
+        ``robot`` is a :class:`~softshape.Robot` (or description), a built-in robot name or
+        the path of a robot file.
+        """
+        robot = load_robot(robot)
         m = chunk.n_samples
         P = np.asarray(chunk.pressures_pa, dtype=np.float64).reshape(m, robot.n_chambers)
         payload = np.asarray(chunk.payload_kg, dtype=np.float64)
         records = {model: ModelColumns.empty(m, n_points) for model in models}
-        spec = rod_spec(robot)
+        spec = robot.rod_spec()
         loads_of: dict[float, Any] = {}
         for x in np.unique(payload):
             loads_of[float(x)] = robot.loads(payload_kg=float(x), gravity=self.gravity).resolved(

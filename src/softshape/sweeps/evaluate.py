@@ -54,7 +54,7 @@ from .._validation import SoftshapeError
 if TYPE_CHECKING:  # pragma: no cover
     import pyarrow as pa
 
-    from ..robots.robot import Robot
+    from ..models.robot import Robot
     from .spec import SampleChunk
 
 __all__ = [
@@ -498,7 +498,7 @@ def evaluate_chunk(
     """
     pa = _pa()
     if isinstance(robot, str):
-        from ..robots.robot import load_robot
+        from ..models.robot import load_robot
 
         robot = load_robot(robot)
     models = tuple(models)

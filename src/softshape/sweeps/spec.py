@@ -360,32 +360,15 @@ def robot_toml_text(robot: str | Path) -> tuple[str, str]:
     -------
     (toml_text, name) : (str, str)
     """
-    from importlib import resources
-
-    from ..robots.robot import RobotFileError, builtin_robot_names
+    from ..robots.files import builtin_robot_names, read_robot_text
 
     if not isinstance(robot, str | Path):
         raise SweepSpecError(
             f"robot = {type(robot).__name__}: expected a built-in robot name "
             f"({', '.join(builtin_robot_names())}) or the path of a robot file (.toml)"
         )
-    path = Path(robot)
-    if str(robot) in builtin_robot_names() and not path.exists():
-        text = (
-            resources.files("softshape.robots")
-            .joinpath("data", f"{robot}.toml")
-            .read_text(encoding="utf-8")
-        )
-        return text, str(robot)
-    if not path.is_file():
-        raise RobotFileError(
-            f"no robot named {str(robot)!r}: not a built-in robot "
-            f"({', '.join(builtin_robot_names())}) and no such file"
-        )
-    try:
-        return path.read_text(encoding="utf-8"), str(path)
-    except (OSError, UnicodeDecodeError) as exc:
-        raise RobotFileError(f"{path}: cannot read robot file: {exc}") from None
+    rt = read_robot_text(robot)
+    return rt.text, rt.name
 
 
 _ROBOT_CACHE: dict[tuple[str, str], Any] = {}
@@ -398,7 +381,8 @@ def robot_from_toml(text: str, name: str = "<sweep>"):
     if robot is None:
         import tomllib
 
-        from ..robots.robot import RobotFileError, robot_from_dict
+        from ..models.robot import robot_from_dict
+        from ..robots.robot import RobotFileError
 
         try:
             data = tomllib.loads(text)
