@@ -61,3 +61,23 @@ def test_straight_and_tiny_curvature_are_stable():
         expected_y = -(0.1 * th / 2) if kappa else 0.0  # first order
         np.testing.assert_allclose(pos[1, 2], 0.1 * (1 - th**2 / 6), rtol=1e-12)
         np.testing.assert_allclose(pos[1, 1], expected_y, rtol=1e-6, atol=1e-18)
+
+
+def test_section_end_poses_take_batch_axes():
+    rng = np.random.default_rng(3)
+    u = rng.normal(scale=20.0, size=(4, 2, 3, 3))  # a (4, 2) batch of 3-section robots
+    u[0, 0, 1] = 0.0  # a straight section
+    lengths = np.array([0.03, 0.05, 0.04])
+    base_p = np.array([0.01, -0.02, 0.0])
+    base_r = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+    pos, rots = section_end_poses(u, lengths, base_position_m=base_p, base_rotation=base_r)
+    assert pos.shape == (4, 2, 4, 3) and rots.shape == (4, 2, 4, 3, 3)
+    for idx in np.ndindex(4, 2):
+        p1, r1 = section_end_poses(u[idx], lengths, base_position_m=base_p, base_rotation=base_r)
+        np.testing.assert_allclose(pos[idx], p1, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(rots[idx], r1, rtol=0, atol=1e-15)
+        # and the end poses are those of arc_points at the section ends
+        s = np.concatenate([[0.0], np.cumsum(lengths)])
+        pa, ra = arc_points(u[idx], lengths, s, base_position_m=base_p, base_rotation=base_r)
+        np.testing.assert_allclose(pa, p1, atol=1e-14)
+        np.testing.assert_allclose(ra, r1, atol=1e-13)

@@ -73,18 +73,18 @@ def section_end_poses(
     rotations : ndarray, shape (..., n_sections + 1, 3, 3)
     """
     u = np.asarray(ustar, dtype=float)
+    batch, n = u.shape[:-2], u.shape[-2]
+    u = u.reshape(-1, n, 3)
     lengths = np.asarray(lengths_m, dtype=float)
     rot, disp = _exp_and_integral(u, np.broadcast_to(lengths, u.shape[:-1]))
-    batch, n = u.shape[:-2], u.shape[-2]
-    pos = np.empty((*batch, n + 1, 3))
-    rots = np.empty((*batch, n + 1, 3, 3))
-    pos[..., 0, :] = base_position_m
-    rots[..., 0, :, :] = base_rotation
+    pos = np.empty((u.shape[0], n + 1, 3))
+    rots = np.empty((u.shape[0], n + 1, 3, 3))
+    pos[:, 0] = base_position_m
+    rots[:, 0] = base_rotation
     for k in range(n):
-        r = rots[..., k, :, :]
-        pos[..., k + 1, :] = pos[..., k, :] + (r @ disp[..., k, :, None])[..., 0]
-        rots[..., k + 1, :, :] = r @ rot[..., k, :, :]
-    return pos, rots
+        pos[:, k + 1] = pos[:, k] + (rots[:, k] @ disp[:, k, :, None])[:, :, 0]
+        rots[:, k + 1] = rots[:, k] @ rot[:, k]
+    return pos.reshape(*batch, n + 1, 3), rots.reshape(*batch, n + 1, 3, 3)
 
 
 def arc_points(

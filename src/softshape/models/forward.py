@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .._geometry import transport_frames
+from .._geometry import smallest_rotations
 from .._status import RodStatus
 from .._validation import SoftshapeError, as_array
 from ..curves import PHSpline
@@ -106,30 +106,32 @@ def curve_shape(
     Shape's quintic Hermite interpolation reproduces the curve closely between stations. ``points``
     and ``at`` of the returned shape are evaluated on the curve itself.
     """
-    s_all, p_all, r_all, u_all = [], [], [], []
-    frame = np.asarray(base_rotation, dtype=float)
     breaks = curve.breaks_m
-    cps = np.asarray(curve.control_points)
-    for k, q in enumerate(curve.sections):
-        cp = cps[k]
-        d1 = 5.0 * np.diff(cp, axis=0)
-        r1 = _B4 @ d1  # hodograph at the stations
-        r2 = _B3 @ (4.0 * np.diff(d1, axis=0))
-        sig = np.sqrt(np.einsum("ni,ni->n", r1, r1))
-        tan = r1 / sig[:, None]
-        R = transport_frames(frame, tan)
+    cps = np.asarray(curve.control_points)  # (n, 6, 3)
+    d1 = 5.0 * np.diff(cps, axis=1)
+    r1 = _B4 @ d1  # hodograph at the stations (n, T, 3)
+    r2 = _B3 @ (4.0 * np.diff(d1, axis=1))
+    sig = np.linalg.norm(r1, axis=-1)
+    tan = r1 / sig[..., None]
+    # each section's frames: the frame at its start turned from its d3 (the base tangent, then
+    # the previous section's end tangent) to the local tangents
+    frame = np.asarray(base_rotation, dtype=float)
+    start = np.concatenate([frame[None, :, 2], tan[:-1, -1]])
+    turns = smallest_rotations(start[:, None, :], tan)  # (n, T, 3, 3)
+    r_all = []
+    for k in range(cps.shape[0]):
+        R = turns[k] @ frame
         frame = R[-1]
-        kb = np.cross(r1, r2) / (sig**3)[:, None]
-        s_all.append(breaks[k] + _B5 @ np.asarray(q._arc))
-        p_all.append(_B5 @ cp)
         r_all.append(R)
-        u_all.append(np.einsum("nji,nj->ni", R, kb))
-    s = np.concatenate(s_all)
+    R = np.concatenate(r_all)
+    kb = (np.cross(r1, r2) / (sig**3)[..., None]).reshape(-1, 3)
+    arcs = np.stack([np.asarray(q._arc) for q in curve.sections])  # (n, 6)
+    s = (breaks[:-1, None] + arcs @ _B5.T).reshape(-1)
     shp = PHShape(
         s_m=s,
-        p=np.concatenate(p_all),
-        R=np.concatenate(r_all),
-        u=np.concatenate(u_all),
+        p=(_B5 @ cps).reshape(-1, 3),
+        R=R,
+        u=np.einsum("nji,nj->ni", R, kb),
         curve=curve,
         model=model,
         pressures_pa=np.zeros(0) if pressures_pa is None else pressures_pa,

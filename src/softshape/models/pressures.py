@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import lsq_linear
 
 __all__ = ["SectionPressureResult", "section_system", "solve_section_pressures"]
 
@@ -228,8 +229,6 @@ def _bounded_least_squares(
     a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray
 ) -> np.ndarray:
     """Best bounded answer: min |A P - b| in the box, then the smallest pressures among them."""
-    from scipy.optimize import lsq_linear
-
     # scale columns to pressures in units of their range, and add a small norm penalty so
     # that the answer is unique (smallest pressures among the best)
     span = np.maximum(hi - lo, 1.0)

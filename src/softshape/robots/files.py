@@ -297,6 +297,16 @@ def _floats(v: Any) -> list[float]:
     return [float(x) for x in np.asarray(v).reshape(-1)]
 
 
+def _degrees(angle_rad: float) -> float:
+    """``angle_rad`` in degrees, the float nearest ``math.degrees`` that reads back exactly."""
+    d = math.degrees(angle_rad)
+    for _ in range(4):
+        if math.radians(d) == angle_rad:
+            return d
+        d = math.nextafter(d, math.inf if math.radians(d) < angle_rad else -math.inf)
+    return math.degrees(angle_rad)
+
+
 def _section_dict(s: Section) -> dict[str, Any]:
     return {
         "name": s.name,
@@ -313,7 +323,7 @@ def _chamber_dict(c: Chamber) -> dict[str, Any]:
     return {
         "name": c.name,
         "section": int(c.section) + 1,
-        "angle_deg": float(math.degrees(c.angle_rad)),
+        "angle_deg": _degrees(c.angle_rad),
         "psi_m3": float(c.psi_m3),
         "min_pressure_pa": float(c.min_pressure_pa),
         "max_pressure_pa": float(c.max_pressure_pa),
@@ -378,7 +388,7 @@ def _update_chamber(d: dict[str, Any], new: Chamber, old: Chamber) -> None:
         d.pop("centroid_distance_m", None)
         d["psi_m3"] = float(new.psi_m3)
     if new.angle_rad != old.angle_rad:
-        d["angle_deg"] = float(math.degrees(new.angle_rad))
+        d["angle_deg"] = _degrees(new.angle_rad)
     for key in ("name", "min_pressure_pa", "max_pressure_pa"):
         if getattr(new, key) != getattr(old, key):
             d[key] = getattr(new, key)

@@ -2,8 +2,9 @@
 
 The schema is strict: unknown keys are rejected, numbers must be finite, and every physical
 check (positive lengths and moduli, Poisson ratio in (-1, 0.5], an orthonormal base frame,
-chambers in existing sections, ...) is done here, so that a :class:`~softshape.robots.Robot`
-built from a file is always physically meaningful. See ``docs/robot-files.md``.
+chambers in existing sections, ...) is done here, so that a
+:class:`~softshape.robots.RobotDescription` built from a file is always physically meaningful.
+See ``docs/robot-files.md``.
 """
 
 from __future__ import annotations
