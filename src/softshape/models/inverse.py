@@ -236,12 +236,9 @@ def _section_start_frames(robot: RobotDescription, curve: PHSpline) -> np.ndarra
     if n == 1:
         return out
     cp = np.asarray(curve.control_points)[:-1]  # end tangents from the control polygon
-    t0 = cp[:, 1] - cp[:, 0]
-    t1 = cp[:, 5] - cp[:, 4]
-    turns = smallest_rotations(
-        t0 / np.linalg.norm(t0, axis=-1, keepdims=True),
-        t1 / np.linalg.norm(t1, axis=-1, keepdims=True),
-    )
+    t = cp[:, (1, 5)] - cp[:, (0, 4)]  # (n - 1, 2, 3): start and end of each section
+    t /= np.linalg.norm(t, axis=-1, keepdims=True)
+    turns = smallest_rotations(t[:, 0], t[:, 1])
     for k in range(1, n):
         out[k] = turns[k - 1] @ out[k - 1]
     return out
