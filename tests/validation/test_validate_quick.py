@@ -1,7 +1,7 @@
-"""``softshape validate --quick`` and ``softshape bench --json --quick`` (issue 7).
+"""``softshape validate --quick`` and ``softshape bench --json --quick``.
 
 The quick validation runs once (module fixture) and its ``results.json`` is checked against the
-accuracy targets of the PH-EB issue, from the per-target numbers (worst case over the targets):
+accuracy targets of PH-EB, from the per-target numbers (worst case over the targets):
 
 - PH-EB round trips without loads: SME <= 0.2 % L; with loads: SME and tip error <= 0.5 % L;
 - optimal: SME <= 0.05 % L and tip error <= 0.1 % L;
@@ -271,11 +271,10 @@ def test_ph_baseline_interpolates_end_poses_without_the_length():
     assert abs(float(ph.length) - r.length_m) > 1e-6 * r.length_m
 
 
-def test_scaled_robot_scales_e_and_psi_only():
-    from softshape.validation.experiments import scaled_robot
-
+def test_sensitivity_variant_scales_e_and_psi_only():
+    """The perturbed robots of the sensitivity experiment (``Robot.scaled``)."""
     r = softshape.load_robot("cbha")
-    s = scaled_robot(r, youngs_factor=0.8, psi_factor=1.2)
+    s = r.scaled(E=0.8, psi=1.2)
     for a, b in zip(r.sections, s.sections, strict=True):
         assert b.youngs_modulus_pa == pytest.approx(0.8 * a.youngs_modulus_pa)
         assert b.second_moment_m4 == a.second_moment_m4
