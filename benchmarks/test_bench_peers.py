@@ -6,25 +6,25 @@
   :func:`solve_statics_bvp` on the same 10 cases, each at the loosest setting that puts every
   station within 1e-6 L of a very fine solve; prints the median times and their ratio (run
   with ``-s`` to see it). No timing assertion.
-- ``test_bench_pyelastica``: PyElastica (optional ``peers`` extra) settling one TPU case with
-  50 elements; slow (seconds), so it runs only with ``SOFTSHAPE_PEERS=1``.
+- ``test_bench_pyelastica``: PyElastica (optional ``peers`` extra,
+  :mod:`softshape.validation._peers`) settling one TPU case with 50 elements; slow (seconds),
+  so it runs only with ``SOFTSHAPE_PEERS=1``.
 
 ``pytest benchmarks/test_bench_peers.py --benchmark-enable --benchmark-only -s``
 """
 
 from __future__ import annotations
 
-import importlib.util
 import os
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from softshape.io.sorosim import SOROSIM_RODS, load_sorosim_statics, sorosim_loads, sorosim_rod_spec
+from softshape.mechanics import solve_statics
 from softshape.mechanics.bvp_reference import solve_statics_bvp
+from softshape.validation._peers import run_pyelastica_sorosim
 
 # The 10 cases: the first five shapes of each published file.
 CASES = [(name, i) for name in ("TPURod", "SpringSteelRod") for i in range(5)]
@@ -64,16 +64,7 @@ def test_bench_bvp_reference(benchmark, problems, k: int) -> None:
     assert np.abs(sol.at(case.s_m) - case.positions_m).max() < 1e-3 * rod.length_m
 
 
-def _solve_statics():
-    try:
-        from softshape.mechanics.rod import solve_statics
-    except (ImportError, AttributeError, SyntaxError) as exc:  # not there yet
-        pytest.skip(f"softshape.mechanics.rod.solve_statics not available: {exc}")
-    return solve_statics
-
-
 def test_ratio_solve_statics_vs_bvp(problems) -> None:
-    solve_statics = _solve_statics()
     rows = []
     for rod, spec, loads, _case in problems:
         length = rod.length_m
@@ -121,21 +112,11 @@ def test_ratio_solve_statics_vs_bvp(problems) -> None:
     )
 
 
-def _peer_module():
-    path = Path(__file__).with_name("peers_pyelastica.py")
-    spec = importlib.util.spec_from_file_location("softshape_peers_pyelastica", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses look their module up there
-    spec.loader.exec_module(mod)
-    return mod
-
-
 @pytest.mark.skipif(os.environ.get("SOFTSHAPE_PEERS") != "1", reason="slow: SOFTSHAPE_PEERS=1")
 def test_bench_pyelastica(benchmark) -> None:
     pytest.importorskip("elastica")
-    peers = _peer_module()
     result = benchmark.pedantic(
-        peers.run_pyelastica_sorosim,
+        run_pyelastica_sorosim,
         args=(0,),
         kwargs={"final_time_s": 1.0},
         rounds=1,

@@ -25,10 +25,19 @@ import sys
 import time
 import warnings
 from collections.abc import Callable, Sequence
-from pathlib import Path
+from importlib.metadata import version
 from typing import Any
 
+import numba
 import numpy as np
+import scipy
+
+from .. import __version__, load_robot
+from ..curves import CurveWarning, PHQuintic, fit_ph
+from ..io.sorosim import SOROSIM_RODS, load_sorosim_statics, sorosim_loads, sorosim_rod_spec
+from ..mechanics import Loads, solve_statics
+from ..mechanics.bvp_reference import solve_statics_bvp
+from ._peers import run_pyelastica_sorosim
 
 __all__ = [
     "BENCH_ACCURACY",
@@ -62,8 +71,6 @@ def _cpu_model() -> str:
 
 def _version(module: str) -> str | None:
     try:
-        from importlib.metadata import version
-
         return version(module)
     except Exception:  # not installed, or no metadata
         return None
@@ -80,11 +87,6 @@ def machine_info() -> dict[str, Any]:
         versions of numpy, scipy, numba, matplotlib, softshape (and pyelastica, plotly when
         installed; ``None`` otherwise), ``date_utc`` (ISO 8601).
     """
-    import numba
-    import scipy
-
-    import softshape
-
     try:
         available = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):  # pragma: no cover - not Linux
@@ -102,7 +104,7 @@ def machine_info() -> dict[str, Any]:
         "matplotlib": _version("matplotlib"),
         "pyelastica": _version("pyelastica"),
         "plotly": _version("plotly"),
-        "softshape": softshape.__version__,
+        "softshape": __version__,
         "date_utc": _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
     }
 
@@ -215,10 +217,6 @@ def bvp_ratio(
         ``median_bvp_s``, ``median_rod_s``, ``ratio`` (median of the per-case ratios),
         ``accuracy`` (fraction of L).
     """
-    from ..io.sorosim import SOROSIM_RODS, load_sorosim_statics, sorosim_loads, sorosim_rod_spec
-    from ..mechanics.bvp_reference import solve_statics_bvp
-    from ..mechanics.rod import solve_statics
-
     rows = []
     for name in ("TPURod", "SpringSteelRod"):
         rod = SOROSIM_RODS[name]
@@ -276,37 +274,18 @@ def bvp_ratio(
 # ------------------------------------------------------------------------------------------
 # PyElastica peer (optional)
 # ------------------------------------------------------------------------------------------
-def _peer_file() -> Path:
-    import softshape
-
-    return Path(softshape.__file__).resolve().parents[2] / "benchmarks" / "peers_pyelastica.py"
-
-
 def pyelastica_peer(*, final_time_s: float = 1.0, case_index: int = 0) -> dict[str, Any]:
-    """PyElastica settling SoRoSim TPU case ``case_index`` (the repository's peer benchmark).
+    """PyElastica settling SoRoSim TPU case ``case_index`` (:mod:`softshape.validation._peers`).
 
-    Needs the ``peers`` extra (``pyelastica``) and a source checkout (the set-up lives in
-    ``benchmarks/peers_pyelastica.py``). Returns ``{"skipped": reason}`` when either is
+    Needs the ``peers`` extra (``pyelastica``). Returns ``{"skipped": reason}`` when it is
     missing, else the wall time [s], the station error against SoRoSim [% L], the steps and the
     simulated time, and softshape's own time and error on the same case for comparison.
     """
     if importlib.util.find_spec("elastica") is None:
         return {"skipped": "pyelastica is not installed (pip install 'softshape[peers]')"}
-    path = _peer_file()
-    if not path.exists():
-        return {"skipped": f"{path} not found (PyElastica set-up needs a source checkout)"}
-    spec = importlib.util.spec_from_file_location("softshape_peers_pyelastica", path)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses look their module up there
-    spec.loader.exec_module(mod)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = mod.run_pyelastica_sorosim(case_index, final_time_s=final_time_s)
-
-    from ..io.sorosim import SOROSIM_RODS, load_sorosim_statics, sorosim_loads, sorosim_rod_spec
-    from ..mechanics.rod import solve_statics
-
+        res = run_pyelastica_sorosim(case_index, final_time_s=final_time_s)
     rod = SOROSIM_RODS["TPURod"]
     case = load_sorosim_statics(rod.path)[case_index]
     rspec, loads = sorosim_rod_spec(rod), sorosim_loads(case)
@@ -342,6 +321,143 @@ def _spline_targets(robot: Any, loads: Any, n: int, seed: int) -> list[Any]:
     return [robot.forward(rng.uniform(lo, hi), loads=loads, model="ph-eb").curve for _ in range(n)]
 
 
+#: a timed operation: (name, group, function, argument tuples cycled through)
+_Job = tuple[str, str, Callable[..., Any], Sequence[tuple]]
+
+
+def _forward_jobs(cbha: Any, fea2: Any, no: Loads, pay: Loads) -> list[_Job]:
+    p_cbha = np.array([150e3, 0, 0, 0, 0, 0])
+    p_paper = np.array([30e3, 60e3, 0, 0, 0, 60e3])
+    warm = cbha.forward(p_cbha, loads=pay)
+    p_near = p_cbha + np.array([-2e3, 0, 1e3, 0, 0, 0])
+    return [
+        (
+            "forward rod, cbha, gravity + 200 g (cold)",
+            "forward",
+            lambda: cbha.forward(p_cbha, loads=pay),
+            ((),),
+        ),
+        (
+            "forward rod, cbha, gravity + 200 g (warm start, +2 kPa)",
+            "forward",
+            lambda: cbha.forward(p_near, loads=pay, initial=warm),
+            ((),),
+        ),
+        ("forward rod, fea-2, gravity", "forward", lambda: fea2.forward([30e3, 30e3]), ((),)),
+        (
+            "forward ph-eb, cbha, no loads (closed-form arcs)",
+            "forward",
+            lambda: cbha.forward(p_paper, loads=no, model="ph-eb"),
+            ((),),
+        ),
+        (
+            "forward ph-eb, cbha, gravity + 200 g",
+            "forward",
+            lambda: cbha.forward(p_paper, loads=pay, model="ph-eb"),
+            ((),),
+        ),
+    ]
+
+
+def _inverse_jobs(cbha: Any, fea2: Any, no: Loads, pay: Loads, targets: dict) -> list[_Job]:
+    """Inverse methods, cycling through seeded reachable targets."""
+    free_t, pay_t, fea_t = targets["cbha free"], targets["cbha 200 g"], targets["fea-2"]
+    n_t = len(free_t)
+    jobs: list[_Job] = [
+        (
+            f"inverse ph-eb, {lab} free, PHSpline target, pressures only",
+            "inverse",
+            lambda t, rb=rb: rb.inverse(t, loads=no, evaluate=False),
+            [(t,) for t in _spline_targets(rb, no, n_t, 104)],
+        )
+        for rb, lab in ((fea2, "fea-2"), (cbha, "cbha"))
+    ]
+    cases = (
+        ("cbha free, 400 points (fit_ph incl.), pressures only", no, False, free_t),
+        ("cbha free, 400 points, with rod prediction", no, True, free_t),
+        ("cbha load-aware (200 g), 400 points, pressures only", pay, False, pay_t),
+        ("cbha load-aware (200 g), 400 points, with rod prediction", pay, True, pay_t),
+    )
+    jobs += [
+        (
+            f"inverse ph-eb, {what}",
+            "inverse",
+            lambda t, ld=ld, ev=ev: cbha.inverse(t, loads=ld, evaluate=ev),
+            tgts,
+        )
+        for what, ld, ev, tgts in cases
+    ]
+    jobs += [
+        (
+            "inverse optimal, cbha load-aware (200 g), 400 points",
+            "inverse",
+            lambda t: cbha.inverse(t, loads=pay, method="optimal"),
+            pay_t,
+        ),
+        (
+            "inverse ph-eb, fea-2 gravity, 400 points, pressures only",
+            "inverse",
+            lambda t: fea2.inverse(t, evaluate=False),
+            fea_t,
+        ),
+    ]
+    return jobs
+
+
+def _curve_jobs(
+    cbha: Any, fea2: Any, fea1: Any, no: Loads, pay: Loads, targets: dict
+) -> list[_Job]:
+    """The PH building blocks on the robots' targets and section end poses."""
+    free_t, fea_t = targets["cbha free"], targets["fea-2"]
+    f1 = fea1.forward([30e3], loads=no)
+    g1p = (f1.at(0.0), f1.tangents([0.0])[0], f1.tip_position, f1.tip_rotation[:, 2], fea1.length_m)
+    sh = cbha.forward(np.array([30e3, 60e3, 0, 0, 0, 60e3]), loads=pay)
+    br = cbha.section_breaks_m
+    pos, tan = sh.at(br), sh.tangents(br)
+    g1o = [(pos[k], tan[k], pos[k + 1], tan[k + 1], cbha.section_lengths_m[k]) for k in (0, 1)]
+    chord = [float(np.linalg.norm(pos[k + 1] - pos[k])) for k in (0, 1)]
+    c1a = [(pos[k], tan[k] * chord[k], pos[k + 1], tan[k + 1] * chord[k]) for k in (0, 1)]
+    return [
+        (
+            "fit_ph, cbha target, 400 points (spatial)",
+            "curves",
+            lambda t: fit_ph(
+                t,
+                cbha.section_lengths_m,
+                base_position=cbha.base_position_m,
+                base_tangent=cbha.base_tangent,
+            ),
+            free_t,
+        ),
+        (
+            "fit_ph, fea-2 target, 400 points (planar)",
+            "curves",
+            lambda t: fit_ph(
+                t,
+                fea2.section_lengths_m,
+                base_position=fea2.base_position_m,
+                base_tangent=fea2.base_tangent,
+                planar=True,
+                normal=fea2.bending_plane_normal,
+            ),
+            fea_t,
+        ),
+        (
+            "PHQuintic.g1 planar (fea-1 section)",
+            "curves",
+            lambda: PHQuintic.g1(*g1p, angles="planar", normal=fea1.bending_plane_normal),
+            ((),),
+        ),
+        (
+            "PHQuintic.g1 optimal angles (cbha sections)",
+            "curves",
+            lambda *a: PHQuintic.g1(*a, angles="optimal"),
+            g1o,
+        ),
+        ("PHQuintic.c1 (C1 Hermite, BV phases; the PH baseline)", "curves", PHQuintic.c1, c1a),
+    ]
+
+
 def run_bench(*, quick: bool = False, peers: bool = False) -> dict[str, Any]:
     """Median times of every model and method (the ``softshape bench`` table).
 
@@ -360,165 +476,29 @@ def run_bench(*, quick: bool = False, peers: bool = False) -> dict[str, Any]:
         "median_s", "n_calls", "note"}``), ``bvp_ratio`` (:func:`bvp_ratio`), ``pyelastica``
         (:func:`pyelastica_peer` or ``{"skipped": reason}``), ``quick``, ``wall_time_s``.
     """
-    import softshape
-    from softshape.curves import CurveWarning, PHQuintic, fit_ph
-    from softshape.mechanics.loads import Loads
-
     t_start = time.perf_counter()
     budget = 0.1 if quick else 0.4
     mr = 3 if quick else 7
-    rows: list[dict[str, Any]] = []
-
-    def add(name: str, group: str, fn: Callable, args: Sequence[tuple] = ((),), note: str = ""):
-        med, n = median_time(fn, args, min_repeats=mr, budget_s=budget)
-        rows.append({"name": name, "group": group, "median_s": med, "n_calls": n, "note": note})
-
+    n_t = 3 if quick else 5
     no = Loads(gravity=(0.0, 0.0, 0.0))
-    cbha = softshape.load_robot("cbha")
-    fea2 = softshape.load_robot("fea-2")
-    fea1 = softshape.load_robot("fea-1")
+    cbha, fea2, fea1 = load_robot("cbha"), load_robot("fea-2"), load_robot("fea-1")
     pay = cbha.loads(scenario="payload-200g")
-    p_cbha = np.array([150e3, 0, 0, 0, 0, 0])
-    p_paper = np.array([30e3, 60e3, 0, 0, 0, 60e3])
+    rows: list[dict[str, Any]] = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", CurveWarning)
-        # forward models
-        add(
-            "forward rod, cbha, gravity + 200 g (cold)",
-            "forward",
-            lambda: cbha.forward(p_cbha, loads=pay),
-        )
-        warm = cbha.forward(p_cbha, loads=pay)
-        add(
-            "forward rod, cbha, gravity + 200 g (warm start, +2 kPa)",
-            "forward",
-            lambda: cbha.forward(
-                p_cbha + np.array([-2e3, 0, 1e3, 0, 0, 0]), loads=pay, initial=warm
-            ),
-        )
-        add("forward rod, fea-2, gravity", "forward", lambda: fea2.forward([30e3, 30e3]))
-        add(
-            "forward ph-eb, cbha, no loads (closed-form arcs)",
-            "forward",
-            lambda: cbha.forward(p_paper, loads=no, model="ph-eb"),
-        )
-        add(
-            "forward ph-eb, cbha, gravity + 200 g",
-            "forward",
-            lambda: cbha.forward(p_paper, loads=pay, model="ph-eb"),
-        )
-        # inverse methods, cycling through seeded reachable targets
-        n_t = 3 if quick else 5
-        free_t = [(t,) for t in _targets(cbha, no, n_t, 101)]
-        pay_t = [(t,) for t in _targets(cbha, pay, n_t, 102)]
-        fea_t = [(t,) for t in _targets(fea2, None, n_t, 103)]
-        for rb, lab in ((fea2, "fea-2"), (cbha, "cbha")):
-            spl = [(t,) for t in _spline_targets(rb, no, n_t, 104)]
-            add(
-                f"inverse ph-eb, {lab} free, PHSpline target, pressures only",
-                "inverse",
-                lambda t, rb=rb: rb.inverse(t, loads=no, evaluate=False),
-                spl,
-            )
-        add(
-            "inverse ph-eb, cbha free, 400 points (fit_ph incl.), pressures only",
-            "inverse",
-            lambda t: cbha.inverse(t, loads=no, evaluate=False),
-            free_t,
-        )
-        add(
-            "inverse ph-eb, cbha free, 400 points, with rod prediction",
-            "inverse",
-            lambda t: cbha.inverse(t, loads=no),
-            free_t,
-        )
-        add(
-            "inverse ph-eb, cbha load-aware (200 g), 400 points, pressures only",
-            "inverse",
-            lambda t: cbha.inverse(t, loads=pay, evaluate=False),
-            pay_t,
-        )
-        add(
-            "inverse ph-eb, cbha load-aware (200 g), 400 points, with rod prediction",
-            "inverse",
-            lambda t: cbha.inverse(t, loads=pay),
-            pay_t,
-        )
-        add(
-            "inverse optimal, cbha load-aware (200 g), 400 points",
-            "inverse",
-            lambda t: cbha.inverse(t, loads=pay, method="optimal"),
-            pay_t,
-        )
-        add(
-            "inverse ph-eb, fea-2 gravity, 400 points, pressures only",
-            "inverse",
-            lambda t: fea2.inverse(t, evaluate=False),
-            fea_t,
-        )
-        # PH building blocks
-        add(
-            "fit_ph, cbha target, 400 points (spatial)",
-            "curves",
-            lambda t: fit_ph(
-                t,
-                cbha.section_lengths_m,
-                base_position=cbha.base_position_m,
-                base_tangent=cbha.base_tangent,
-            ),
-            free_t,
-        )
-        add(
-            "fit_ph, fea-2 target, 400 points (planar)",
-            "curves",
-            lambda t: fit_ph(
-                t,
-                fea2.section_lengths_m,
-                base_position=fea2.base_position_m,
-                base_tangent=fea2.base_tangent,
-                planar=True,
-                normal=fea2.bending_plane_normal,
-            ),
-            fea_t,
-        )
-        f1 = fea1.forward([30e3], loads=no)
-        g1p = (
-            f1.at(0.0),
-            f1.tangents([0.0])[0],
-            f1.tip_position,
-            f1.tip_rotation[:, 2],
-            fea1.length_m,
-        )
-        add(
-            "PHQuintic.g1 planar (fea-1 section)",
-            "curves",
-            lambda: PHQuintic.g1(*g1p, angles="planar", normal=fea1.bending_plane_normal),
-        )
-        sh = cbha.forward(p_paper, loads=pay)
-        br = cbha.section_breaks_m
-        pos, tan = sh.at(br), sh.tangents(br)
-        g1o = [(pos[k], tan[k], pos[k + 1], tan[k + 1], cbha.section_lengths_m[k]) for k in (0, 1)]
-        add(
-            "PHQuintic.g1 optimal angles (cbha sections)",
-            "curves",
-            lambda *a: PHQuintic.g1(*a, angles="optimal"),
-            g1o,
-        )
-        c1a = [
-            (
-                pos[k],
-                tan[k] * np.linalg.norm(pos[k + 1] - pos[k]),
-                pos[k + 1],
-                tan[k + 1] * np.linalg.norm(pos[k + 1] - pos[k]),
-            )
-            for k in (0, 1)
+        targets = {
+            "cbha free": [(t,) for t in _targets(cbha, no, n_t, 101)],
+            "cbha 200 g": [(t,) for t in _targets(cbha, pay, n_t, 102)],
+            "fea-2": [(t,) for t in _targets(fea2, None, n_t, 103)],
+        }
+        jobs = [
+            *_forward_jobs(cbha, fea2, no, pay),
+            *_inverse_jobs(cbha, fea2, no, pay, targets),
+            *_curve_jobs(cbha, fea2, fea1, no, pay, targets),
         ]
-        add(
-            "PHQuintic.c1 (C1 Hermite, BV phases; the PH baseline)",
-            "curves",
-            lambda *a: PHQuintic.c1(*a),
-            c1a,
-        )
+        for name, group, fn, args in jobs:
+            med, n = median_time(fn, args, min_repeats=mr, budget_s=budget)
+            rows.append({"name": name, "group": group, "median_s": med, "n_calls": n, "note": ""})
         ratio = bvp_ratio(cases_per_rod=1 if quick else 3, repeats=3 if quick else 5)
         peer = pyelastica_peer() if peers else {"skipped": "not requested (use --peers)"}
     return {

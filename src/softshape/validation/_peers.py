@@ -1,23 +1,27 @@
 """PyElastica as a peer: a SoRoSim rod case settled by a damped dynamic Cosserat simulation.
 
-PyElastica (the optional ``peers`` extra, ``pip install pyelastica``) has no static solver:
+PyElastica (the optional ``peers`` extra, ``pip install 'softshape[peers]'``; imported only when
+a simulation is built) has no static solver:
 statics come from integrating the damped dynamics until the rod stops moving. This module sets up
 one SoRoSim reference case (gravity, tip wrench and mid-span wrench, dead loads) on a
 ``n_elements`` Cosserat rod, integrates it with PyElastica's position-Verlet stepper and a
 uniform analytical linear damper, and reports the wall time and the station error against the
 SoRoSim data in percent of the rod length.
 
-Run it directly for a table: ``python benchmarks/peers_pyelastica.py [final_time_s ...]``.
+A table of settle times: ``python -m softshape.validation._peers [final_time_s ...]``.
 """
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
-from softshape.io.sorosim import SOROSIM_RODS, SorosimCase, load_sorosim_statics
+from .._validation import SoftshapeError
+from ..io.sorosim import SOROSIM_RODS, SorosimCase, load_sorosim_statics
 
 __all__ = ["PeerResult", "run_pyelastica_sorosim"]
 
@@ -48,7 +52,7 @@ class PeerResult:
 
 
 def _build(case: SorosimCase, rod_name: str, n_elements: int, dt: float, damping: float):
-    import elastica as ea
+    import elastica as ea  # the optional peers extra
 
     rod_par = SOROSIM_RODS[rod_name]
 
@@ -95,20 +99,15 @@ def _build(case: SorosimCase, rod_name: str, n_elements: int, dt: float, damping
     sim.add_forcing_to(rod).using(
         _Wrench, force=case.tip_force_n, moment=case.tip_moment_nm, node=n_elements
     )
-    if n_elements % 2 == 0:
-        sim.add_forcing_to(rod).using(
-            _Wrench, force=case.mid_force_n, moment=case.mid_moment_nm, node=n_elements // 2
-        )
-    else:  # pragma: no cover - the mid-span wrench needs a node at L/2
-        raise ValueError(f"n_elements = {n_elements}: expected an even number (node at L/2)")
+    sim.add_forcing_to(rod).using(
+        _Wrench, force=case.mid_force_n, moment=case.mid_moment_nm, node=n_elements // 2
+    )
     sim.dampen(rod).using(ea.AnalyticalLinearDamper, uniform_damping_constant=damping, time_step=dt)
     sim.finalize()
     return sim, rod, ea.PositionVerlet()
 
 
 def _station_error(case: SorosimCase, rod, length: float) -> float:
-    from scipy.interpolate import CubicSpline
-
     pos = np.asarray(rod.position_collection).T  # (n + 1, 3)
     if not np.all(np.isfinite(pos)):
         return float("inf")  # the integration blew up
@@ -150,6 +149,16 @@ def run_pyelastica_sorosim(
     PeerResult
         Wall time of the integration and station error in percent of ``L``.
     """
+    if (
+        isinstance(n_elements, bool)
+        or not isinstance(n_elements, int)
+        or n_elements < 2
+        or (n_elements % 2)
+    ):
+        raise SoftshapeError(
+            f"n_elements = {n_elements!r}: expected an even integer >= 2 (the mid-span wrench "
+            "acts on the node at L/2)"
+        )
     rod_par = SOROSIM_RODS[rod_name]
     case = load_sorosim_statics(rod_par.path)[case_index]
     length = rod_par.length_m
@@ -185,8 +194,6 @@ def run_pyelastica_sorosim(
 
 
 if __name__ == "__main__":  # pragma: no cover - manual table
-    import sys
-
     times = [float(a) for a in sys.argv[1:]] or [0.25, 0.5, 1.0, 2.0]
     print("final_time_s  steps   wall_s  error_%L  max_speed_m_s")
     for ft in times:
