@@ -6,8 +6,8 @@ points, chunks of 512 samples, a random design:
 - ``null``: a forward function returning a precomputed shape: the pure overhead of the sweep
   (sample generation, recording the columns, model-vs-rod errors, Parquet writes with fsync,
   the final merge, and for the pool the worker start-up and result transfer);
-- ``toy``: :func:`softshape.sweeps.toy.constant_curvature_forward`, a closed-form arc (a few
-  microseconds of numpy per call).
+- ``toy``: ``constant_curvature_forward`` of the test support (``tests/_support/sweep_toy.py``),
+  a closed-form arc (a few microseconds of numpy per call).
 
 Backends: in-process and a pool of 2 local worker processes. ``extra_info`` holds the samples/s
 of the whole ``run_sweep`` call (``samples_per_s_total``) and of its evaluation loop
@@ -22,8 +22,8 @@ import pytest
 
 pytest.importorskip("pyarrow", reason="pyarrow (extra 'sweep') not installed")
 
+from _support.sweep_toy import constant_curvature_forward
 from softshape.sweeps import ForwardEvaluator, random_spec, run_sweep
-from softshape.sweeps.toy import constant_curvature_forward
 
 N_POINTS = 21
 

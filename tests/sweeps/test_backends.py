@@ -17,6 +17,7 @@ import pytest
 pa = pytest.importorskip("pyarrow")
 pq = pytest.importorskip("pyarrow.parquet")
 
+from _support.sweep_toy import constant_curvature_forward  # noqa: E402
 from softshape.sweeps import (  # noqa: E402
     ForwardEvaluator,
     SweepBackendError,
@@ -26,7 +27,6 @@ from softshape.sweeps import (  # noqa: E402
     read_sweep,
     run_sweep,
 )
-from softshape.sweeps.toy import constant_curvature_forward  # noqa: E402
 
 TOY = ForwardEvaluator(forward=constant_curvature_forward)
 

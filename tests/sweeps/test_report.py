@@ -11,6 +11,7 @@ import pytest
 pq = pytest.importorskip("pyarrow.parquet")
 pytest.importorskip("matplotlib")
 
+from _support.sweep_toy import constant_curvature_forward  # noqa: E402
 from softshape._validation import SoftshapeError  # noqa: E402
 from softshape.sweeps import (  # noqa: E402
     ForwardEvaluator,
@@ -22,7 +23,6 @@ from softshape.sweeps import (  # noqa: E402
     sweep_report,
 )
 from softshape.sweeps.report import grid_indices  # noqa: E402
-from softshape.sweeps.toy import constant_curvature_forward  # noqa: E402
 
 TOY = ForwardEvaluator(forward=constant_curvature_forward)
 

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from softshape import load_robot
 from softshape.robots.robot import RobotFileError
 from softshape.sweeps.spec import (
     RANDOM_BLOCK,
@@ -251,6 +252,30 @@ def test_unknown_robot_and_robot_files(tmp_path: Path):
     assert spec.robot().name == "my-finger"
     with pytest.raises(SweepSpecError, match=r"chamber P1 is not in the sweep .*\[5, 55\] kPa"):
         grid_spec(f, "p2=5kPa:55kPa:3")
+
+
+def test_robot_objects_are_accepted_and_described_in_the_spec():
+    """A Robot object (here a stiffer copy) is stored as its description: workers rebuild it."""
+    nominal = load_robot("fea-2")
+    stiff = nominal.scaled(E=1.5, psi=0.9)
+    spec = grid_spec(stiff, "p1=0:55kPa:4,p2=10kPa", models="rod")
+    assert spec.robot_name == "fea-2" and spec.n_samples == 4
+    rebuilt = SweepSpec.from_dict(spec.to_dict()).robot()
+    for a, b in zip(stiff.sections, rebuilt.sections, strict=True):
+        assert b.youngs_modulus_pa == pytest.approx(a.youngs_modulus_pa, rel=1e-15)
+        assert b.second_moment_m4 == pytest.approx(a.second_moment_m4, rel=1e-15)
+    for a, b in zip(stiff.chambers, rebuilt.chambers, strict=True):
+        assert b.psi_m3 == pytest.approx(a.psi_m3, rel=1e-15)
+    assert rebuilt.sections[0].youngs_modulus_pa == pytest.approx(
+        1.5 * nominal.sections[0].youngs_modulus_pa
+    )
+    # the same robot as an object or by name: the same samples and the same bounds
+    by_name = random_spec("fea-2", 7, seed=3)
+    by_object = random_spec(nominal, 7, seed=3)
+    np.testing.assert_array_equal(by_name.samples(0, 7)[0], by_object.samples(0, 7)[0])
+    assert by_name.bounds_pa == by_object.bounds_pa
+    with pytest.raises(SweepSpecError, match="expected a built-in robot name"):
+        grid_spec(3.0, "p1=0:1kPa:2")
 
 
 def test_serialisation_and_hash():

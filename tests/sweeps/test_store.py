@@ -15,6 +15,8 @@ pa = pytest.importorskip("pyarrow")
 pq = pytest.importorskip("pyarrow.parquet")
 
 import softshape  # noqa: E402
+from _support.sweep_toy import PH_EB_GAIN_OFFSET, constant_curvature_forward  # noqa: E402
+from softshape._geometry import quaternion_from_matrix  # noqa: E402
 from softshape.sweeps import (  # noqa: E402
     ForwardEvaluator,
     SweepStoreError,
@@ -23,9 +25,8 @@ from softshape.sweeps import (  # noqa: E402
     read_sweep,
     run_sweep,
 )
-from softshape.sweeps.evaluate import output_schema, quaternions_from_matrices  # noqa: E402
+from softshape.sweeps.evaluate import output_schema  # noqa: E402
 from softshape.sweeps.store import SweepStore  # noqa: E402
-from softshape.sweeps.toy import PH_EB_GAIN_OFFSET, constant_curvature_forward  # noqa: E402
 
 TOY = ForwardEvaluator(forward=constant_curvature_forward)
 
@@ -85,7 +86,7 @@ def test_recorded_columns_match_closed_form_arcs_and_errors():
         th = k * L
         np.testing.assert_allclose(
             [row[f"rod_tip_q{a}"] for a in "wxyz"],
-            quaternions_from_matrices(
+            quaternion_from_matrix(
                 robot.base_rotation
                 @ np.array([[1, 0, 0], [0, np.cos(th), -np.sin(th)], [0, np.sin(th), np.cos(th)]])
             ),
@@ -118,7 +119,7 @@ def test_quaternions_match_an_independent_conversion():
         ],
         -2,
     )
-    got = quaternions_from_matrices(R)
+    got = quaternion_from_matrix(R)
     want = q * np.sign(q[:, :1])
     np.testing.assert_allclose(got, want, atol=1e-12)
     assert np.all(got[:, 0] >= 0)
@@ -129,7 +130,7 @@ def test_quaternions_match_an_independent_conversion():
         (np.diag([-1.0, -1.0, 1.0]), [0, 0, 0, 1]),
         (np.eye(3), [1, 0, 0, 0]),
     ):
-        np.testing.assert_allclose(np.abs(quaternions_from_matrices(R1)), q1, atol=1e-15)
+        np.testing.assert_allclose(np.abs(quaternion_from_matrix(R1)), q1, atol=1e-15)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from .. import validation  # a lazy package: the speed table loads when the command runs
 from ._output import console, dump_json, fmt, table
 
 
@@ -24,9 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..validation.bench import run_bench
-
-    res = run_bench(quick=args.quick, peers=args.peers)
+    res = validation.run_bench(quick=args.quick, peers=args.peers)
     if args.json:
         print(dump_json(res))
         return 0

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+
+from .. import sweeps  # a lazy package: the sweep machinery loads when a command runs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -32,11 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..sweeps import parse_cli_options, run_sweep
-    from ..sweeps.batch import BatchEvaluator
-    from ..sweeps.run import SweepInterrupted
-
-    spec = parse_cli_options(
+    spec = sweeps.parse_cli_options(
         args.robot,
         grid=args.grid,
         random=args.random,
@@ -47,16 +46,16 @@ def run(args: argparse.Namespace) -> int:
         chunk_size=args.chunk_size,
     )
     try:
-        res = run_sweep(
+        res = sweeps.run_sweep(
             spec,
             out=args.out,
             workers=args.workers,
             scheduler=args.scheduler,
             overwrite=args.overwrite,
             progress=not args.no_progress,
-            evaluator=BatchEvaluator(gravity=not args.no_gravity),
+            evaluator=sweeps.BatchEvaluator(gravity=not args.no_gravity),
         )
-    except SweepInterrupted as exc:
+    except sweeps.SweepInterrupted as exc:
         print(f"softshape sweep: interrupted: {exc.result.message}", file=sys.stderr)
         return 130
     print(res.message)
@@ -69,11 +68,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_report(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from ..sweeps import sweep_report
-
     out = args.out or str(Path(args.path).with_suffix(".png"))
-    sweep_report(args.path, out_png=out, model=args.model)
+    sweeps.sweep_report(args.path, out_png=out, model=args.model)
     print(f"wrote {out}")
     return 0

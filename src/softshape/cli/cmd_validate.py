@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .. import validation  # a lazy package: the experiments load when the command runs
 from ._output import console, dump_json, fmt, table
 
 
@@ -36,9 +37,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..validation.experiments import run_all
-    from ..validation.report import write_report
-
     con = console()
     quiet = bool(args.json)
     if not quiet:
@@ -51,8 +49,8 @@ def run(args: argparse.Namespace) -> int:
         if not quiet:
             con.print(f"  {name}: {fmt(seconds)} s", markup=False)
 
-    results = run_all(quick=args.quick, peers=args.peers, progress=progress)
-    paths = write_report(results, Path(args.out), figures=not args.no_figures)
+    results = validation.run_all(quick=args.quick, peers=args.peers, progress=progress)
+    paths = validation.write_report(results, Path(args.out), figures=not args.no_figures)
     checks = paths["checks"]
     ok = all(c["passed"] for c in checks)
     if args.json:

@@ -19,14 +19,19 @@ aside).
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import secrets
 import signal
+import socket
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from .._validation import SoftshapeError
+from . import _require
 from .evaluate import evaluate_chunk
 from .spec import SweepSpec
 
@@ -132,9 +137,6 @@ class ProcessPoolBackend(Backend):
 
     def _pool(self):
         if self._executor is None:
-            import multiprocessing
-            from concurrent.futures import ProcessPoolExecutor
-
             self._executor = ProcessPoolExecutor(
                 max_workers=self.workers,
                 mp_context=multiprocessing.get_context("spawn"),
@@ -143,9 +145,6 @@ class ProcessPoolBackend(Backend):
         return self._executor
 
     def run(self, task: ChunkTask, chunk_ids: Sequence[int]) -> Iterator[tuple[int, pa.Table]]:
-        from concurrent.futures import FIRST_COMPLETED, wait
-        from concurrent.futures.process import BrokenProcessPool
-
         pool = self._pool()
         todo = list(chunk_ids)[::-1]
         pending: set = set()
@@ -176,8 +175,6 @@ class ProcessPoolBackend(Backend):
 
 
 def _connect(scheduler: Any, timeout_s: float):
-    from . import _require
-
     _require("dask")
     distributed = _require("distributed")
     if isinstance(scheduler, distributed.Client):
@@ -204,8 +201,6 @@ def _connect(scheduler: Any, timeout_s: float):
     )
     if host is not None:
         # a plain TCP probe first: a clear, quick answer without a half-started Client
-        import socket
-
         try:
             socket.create_connection((host, int(port)), timeout=timeout_s).close()
         except OSError as exc:

@@ -49,12 +49,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .. import load_robot
+from .._geometry import quaternion_from_matrix
 from .._validation import SoftshapeError
+from . import _require
 
 if TYPE_CHECKING:  # pragma: no cover
     import pyarrow as pa
 
-    from ..robots.robot import Robot
+    from ..robots import Robot
     from .spec import SampleChunk
 
 __all__ = [
@@ -67,7 +70,6 @@ __all__ = [
     "input_table",
     "model_prefix",
     "output_schema",
-    "quaternions_from_matrices",
     "shape_columns",
     "sweep_schema",
 ]
@@ -76,8 +78,6 @@ REFERENCE_MODEL = "rod"
 
 
 def _pa():
-    from . import _require
-
     return _require("pyarrow")
 
 
@@ -176,51 +176,6 @@ def input_table(chunk: SampleChunk, chamber_names: Sequence[str]) -> pa.Table:
 # ----------------------------------------------------------------------------------------------
 # geometry helpers
 # ----------------------------------------------------------------------------------------------
-def quaternions_from_matrices(R: np.ndarray) -> np.ndarray:
-    """Unit quaternions (w, x, y, z), ``w >= 0``, of rotation matrices.
-
-    Parameters
-    ----------
-    R : array_like, shape (..., 3, 3)
-        Rotation matrices (columns ``d1 d2 d3``).
-
-    Returns
-    -------
-    ndarray, shape (..., 4)
-    """
-    R = np.asarray(R, dtype=np.float64)
-    shp = R.shape[:-2]
-    Rf = R.reshape(-1, 3, 3)
-    r00, r11, r22 = Rf[:, 0, 0], Rf[:, 1, 1], Rf[:, 2, 2]
-    # 4 w^2, 4 x^2, 4 y^2, 4 z^2 (Shepperd: take the largest for accuracy)
-    cand = np.stack(
-        [1 + r00 + r11 + r22, 1 + r00 - r11 - r22, 1 - r00 + r11 - r22, 1 - r00 - r11 + r22],
-        axis=-1,
-    )
-    k = np.argmax(cand, axis=-1)
-    t = np.sqrt(np.maximum(cand[np.arange(len(k)), k], 0.0))  # 2 |component|
-    t = np.where(t > 0, t, 1.0)
-    a = Rf[:, 2, 1] - Rf[:, 1, 2]
-    b = Rf[:, 0, 2] - Rf[:, 2, 0]
-    c = Rf[:, 1, 0] - Rf[:, 0, 1]
-    d = Rf[:, 0, 1] + Rf[:, 1, 0]
-    e = Rf[:, 0, 2] + Rf[:, 2, 0]
-    f = Rf[:, 1, 2] + Rf[:, 2, 1]
-    q = np.empty((Rf.shape[0], 4))
-    rows = [
-        np.stack([t, a / t, b / t, c / t], -1),
-        np.stack([a / t, t, d / t, e / t], -1),
-        np.stack([b / t, d / t, t, f / t], -1),
-        np.stack([c / t, e / t, f / t, t], -1),
-    ]
-    for i in range(4):
-        sel = k == i
-        q[sel] = 0.5 * rows[i][sel]
-    q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    q[q[:, 0] < 0] *= -1.0
-    return q.reshape(*shp, 4)
-
-
 def _angle_between(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
     """Rotation angle of ``q1* q2`` [rad], in ``[0, pi]``."""
     dot = np.abs(np.sum(q1 * q2, axis=-1))
@@ -342,7 +297,7 @@ def shape_columns(
     for model in models:
         r = records[model]
         p = model_prefix(model)
-        q = quaternions_from_matrices(r.rot)
+        q = quaternion_from_matrix(r.rot)
         quats[model] = q
         cols[f"{p}_success"] = pa.array(r.success)
         cols[f"{p}_nit"] = pa.array(r.nit)
@@ -498,8 +453,6 @@ def evaluate_chunk(
     """
     pa = _pa()
     if isinstance(robot, str):
-        from ..robots.robot import load_robot
-
         robot = load_robot(robot)
     models = tuple(models)
     ev = ForwardEvaluator() if evaluator is None else evaluator

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .._validation import SoftshapeError
+from . import _require
 from .store import SweepData, read_sweep
 
 __all__ = ["MAX_PAYLOAD_PANELS", "SweepReport", "grid_indices", "sweep_report"]
@@ -148,8 +149,6 @@ def sweep_report(
         e = e[np.isfinite(e)]
         err_mean[m] = float(e.mean()) if e.size else float("nan")
         err_max[m] = float(e.max()) if e.size else float("nan")
-
-    from . import _require
 
     _require("matplotlib")
     import mpl_toolkits.mplot3d  # noqa: F401  (registers the 3d projection)

@@ -8,11 +8,24 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    ProgressColumn,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+from rich.text import Text
+
+from .._status import SweepStatus
 from .._validation import SoftshapeError
 from .backends import Backend, ChunkTask, make_backend
 from .evaluate import ForwardEvaluator, evaluator_id, model_prefix
 from .spec import SweepSpec
-from .store import SweepStore
+from .store import SweepStore, _pq
 
 __all__ = ["SweepInterrupted", "SweepResult", "run_sweep"]
 
@@ -46,7 +59,8 @@ class SweepResult:
     interrupted : bool
         The run was stopped by Ctrl-C (finished chunks kept).
     success, status, message :
-        ``success = complete``; ``status`` 0 complete, 1 interrupted, 2 incomplete.
+        ``success = complete``; ``status`` a :class:`~softshape._status.SweepStatus`
+        (``COMPLETE``, ``INTERRUPTED``, ``INCOMPLETE``); ``message`` says why.
     """
 
     path: Path | None
@@ -63,7 +77,7 @@ class SweepResult:
     complete: bool = False
     interrupted: bool = False
     success: bool = False
-    status: int = 0
+    status: SweepStatus = SweepStatus.COMPLETE
     message: str = ""
 
 
@@ -75,29 +89,20 @@ class SweepInterrupted(KeyboardInterrupt):
         self.result = result
 
 
+class _RateColumn(ProgressColumn):
+    """Samples per second of a progress bar."""
+
+    def render(self, task) -> Text:
+        speed = task.finished_speed or task.speed
+        return Text("- samples/s" if speed is None else f"{speed:,.0f} samples/s")
+
+
 def _progress(total: int, completed: int, description: str):
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        ProgressColumn,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-    from rich.text import Text
-
-    class RateColumn(ProgressColumn):
-        def render(self, task) -> Text:
-            speed = task.finished_speed or task.speed
-            return Text("- samples/s" if speed is None else f"{speed:,.0f} samples/s")
-
     prog = Progress(
         TextColumn("{task.description}", markup=False),
         BarColumn(),
         MofNCompleteColumn(),
-        RateColumn(),
+        _RateColumn(),
         TimeElapsedColumn(),
         TextColumn("ETA"),
         TimeRemainingColumn(),
@@ -109,8 +114,6 @@ def _progress(total: int, completed: int, description: str):
 
 
 def _count_success(path: Path, models: tuple[str, ...]) -> dict[str, int]:
-    from .store import _pq
-
     cols = [f"{model_prefix(m)}_success" for m in models]
     t = _pq().read_table(path, columns=cols)
     return {m: int(t.column(c).to_numpy().sum()) for m, c in zip(models, cols, strict=True)}
@@ -239,19 +242,19 @@ def run_sweep(
     if interrupted:
         where = f"kept in {path}" if path is not None else "kept (nothing written)"
         status, msg = (
-            1,
+            SweepStatus.INTERRUPTED,
             f"interrupted: {done}/{spec.n_chunks} chunks {where}; rerun the same sweep to resume",
         )
     elif complete:
         status, msg = (
-            0,
+            SweepStatus.COMPLETE,
             (
                 f"{spec.n_samples} samples in {path} ({n_samples_run} evaluated, "
                 f"{len(done_before)} chunk(s) resumed)"
             ),
         )
     else:  # pragma: no cover - a backend returned without every chunk (raises normally)
-        status, msg = 2, f"incomplete: {done}/{spec.n_chunks} chunks in {path}"
+        status, msg = SweepStatus.INCOMPLETE, f"incomplete: {done}/{spec.n_chunks} chunks in {path}"
     result = SweepResult(
         path=path,
         n_samples=spec.n_samples,

@@ -40,8 +40,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .. import __version__
 from .._validation import SoftshapeError
-from .evaluate import model_prefix, sweep_schema
+from . import _require
+from .evaluate import chamber_column, model_prefix, sweep_schema
 from .spec import SweepSpec
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -68,21 +70,15 @@ class SweepStoreError(SoftshapeError):
 
 
 def _pa():
-    from . import _require
-
     return _require("pyarrow")
 
 
 def _pq():
-    from . import _require
-
     _require("pyarrow")
     return _require("pyarrow.parquet")
 
 
 def _softshape_version() -> str:
-    from .. import __version__
-
     return __version__
 
 
@@ -480,8 +476,6 @@ class SweepData:
     @property
     def pressures_pa(self) -> np.ndarray:
         """Chamber pressures [Pa], shape ``(N, n_chambers)``."""
-        from .evaluate import chamber_column
-
         return np.stack([self.column(chamber_column(n)) for n in self.spec.chamber_names], -1)
 
     @property

@@ -11,7 +11,8 @@ and the infrastructure benchmark need, and it offers the duck-typed
 ``tip_position``, ``tip_rotation``, ``success``, ``nit``, ``message`` and ``curve`` (with
 ``control_points``, for ``"ph-eb"``).
 
-Use it as ``ForwardEvaluator(forward=constant_curvature_forward)``.
+Use it as ``ForwardEvaluator(forward=constant_curvature_forward)`` (test support, not part
+of the package).
 """
 
 from __future__ import annotations
@@ -21,19 +22,13 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import SoftshapeError
+from softshape._geometry import rotation_exp
+from softshape._validation import SoftshapeError
 
 __all__ = ["PH_EB_GAIN_OFFSET", "ArcCurve", "ArcShape", "constant_curvature_forward"]
 
 #: Relative curvature offset of the toy ``"ph-eb"`` model.
 PH_EB_GAIN_OFFSET = 0.02
-
-
-def _rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Rotation matrices about unit ``axis`` (3,) by ``angle`` (...,) -> (..., 3, 3)."""
-    a = np.asarray(angle, dtype=float)[..., None, None]
-    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    return np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
 
 
 @dataclass(frozen=True)
@@ -82,10 +77,7 @@ class ArcShape:
 
     @property
     def tip_rotation(self) -> np.ndarray:
-        k = float(np.linalg.norm(self.u))
-        if k == 0.0:
-            return np.array(self.base_rotation, dtype=float)
-        return self.base_rotation @ _rotation(self.u / k, k * self.length_m)
+        return self.base_rotation @ rotation_exp(self.u * self.length_m)
 
 
 def constant_curvature_forward(
@@ -115,13 +107,7 @@ def constant_curvature_forward(
     if loads is not None:
         F = np.asarray(loads.tip_force, dtype=float)
         d = L * R0[:, 2]
-        u += (
-            R0.T
-            @ np.array(
-                [d[1] * F[2] - d[2] * F[1], d[2] * F[0] - d[0] * F[2], d[0] * F[1] - d[1] * F[0]]
-            )
-            / 2.0
-        )
+        u += R0.T @ np.cross(d, F) / 2.0
     u /= ei
     u[2] = 0.0
     if model == "ph-eb":

@@ -1,0 +1,10 @@
+"""Shared test set-up: ``tests/`` on ``sys.path`` so that tests import ``_support.<module>``."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+_TESTS = str(Path(__file__).resolve().parent)
+if _TESTS not in sys.path:
+    sys.path.insert(0, _TESTS)
