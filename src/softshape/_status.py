@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from enum import IntEnum
 
-__all__ = ["InverseStatus", "RodStatus", "SweepStatus"]
+__all__ = ["CalibrationStatus", "GraspStatus", "InverseStatus", "RodStatus", "SweepStatus"]
 
 
 class RodStatus(IntEnum):
@@ -51,3 +51,37 @@ class SweepStatus(IntEnum):
     INTERRUPTED = 1
     #: some chunks are missing from the store
     INCOMPLETE = 2
+
+
+class CalibrationStatus(IntEnum):
+    """Outcome of a calibration (:func:`softshape.calibration.calibrate`).
+
+    Identifiability and model-misfit warnings do not change the status: they are in the
+    result's message and its ``identifiable`` flags.
+    """
+
+    #: the optimiser converged (scipy's gradient, cost or step criterion) and every rod solve
+    #: at the solution converged
+    CONVERGED = 0
+    #: the optimiser spent its evaluation budget (``max_nfev``) before converging
+    EVALUATION_LIMIT = 1
+    #: the rod solve of some experiment did not converge at the fitted parameters
+    ROD_SOLVE_FAILED = 2
+    #: no parameter has any effect on the markers of these experiments: nothing was fitted
+    NO_EFFECT = 3
+    #: the optimiser stopped on an error of its own (scipy ``least_squares`` status -1)
+    OPTIMIZER_FAILED = 4
+
+
+class GraspStatus(IntEnum):
+    """Outcome of a grasp plan (:func:`softshape.planning.grasp.plan_grasp`), per finger and
+    for the plan (the plan's is the first failing finger's)."""
+
+    #: the finger (both fingers) reaches its desired shape within the tolerance
+    PLANNED = 0
+    #: the contour's curvature along a finger is beyond the finger's reach (object too small
+    #: or too sharp, or a concave part)
+    UNREACHABLE = 1
+    #: the finger's inverse solve failed otherwise (missed tolerance, no convergence, failed
+    #: prediction): see the finger's message
+    INVERSE_FAILED = 2

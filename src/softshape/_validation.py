@@ -6,13 +6,19 @@ gets a message naming the parameter, its value, its unit and what was expected.
 
 from __future__ import annotations
 
+from importlib import import_module
+from types import ModuleType
+
 import numpy as np
 
 __all__ = [
     "SoftshapeError",
     "as_array",
     "as_finite_float",
+    "as_int",
     "as_unit_vector",
+    "optional_import",
+    "readonly",
 ]
 
 
@@ -127,3 +133,104 @@ def as_unit_vector(value: object, name: str, *, tol: float = 1e-6) -> np.ndarray
     if np.any(n < 1e-300):
         raise SoftshapeError(f"{name} = {_short(a)}: expected a non-zero direction vector")
     return a / n[..., None]
+
+
+def as_int(
+    value: object,
+    name: str,
+    *,
+    minimum: int | None = None,
+    maximum: int | None = None,
+    unit: str = "",
+    error: type[Exception] = SoftshapeError,
+) -> int:
+    """Return ``value`` as an ``int``, or raise naming ``name``.
+
+    Accepts Python and numpy integers, not ``bool`` and not floats (``2.0`` is refused: a
+    count given as a float is usually a mistake upstream).
+
+    Parameters
+    ----------
+    value : object
+        Integer to check.
+    name : str
+        Name of the parameter, used in the message.
+    minimum, maximum : int, optional
+        Inclusive bounds.
+    unit : str, optional
+        Unit, for the message.
+    error : type of Exception, optional
+        Exception class raised (default :class:`SoftshapeError`; a module may pass its own
+        subclass).
+    """
+    u = f" {unit}" if unit else ""
+    if minimum is not None and maximum is not None:
+        want = f"an integer in [{minimum}, {maximum}]{u}"
+    elif minimum is not None:
+        want = f"an integer >= {minimum}{u}"
+    elif maximum is not None:
+        want = f"an integer <= {maximum}{u}"
+    else:
+        want = f"an integer{u}"
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
+        raise error(f"{name} = {_short(value)}: expected {want}")
+    if (minimum is not None and value < minimum) or (maximum is not None and value > maximum):
+        raise error(f"{name} = {int(value)}{u}: expected {want}")
+    return int(value)
+
+
+def readonly(a: object, dtype: object = np.float64, *, copy: bool = True) -> np.ndarray:
+    """A read-only array of ``a``: the immutable arrays of frozen results and parameters.
+
+    Parameters
+    ----------
+    a : array_like
+        Values.
+    dtype : data-type, optional
+        Data type of the result (default float64; ``None`` keeps ``a``'s).
+    copy : bool, optional
+        Copy (default), so that later changes of ``a`` cannot show through; with ``False``
+        an ndarray ``a`` of the right dtype is returned as a read-only view.
+    """
+    out = np.array(a, dtype=dtype) if copy else np.asarray(a, dtype=dtype).view()
+    out.setflags(write=False)
+    return out
+
+
+def optional_import(
+    module: str, *, extra: str, package: str | None = None, purpose: str = ""
+) -> ModuleType:
+    """Import an optional dependency, or raise an ImportError naming the extra to install.
+
+    Parameters
+    ----------
+    module : str
+        Module to import (e.g. ``"skimage.measure"``).
+    extra : str
+        softshape's extra that installs it (``vision``, ``plot``, ``hardware``, ``sweep``...).
+    package : str, optional
+        Distribution name when it differs from the module's (``scikit-image`` for
+        ``skimage``); default: the module's top-level name.
+    purpose : str, optional
+        What needs it, for the message (e.g. ``"contours from images"``).
+
+    Returns
+    -------
+    module
+
+    Raises
+    ------
+    ImportError
+        ``"<purpose> needs <package>, an optional dependency of softshape: install the
+        '<extra>' extra (pip install 'softshape[<extra>]')"``.
+    """
+    try:
+        return import_module(module)
+    except ImportError as exc:
+        pkg = package or module.split(".")[0]
+        who = purpose or f"{module!r}"
+        raise ImportError(
+            f"{who} needs {pkg}, an optional dependency of softshape that is not installed: "
+            f"install the '{extra}' extra (pip install 'softshape[{extra}]') or {pkg} itself "
+            f"(pip install {pkg})"
+        ) from exc

@@ -21,6 +21,7 @@ import pytest
 
 import softshape
 from softshape import SoftshapeError
+from softshape._status import CalibrationStatus
 from softshape.calibration import (
     CalibrationWarning,
     Experiment,
@@ -125,6 +126,7 @@ def test_noise_floor_is_the_mean_3d_gaussian_distance():
 def test_fea2_recovery_within_3_percent(fea2_case):
     robot, truth, _, res = fea2_case
     assert res.success, res.message
+    assert res.status is CalibrationStatus.CONVERGED and res.status == 0
     assert res.params == ("E", "psi_1", "psi_2")
     true_vals = np.array(
         [truth.sections[0].youngs_modulus_pa, truth.chambers[0].psi_m3, truth.chambers[1].psi_m3]
@@ -313,6 +315,30 @@ def test_chamber_never_pressurised_is_not_identifiable():
     assert math.isinf(res.std_errors[1]) and math.isfinite(res.std_errors[0])
     assert res.values[0] == pytest.approx(truth.chambers[0].psi_m3, rel=0.03)
     assert res.scales[1] == 1.0  # untouched: no information
+    assert res.success and res.status is CalibrationStatus.CONVERGED
+
+
+def test_status_codes_of_the_optimiser_outcomes():
+    """scipy's codes (-1 error, 0 budget, 1-4 converged) and the outcomes without a fit."""
+    from softshape.calibration.fit import _Fit, _status
+
+    def fit(n_active, ls_status):
+        return _Fit(np.zeros(1), n_active, ls_status, "", 0, 0)
+
+    assert [_status(fit(1, k), []) for k in (1, 2, 3, 4)] == [CalibrationStatus.CONVERGED] * 4
+    assert _status(fit(1, 0), []) is CalibrationStatus.EVALUATION_LIMIT
+    assert _status(fit(1, -1), []) is CalibrationStatus.OPTIMIZER_FAILED
+    assert _status(fit(0, 0), []) is CalibrationStatus.NO_EFFECT
+    assert _status(fit(1, 1), [3]) is CalibrationStatus.ROD_SOLVE_FAILED
+
+
+def test_evaluation_budget_spent_is_not_success(fea2_case):
+    robot, _, exps, _ = fea2_case
+    with warnings.catch_warnings():  # two parameters from one step: not identifiable
+        warnings.simplefilter("ignore", CalibrationWarning)
+        res = calibrate(robot, exps[:6], params="E,psi", per_section=False, holdout=0.0, max_nfev=1)
+    assert res.status is CalibrationStatus.EVALUATION_LIMIT and not res.success
+    assert res.nfev == 1 and "optimiser: " in res.message
 
 
 # ---------------------------------------------------------------------------------------------
@@ -421,6 +447,10 @@ def test_bad_arguments(fea2_case):
         calibrate(robot, exps, params="E", holdout=1.0)
     with pytest.raises(SoftshapeError, match="bounds"):
         calibrate(robot, exps, params="E", bounds=(1.5, 3.0))
+    with pytest.raises(SoftshapeError, match=r"bounds = \(0\.5,\): expected \(low, high\)"):
+        calibrate(robot, exps, params="E", bounds=(0.5,))
+    with pytest.raises(SoftshapeError, match=r"max_nfev = 2\.5: expected an integer >= 1"):
+        calibrate(robot, exps, params="E", max_nfev=2.5)
     with pytest.raises(SoftshapeError, match="given twice"):
         calibrate(robot, exps, params=("psi", "psi_chamber"))
     with pytest.raises(SoftshapeError, match="per_section: unknown"):

@@ -7,45 +7,49 @@ rod model, held-out split, standard errors and identifiability), write the calib
 file with :func:`write_calibrated_robot` and look at the fit with :func:`plot_calibration`.
 See ``docs/calibration.md``.
 
-Importing this package is light: scipy, the rod solver and matplotlib load on first use.
+Importing this package is light: its modules (scipy, the rod solver, matplotlib) load on the
+first access to one of the names below.
 """
 
-from .experiments import (
-    CalibrationWarning,
-    Experiment,
-    ExperimentSet,
-    check_experiments,
-    load_experiments,
-    write_experiments,
-)
-from .fit import (
-    PARAMETER_KINDS,
-    CalibrationResult,
-    calibrate,
-    calibrate_from_folder,
-    model_marker_positions,
-    noise_floor_m,
-)
-from .report import model_shapes, plot_calibration, reconstruct_shapes
-from .writer import dumps_toml, robot_data, write_calibrated_robot
+from __future__ import annotations
 
-__all__ = [
-    "PARAMETER_KINDS",
-    "CalibrationResult",
-    "CalibrationWarning",
-    "Experiment",
-    "ExperimentSet",
-    "calibrate",
-    "calibrate_from_folder",
-    "check_experiments",
-    "dumps_toml",
-    "load_experiments",
-    "model_marker_positions",
-    "model_shapes",
-    "noise_floor_m",
-    "plot_calibration",
-    "reconstruct_shapes",
-    "robot_data",
-    "write_calibrated_robot",
-    "write_experiments",
-]
+from importlib import import_module
+from typing import Any
+
+# public name -> module of softshape.calibration that defines it (imported on first access)
+_LAZY = {
+    "CalibrationWarning": "experiments",
+    "Experiment": "experiments",
+    "ExperimentSet": "experiments",
+    "check_experiments": "experiments",
+    "load_experiments": "experiments",
+    "write_experiments": "experiments",
+    "PARAMETER_KINDS": "params",
+    "CalibrationResult": "result",
+    "calibrate": "fit",
+    "calibrate_from_folder": "fit",
+    "model_marker_positions": "model",
+    "noise_floor_m": "fit",
+    "model_shapes": "report",
+    "plot_calibration": "report",
+    "reconstruct_shapes": "report",
+    "dumps_toml": "writer",
+    "robot_data": "writer",
+    "write_calibrated_robot": "writer",
+}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'softshape.calibration' has no attribute {name!r}") from None
+    value = getattr(import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

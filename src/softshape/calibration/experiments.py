@@ -24,14 +24,13 @@ import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from .._validation import SoftshapeError, as_array, as_finite_float
-
-if TYPE_CHECKING:  # pragma: no cover
-    from ..robots.robot import Robot
+from .._validation import SoftshapeError, as_array, as_finite_float, readonly
+from ..io.motive import Y_UP_TO_Z_UP, read_motive_csv, rotation_matrix
+from ..robots.robot import Robot
 
 __all__ = [
     "CalibrationWarning",
@@ -49,12 +48,6 @@ _FRAME_REDUCTIONS = ("mean", "median", "first", "last")
 
 class CalibrationWarning(UserWarning):
     """Data were skipped (occluded markers, rejected experiments) or a fit is doubtful."""
-
-
-def _ro(a: np.ndarray) -> np.ndarray:
-    out = np.array(a, dtype=np.float64)
-    out.setflags(write=False)
-    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -102,7 +95,7 @@ class Experiment:
         set_(self, "id", eid)
         what = f"experiment {eid!r}"
         p = as_array(self.pressures_pa, f"{what}: pressures_pa", unit="Pa").reshape(-1)
-        set_(self, "pressures_pa", _ro(p))
+        set_(self, "pressures_pa", readonly(p))
         s = as_array(self.marker_s_m, f"{what}: marker_s_m", unit="m")
         if s.ndim != 1 or s.size == 0:
             raise SoftshapeError(
@@ -114,7 +107,7 @@ class Experiment:
                 f"{what}: marker_s_m [m] = {s.tolist()}: arc lengths are measured from the "
                 "clamped base and cannot be negative"
             )
-        set_(self, "marker_s_m", _ro(s))
+        set_(self, "marker_s_m", readonly(s))
         try:
             x = np.array(self.marker_positions_m, dtype=np.float64)
         except (TypeError, ValueError):
@@ -132,7 +125,7 @@ class Experiment:
                 "occluded marker)"
             )
         x[~np.all(np.isfinite(x), axis=1)] = np.nan
-        set_(self, "marker_positions_m", _ro(x))
+        set_(self, "marker_positions_m", readonly(x))
         set_(
             self,
             "payload_kg",
@@ -459,8 +452,6 @@ class _MotiveSetup:
 
 
 def _parse_markers_toml(path: Path) -> _MotiveSetup:
-    from ..io.motive import Y_UP_TO_Z_UP, rotation_matrix
-
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError) as exc:
@@ -610,8 +601,6 @@ def load_experiments(
         Missing files or columns, bad numbers (the message names the file, line and column),
         unknown experiment ids or markers; an invalid experiment unless ``skip_invalid``.
     """
-    from ..robots.robot import Robot
-
     if not isinstance(robot, Robot):
         raise SoftshapeError(f"robot = {type(robot).__name__}: expected a softshape Robot")
     root = Path(folder)
@@ -647,8 +636,6 @@ def load_experiments(
                 f"{mk_csv}: give one"
             )
         if r["markers_file"]:
-            from ..io.motive import read_motive_csv
-
             assert motive is not None
             take_path = root / r["markers_file"]
             if not take_path.is_file():

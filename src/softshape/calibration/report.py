@@ -1,7 +1,7 @@
 """Calibration report: measured shapes against the model before and after, residuals.
 
-matplotlib is imported on first use only, and only its object-oriented API with the Agg
-canvas (no pyplot, the global backend is left alone).
+matplotlib (the ``plot`` extra) is imported on first use only, and only its object-oriented
+API with the Agg canvas (no pyplot, the global backend is left alone).
 """
 
 from __future__ import annotations
@@ -9,16 +9,16 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from .._validation import SoftshapeError
-
-if TYPE_CHECKING:  # pragma: no cover
-    from ..robots.robot import Robot
-    from .experiments import Experiment
-    from .fit import CalibrationResult
+from .._validation import SoftshapeError, as_int, optional_import
+from ..curves import fit_ph
+from ..mechanics.rod import solve_statics
+from ..robots.robot import Robot
+from .experiments import Experiment
+from .result import CalibrationResult
 
 __all__ = ["model_shapes", "plot_calibration", "reconstruct_shapes"]
 
@@ -42,10 +42,6 @@ def reconstruct_shapes(
     list of (FitResult or None, str)
         Per experiment: the fit (``None`` if it could not be made) and a message.
     """
-    try:
-        from ..curves import fit_ph  # type: ignore[attr-defined]
-    except ImportError:
-        return [(None, "softshape.fit_ph is not available")] * len(experiments)
     out: list[tuple[Any | None, str]] = []
     for e in experiments:
         vis = e.visible
@@ -65,10 +61,7 @@ def reconstruct_shapes(
             extra["normal"] = np.asarray(robot.bending_plane_normal)
         lengths = np.asarray(robot.section_lengths_m)
         try:
-            try:
-                fit = fit_ph(pts, lengths, **kw, **extra)
-            except TypeError:  # an fit_ph without the optional arguments
-                fit = fit_ph(pts, lengths, **kw)
+            fit = fit_ph(pts, lengths, **kw, **extra)
         except (SoftshapeError, ValueError, ArithmeticError) as exc:
             out.append((None, f"{e.describe()}: fit_ph failed: {exc}"))
             continue
@@ -80,8 +73,6 @@ def model_shapes(
     robot: Robot, experiments: Sequence[Experiment], *, n: int = 60, tol_m: float = 1e-8
 ) -> np.ndarray:
     """Rod-model centrelines of the experiments, ``(n_exp, n, 3)`` [m] (NaN if not converged)."""
-    from ..mechanics.rod import solve_statics
-
     spec = robot.rod_spec()
     out = np.full((len(experiments), n, 3), np.nan)
     prev = None
@@ -143,15 +134,10 @@ def plot_calibration(
     -------
     matplotlib.figure.Figure
     """
-    try:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-    except ImportError:  # pragma: no cover - optional dependency
-        raise ImportError(
-            "plot_calibration needs matplotlib: pip install 'softshape[plot]'"
-        ) from None
-    if isinstance(max_shapes, bool) or not isinstance(max_shapes, int) or max_shapes < 1:
-        raise SoftshapeError(f"max_shapes = {max_shapes!r}: expected a positive integer")
+    mpl = optional_import("matplotlib", extra="plot", purpose="plot_calibration")
+    backend_agg = optional_import("matplotlib.backends.backend_agg", extra="plot")
+    figure = optional_import("matplotlib.figure", extra="plot")
+    max_shapes = as_int(max_shapes, "max_shapes", minimum=1)
 
     exps = list(result.experiments)
     hold = np.asarray(result.holdout_mask, dtype=bool)
@@ -164,15 +150,13 @@ def plot_calibration(
     robot = result.robot
     planar = robot.is_planar
 
-    fig = Figure(figsize=(12.5, 5.6), layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = figure.Figure(figsize=(12.5, 5.6), layout="constrained")
+    backend_agg.FigureCanvasAgg(fig)
     if planar:
         ax = fig.add_subplot(1, 2, 1)
     else:
         ax = fig.add_subplot(1, 2, 1, projection="3d")
     axr = fig.add_subplot(1, 2, 2)
-    import matplotlib as mpl
-
     colors = mpl.colormaps["tab10" if len(sel) <= 10 else "tab20"]
     axes2 = _plane_axes(robot) if planar else None
 
