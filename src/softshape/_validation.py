@@ -221,16 +221,16 @@ def optional_import(
     Raises
     ------
     ImportError
-        ``"<purpose> needs <package>, an optional dependency of softshape: install the
-        '<extra>' extra (pip install 'softshape[<extra>]')"``.
+        Naming the package, what needs it and the extra:
+        ``pip install 'softshape[<extra>]'``.
     """
     try:
         return import_module(module)
     except ImportError as exc:
         pkg = package or module.split(".")[0]
-        who = purpose or f"{module!r}"
+        why = f" (needed for {purpose})" if purpose else ""
         raise ImportError(
-            f"{who} needs {pkg}, an optional dependency of softshape that is not installed: "
-            f"install the '{extra}' extra (pip install 'softshape[{extra}]') or {pkg} itself "
+            f"{pkg}{why} is an optional dependency of softshape and is not installed: install "
+            f"the '{extra}' extra (pip install 'softshape[{extra}]') or {pkg} itself "
             f"(pip install {pkg})"
         ) from exc

@@ -11,13 +11,11 @@ import pytest
 from scipy.spatial import cKDTree
 
 from softshape._validation import SoftshapeError
-from softshape.planning.contour import (
-    Contour,
-    ContourError,
+from softshape.planning.contour import Contour, ContourError, contour_from_points
+from softshape.planning.contour_readers import (
     contour_from_csv,
     contour_from_depth,
     contour_from_image,
-    contour_from_points,
 )
 
 needs_skimage = pytest.mark.skipif(
@@ -90,7 +88,7 @@ def max_distance_px(contour: Contour, tree) -> float:
 
 def test_import_does_not_load_skimage():
     code = (
-        "import sys, softshape.planning.contour, softshape.planning.objects; "
+        "import sys, softshape.planning, softshape.planning.contour_readers; "
         "import softshape.planning.objects as o; o.builtin_object('mango').curvature(); "
         "print('skimage' in sys.modules)"
     )

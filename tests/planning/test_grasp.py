@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import softshape
+from softshape._status import GraspStatus
 from softshape.planning import ContourError, contour_from_image, contour_from_points
 from softshape.planning.grasp import GraspError, plan_grasp
 
@@ -22,7 +23,9 @@ def _quiet():
 def test_ball_is_wrapped_by_fea1_within_one_percent():
     plan = plan_grasp("ball", "fea-1")
     L = softshape.load_robot("fea-1").length_m
-    assert plan.success
+    assert plan.success and plan.status is GraspStatus.PLANNED
+    assert plan.message.startswith("both fingers reach")
+    assert all(f.status is GraspStatus.PLANNED for f in plan.fingers)
     for f in plan.fingers:
         assert f.max_error_m <= 0.01 * L
         # the desired shape lies on the ball (radius 45 mm, centred at the origin)
@@ -98,13 +101,17 @@ def test_object_too_small_to_wrap():
     arc2 = np.column_stack([-half + r * np.cos(u + np.pi), r * np.sin(u + np.pi)])
     stadium = contour_from_points(np.vstack([arc1, arc2]), units="m", spacing_m=0.5e-3)
     plan = plan_grasp(stadium, "fea-1", approach=0.0)
-    assert not plan.success
+    assert not plan.success and plan.status is GraspStatus.UNREACHABLE
+    assert "finger +1: the contour's curvature is beyond" in plan.message
     for f in plan.fingers:
         assert not f.success and "beyond the finger's reach" in f.message
+        assert f.status is GraspStatus.UNREACHABLE
         assert 0 <= f.pressures_pa[0] <= 55e3
 
 
 def test_bad_grasp_input():
+    with pytest.raises(softshape.SoftshapeError, match=r"n_points = 1: expected an integer >= 2"):
+        plan_grasp("ball", "fea-1", n_points=1)
     with pytest.raises(GraspError, match="gripper width"):
         plan_grasp("ball", "fea-1", width_m=0.2)
     with pytest.raises(GraspError, match="planar"):
@@ -128,6 +135,7 @@ def test_plan_to_dict_is_json_ready():
     d = plan_grasp("ball", "fea-2").to_dict()
     text = json.dumps(d)
     assert '"fingers"' in text and len(d["fingers"]) == 2
+    assert d["status"] == 0 and d["success"] and d["message"]
     for f in d["fingers"]:
         assert {
             "base_position_m",
@@ -138,5 +146,6 @@ def test_plan_to_dict_is_json_ready():
             "sme_m",
             "max_error_m",
             "success",
+            "status",
             "message",
         } <= set(f)

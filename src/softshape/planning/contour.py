@@ -1,58 +1,36 @@
 """Closed 2D object contours: the input layer of grasp planning.
 
 A :class:`Contour` is an ordered, closed polygon in metres, counter-clockwise, ``y`` up, with
-the first point not repeated at the end. It is built from
-
-* a list of points (:func:`contour_from_points`), in metres or millimetres,
-* a CSV file of points (:func:`contour_from_csv`, columns ``x_mm,y_mm`` or ``x_m,y_m``),
-* a silhouette image (:func:`contour_from_image`, Otsu threshold, object lighter or darker
-  than the background),
-* a depth map from a 3D camera (:func:`contour_from_depth`, 16-bit PNG in millimetres or
-  ``.npy``; the object is what lies in a depth window),
-
-and gives its length, area, centroid, principal axis, uniform resampling in arc length,
-curvature, arcs of a given length and points, tangents and outward normals at an arc length.
+the first point not repeated at the end. It is built from a list of points
+(:func:`contour_from_points`, in metres or millimetres) or read from a CSV file, a silhouette
+image or a depth map (:mod:`softshape.planning.contour_readers`). It gives its length, area,
+centroid, principal axis, uniform resampling in arc length, curvature, arcs of a given length
+and points, tangents and outward normals at an arc length.
 
 Arc length ``s`` is measured along the polygon (the polyline through the points, closed) from
 the first point, counter-clockwise; every function taking ``s`` wraps it modulo the length.
-
-The image functions need scikit-image (the ``vision`` extra: ``pip install 'softshape[vision]'``);
-it is imported only when they are called.
 """
 
 from __future__ import annotations
 
-import csv
-import io
 import math
-import warnings
 from dataclasses import dataclass
 from functools import cached_property
-from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.interpolate import CubicSpline
+from scipy.ndimage import gaussian_filter1d
 
-from softshape._validation import SoftshapeError, as_array, as_finite_float
+from softshape._validation import SoftshapeError, as_array, as_finite_float, as_int
 
-__all__ = [
-    "MAX_SIZE_M",
-    "MIN_SIZE_M",
-    "Contour",
-    "ContourError",
-    "contour_from_csv",
-    "contour_from_depth",
-    "contour_from_image",
-    "contour_from_points",
-]
+__all__ = ["MAX_SIZE_M", "MIN_SIZE_M", "Contour", "ContourError", "contour_from_points"]
 
 #: Smallest plausible object size (largest side of the bounding box) accepted by the
 #: constructors [m]; smaller usually means a wrong scale (``mm_per_px``, ``units``).
 MIN_SIZE_M = 1e-3
 #: Largest plausible object size accepted by the constructors [m].
 MAX_SIZE_M = 5.0
-#: Fewest pixels an object may span in an image (largest side of its bounding box).
-MIN_OBJECT_PX = 3
 
 _PAIR_CHUNK = 1 << 20  # candidate segment pairs tested at once by the self-intersection test
 
@@ -114,7 +92,7 @@ class Contour:
                 f"points_m repeats point {k} consecutively: every segment must have a "
                 "non-zero length (contour_from_points drops duplicates)"
             )
-        area = _signed_area(p)
+        area = signed_area(p)
         if not area > 0:
             raise ContourError(
                 f"points_m has signed area {area:.6g} m^2: expected a counter-clockwise "
@@ -167,7 +145,7 @@ class Contour:
     @cached_property
     def area_m2(self) -> float:
         """Enclosed area [m^2] (positive: the contour is counter-clockwise)."""
-        return float(_signed_area(self.points_m))
+        return float(signed_area(self.points_m))
 
     @cached_property
     def centroid_m(self) -> np.ndarray:
@@ -258,8 +236,6 @@ class Contour:
 
     @cached_property
     def _spline(self) -> Any:
-        from scipy.interpolate import CubicSpline
-
         return CubicSpline(self._s_closed, self._closed, bc_type="periodic", axis=0)
 
     def tangent_at(self, s_m: Any) -> np.ndarray:
@@ -351,7 +327,7 @@ class Contour:
         """
         s0 = self._start_s(start)
         L = self.length_m
-        ln = _as_float(length_m, "length_m", unit="m", positive=True)
+        ln = as_contour_float(length_m, "length_m", unit="m", positive=True)
         if ln > L * (1 + 1e-12):
             raise ContourError(
                 f"length_m = {ln:.6g} m: exceeds the contour length {L:.6g} m of {self.name!r}"
@@ -387,7 +363,7 @@ class Contour:
                     f"{self.n_points} points"
                 )
             return float(self.s_m[i])
-        return float(np.mod(_as_float(start, "start", unit="m"), self.length_m))
+        return float(np.mod(as_contour_float(start, "start", unit="m"), self.length_m))
 
     # ---------------------------------------------------------------- new contours
 
@@ -409,7 +385,7 @@ class Contour:
         if (n is None) == (spacing_m is None):
             raise ContourError("resample: give exactly one of n or spacing_m")
         if spacing_m is not None:
-            h = _as_float(spacing_m, "spacing_m", unit="m", positive=True)
+            h = as_contour_float(spacing_m, "spacing_m", unit="m", positive=True)
             n_f = self.length_m / h
             if n_f > 5e7:
                 raise ContourError(
@@ -434,9 +410,7 @@ class Contour:
         sigma_m : float
             Standard deviation of the Gaussian [m], ``0 < sigma_m <= length / 20``.
         """
-        from scipy.ndimage import gaussian_filter1d
-
-        sig = _as_float(sigma_m, "sigma_m", unit="m", positive=True)
+        sig = as_contour_float(sigma_m, "sigma_m", unit="m", positive=True)
         L = self.length_m
         if sig > L / 20:
             raise ContourError(
@@ -455,7 +429,7 @@ class Contour:
 # --------------------------------------------------------------------------------------------
 
 
-def _as_float(value: Any, name: str, *, unit: str = "", positive: bool = False) -> float:
+def as_contour_float(value: Any, name: str, *, unit: str = "", positive: bool = False) -> float:
     try:
         return as_finite_float(value, name, unit=unit, positive=positive)
     except SoftshapeError as exc:
@@ -463,14 +437,10 @@ def _as_float(value: Any, name: str, *, unit: str = "", positive: bool = False) 
 
 
 def _as_int(value: Any, name: str, *, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise ContourError(f"{name} = {value!r}: expected an integer >= {minimum}")
-    if value < minimum:
-        raise ContourError(f"{name} = {value}: expected an integer >= {minimum}")
-    return int(value)
+    return as_int(value, name, minimum=minimum, error=ContourError)
 
 
-def _signed_area(p: np.ndarray) -> float:
+def signed_area(p: np.ndarray) -> float:
     o = p[0]
     x = p[:, 0] - o[0]
     y = p[:, 1] - o[1]
@@ -571,7 +541,7 @@ def _segment_crossing(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray
     return a + min(max(t, 0.0), 1.0) * r
 
 
-def _normalise_polygon(p: np.ndarray) -> np.ndarray:
+def normalise_polygon(p: np.ndarray) -> np.ndarray:
     """Drop repeated points, check >= 3 distinct points and non-zero area, make CCW, check
     simplicity. ``p`` is a finite (N, 2) array [m]."""
     if len(p) == 0:
@@ -597,13 +567,13 @@ def _normalise_polygon(p: np.ndarray) -> np.ndarray:
     msg = _find_self_intersection(p)
     if msg is not None:
         raise ContourError(msg)
-    area = _signed_area(p)
+    area = signed_area(p)
     if area < 0:
         p = np.concatenate([p[:1], p[:0:-1]])
     return np.ascontiguousarray(p)
 
 
-def _check_size(size_m: float, what: str, hint: str) -> None:
+def check_size(size_m: float, what: str, hint: str) -> None:
     if size_m < MIN_SIZE_M:
         kind = "small"
     elif size_m > MAX_SIZE_M:
@@ -619,7 +589,7 @@ def _check_size(size_m: float, what: str, hint: str) -> None:
 
 
 # --------------------------------------------------------------------------------------------
-# constructors: points and CSV
+# constructor from points
 # --------------------------------------------------------------------------------------------
 
 _UNIT_FACTORS = {"m": 1.0, "mm": 1e-3}
@@ -665,477 +635,9 @@ def contour_from_points(
         p = as_array(points, "points", shape=(None, 2), unit=units)
     except SoftshapeError as exc:
         raise ContourError(str(exc)) from None
-    p = _normalise_polygon(p * _UNIT_FACTORS[units])
+    p = normalise_polygon(p * _UNIT_FACTORS[units])
     c = Contour(p, name=name, source=source)
-    _check_size(c.size_m, "the contour", f" (points given in units={units!r})")
+    check_size(c.size_m, "the contour", f" (points given in units={units!r})")
     if spacing_m is not None:
         c = c.resample(spacing_m=spacing_m)
     return c
-
-
-_CSV_COLUMNS = {"mm": ("x_mm", "y_mm"), "m": ("x_m", "y_m")}
-
-
-def contour_from_csv(
-    path: str | Path, *, name: str | None = None, spacing_m: float | None = None
-) -> Contour:
-    """Contour from a CSV file of ordered points.
-
-    The first non-blank line not starting with ``#`` is a header naming the columns: either
-    ``x_mm`` and ``y_mm`` or ``x_m`` and ``y_m`` (case-insensitive; other columns are
-    ignored). Separator ``,`` (or ``;`` or a tab, detected from the header).
-
-    Parameters
-    ----------
-    path : str or Path
-        CSV file.
-    name : str, optional
-        Object name; default: the file's stem.
-    spacing_m : float, optional
-        Resample uniformly at this spacing [m]; default: keep the points.
-
-    Raises
-    ------
-    ContourError
-        Unreadable file, no header, missing or ambiguous columns, a non-numeric value, or any
-        error of :func:`contour_from_points`; the message names the file (and the line).
-    """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise ContourError(f"contour CSV {path}: file not found") from None
-    except UnicodeDecodeError:
-        raise ContourError(f"contour CSV {path}: not a UTF-8 text file") from None
-    except OSError as exc:
-        raise ContourError(f"contour CSV {path}: cannot read ({exc.strerror or exc})") from None
-    lines = [
-        (k, ln)
-        for k, ln in enumerate(text.splitlines(), start=1)
-        if ln.strip() and not ln.lstrip().startswith("#")
-    ]
-    if not lines:
-        raise ContourError(f"contour CSV {path}: empty (expected a header x_mm,y_mm or x_m,y_m)")
-    head_no, head = lines[0]
-    delim = "," if "," in head else ";" if ";" in head else "\t" if "\t" in head else ","
-    rows = list(csv.reader(io.StringIO("\n".join(ln for _, ln in lines)), delimiter=delim))
-    header = [h.strip().lower() for h in rows[0]]
-    if all(_is_number(h) for h in header):
-        raise ContourError(
-            f"contour CSV {path}: line {head_no} is not a header ({head.strip()!r}); the first "
-            "line must name the columns: x_mm,y_mm or x_m,y_m"
-        )
-    found = [u for u, cols in _CSV_COLUMNS.items() if all(c in header for c in cols)]
-    if len(found) != 1:
-        what = "both x_mm,y_mm and x_m,y_m" if found else f"columns {header}"
-        raise ContourError(
-            f"contour CSV {path}: header has {what}; expected exactly one of the column pairs "
-            "x_mm,y_mm or x_m,y_m"
-        )
-    units = found[0]
-    cols = [header.index(c) for c in _CSV_COLUMNS[units]]
-    pts = np.empty((len(rows) - 1, 2))
-    for r, ((line_no, _), row) in enumerate(zip(lines[1:], rows[1:], strict=True)):
-        for k, ci in enumerate(cols):
-            cname = _CSV_COLUMNS[units][k]
-            if ci >= len(row):
-                raise ContourError(f"contour CSV {path}: line {line_no}: no value for {cname}")
-            cell = row[ci].strip()
-            try:
-                v = float(cell)
-            except ValueError:
-                raise ContourError(
-                    f"contour CSV {path}: line {line_no}: {cname} = {cell!r} is not a number"
-                ) from None
-            if not math.isfinite(v):
-                raise ContourError(
-                    f"contour CSV {path}: line {line_no}: {cname} = {cell!r} is not finite"
-                )
-            pts[r, k] = v
-    if len(pts) < 3:
-        raise ContourError(
-            f"contour CSV {path}: {len(pts)} point row(s): a contour needs at least 3"
-        )
-    try:
-        return contour_from_points(
-            pts,
-            units=units,
-            name=path.stem if name is None else name,
-            source=f"csv:{path}",
-            spacing_m=spacing_m,
-        )
-    except ContourError as exc:
-        raise ContourError(f"contour CSV {path}: {exc}") from None
-
-
-def _is_number(s: str) -> bool:
-    try:
-        float(s)
-    except ValueError:
-        return False
-    return True
-
-
-# --------------------------------------------------------------------------------------------
-# constructors: images and depth maps (scikit-image, imported lazily)
-# --------------------------------------------------------------------------------------------
-
-
-def _skimage() -> Any:
-    try:
-        import skimage
-        import skimage.color
-        import skimage.filters
-        import skimage.io
-        import skimage.measure
-    except ImportError as exc:
-        raise ImportError(
-            "contours from images and depth maps need scikit-image, an optional dependency "
-            "of softshape: install the 'vision' extra (pip install 'softshape[vision]') or "
-            "scikit-image itself (pip install scikit-image)"
-        ) from exc
-    return skimage
-
-
-def _read_array(path_or_array: Any, what: str) -> tuple[np.ndarray, str]:
-    """Load an image/depth file (or take an array); return it and a label for messages."""
-    if isinstance(path_or_array, str | Path):
-        path = Path(path_or_array)
-        label = str(path)
-        if not path.is_file():
-            raise ContourError(f"{what} {label}: file not found")
-        if path.suffix.lower() == ".npy":
-            try:
-                arr = np.load(path, allow_pickle=False)
-            except (OSError, ValueError) as exc:
-                raise ContourError(f"{what} {label}: cannot read as .npy ({exc})") from None
-        else:
-            sk = _skimage()
-            try:
-                with warnings.catch_warnings():  # imageio's legacy plugins, tried on junk files
-                    warnings.simplefilter("ignore", DeprecationWarning)
-                    arr = sk.io.imread(str(path))
-            except Exception as exc:  # imageio raises many types for corrupt/unknown files
-                raise ContourError(
-                    f"{what} {label}: cannot read as an image ({type(exc).__name__}: {exc})"
-                ) from None
-        return np.asarray(arr), label
-    return np.asarray(path_or_array), "the array"
-
-
-def _to_gray(arr: np.ndarray, label: str) -> np.ndarray:
-    if arr.dtype == bool:
-        arr = arr.astype(np.float64)
-    if not (np.issubdtype(arr.dtype, np.number)):
-        raise ContourError(f"image {label}: dtype {arr.dtype} is not numeric")
-    if arr.ndim == 3 and arr.shape[2] in (3, 4):
-        sk = _skimage()
-        a = arr.astype(np.float64)
-        if np.issubdtype(arr.dtype, np.integer):
-            a = a / float(np.iinfo(arr.dtype).max)
-        if arr.shape[2] == 4:
-            a = sk.color.rgba2rgb(a)  # composited on a white background
-        arr = sk.color.rgb2gray(a)
-    elif arr.ndim == 3 and arr.shape[2] == 1:
-        arr = arr[:, :, 0]
-    if arr.ndim != 2:
-        raise ContourError(
-            f"image {label} has shape {arr.shape}: expected (H, W) gray or (H, W, 3|4) colour"
-        )
-    return np.asarray(arr, dtype=np.float64)
-
-
-def _border_message(comp: np.ndarray, label: str) -> str:
-    h, w = comp.shape
-    parts = []
-    for side, line, across in (
-        ("top", comp[0, :], "row 0, columns"),
-        ("bottom", comp[h - 1, :], f"row {h - 1}, columns"),
-        ("left", comp[:, 0], "column 0, rows"),
-        ("right", comp[:, w - 1], f"column {w - 1}, rows"),
-    ):
-        idx = np.flatnonzero(line)
-        if len(idx):
-            parts.append(f"the {side} edge ({across} {idx[0]}-{idx[-1]})")
-    return (
-        f"object in {label} touches the image border at {' and '.join(parts)}; the contour "
-        "would be cut: frame the whole object with a margin of background"
-    )
-
-
-def _largest_component(mask: np.ndarray, label: str, none_msg: str) -> np.ndarray:
-    from scipy import ndimage
-
-    if not mask.any():
-        raise ContourError(none_msg)
-    lab, nlab = ndimage.label(mask, structure=np.ones((3, 3), dtype=bool))
-    sizes = np.bincount(lab.ravel(), minlength=nlab + 1)
-    sizes[0] = 0
-    comp = lab == int(np.argmax(sizes))
-    if comp[0, :].any() or comp[-1, :].any() or comp[:, 0].any() or comp[:, -1].any():
-        raise ContourError(_border_message(comp, label))
-    return comp
-
-
-def _contour_of_component(
-    comp: np.ndarray,
-    field: np.ndarray,
-    level: float | None,
-    *,
-    mm_per_px: float,
-    label: str,
-    name: str,
-    source: str,
-    spacing_m: float | None,
-) -> Contour:
-    """Sub-pixel outer contour of the pixel component ``comp`` (not touching the border).
-
-    ``field`` is high inside the object, ``level`` the iso-value (``None``: halfway between
-    the median field values just inside and just outside the component); holes are filled,
-    other objects are masked out, and the closed marching-squares contour of largest area is
-    kept.
-    """
-    from scipy import ndimage
-
-    sk = _skimage()
-    rows = np.flatnonzero(comp.any(axis=1))
-    cols = np.flatnonzero(comp.any(axis=0))
-    span_px = int(max(rows[-1] - rows[0], cols[-1] - cols[0])) + 1
-    scale_txt = f"{mm_per_px:g} mm/px"
-    if span_px < MIN_OBJECT_PX:
-        raise ContourError(
-            f"object in {label} is only {span_px} px across: too small to extract a contour "
-            f"(at least {MIN_OBJECT_PX} px needed; at {scale_txt} that is "
-            f"{span_px * mm_per_px:.4g} mm)"
-        )
-    filled = ndimage.binary_fill_holes(comp)
-    eight = np.ones((3, 3), dtype=bool)
-    near = ndimage.binary_dilation(filled, structure=eight)
-    if level is None:  # edge of a blurred step: halfway between the two sides' gray levels
-        ring_out = ndimage.binary_dilation(filled, structure=eight, iterations=3) & ~filled
-        ring_in = comp & ~ndimage.binary_erosion(filled, structure=eight, iterations=3)
-        if not ring_in.any():
-            ring_in = comp
-        level = 0.5 * (float(np.median(field[ring_in])) + float(np.median(field[ring_out])))
-    lo = float(min(field.min(), level)) - 1.0
-    hi = float(max(field.max(), level)) + 1.0
-    f = np.where(near, field, lo)
-    f[filled & ~comp] = hi  # holes
-    f = np.pad(f, 1, constant_values=lo)
-    found = sk.measure.find_contours(f, level, fully_connected="high")
-    closed = [c for c in found if len(c) >= 4 and np.array_equal(c[0], c[-1])]
-    if not closed:  # pragma: no cover - a component away from the border always gives one
-        raise ContourError(f"no closed contour found in {label}")
-    areas = [abs(_signed_area(c[:-1])) for c in closed]
-    rc = closed[int(np.argmax(areas))][:-1] - 1.0  # (row, col) in the unpadded image
-    h = comp.shape[0]
-    s = mm_per_px * 1e-3
-    xy = np.column_stack([rc[:, 1] * s, (h - 1 - rc[:, 0]) * s])
-    size = float(max(np.ptp(xy[:, 0]), np.ptp(xy[:, 1])))
-    _check_size(size, f"the object in {label}", f" ({span_px} px at {scale_txt})")
-    try:
-        p = _normalise_polygon(xy)
-    except ContourError as exc:
-        raise ContourError(f"{label}: {exc}") from None
-    c = Contour(p, name=name, source=source)
-    return c.resample(spacing_m=s if spacing_m is None else spacing_m)
-
-
-def _source_and_name(path_or_array: Any, kind: str, name: str | None) -> tuple[str, str]:
-    if isinstance(path_or_array, str | Path):
-        p = Path(path_or_array)
-        return f"{kind}:{p}", p.stem if name is None else name
-    return f"{kind}:array", kind if name is None else name
-
-
-def contour_from_image(
-    path_or_array: str | Path | np.ndarray,
-    *,
-    mm_per_px: float,
-    threshold: float | None = None,
-    invert: bool | None = None,
-    name: str | None = None,
-    spacing_m: float | None = None,
-) -> Contour:
-    """Contour of the object in a silhouette image.
-
-    The image (gray or colour, any dtype) is thresholded (Otsu by default); the object is the
-    largest 8-connected region of its phase; holes are filled and its outer contour is
-    traced with sub-pixel accuracy by marching squares on the gray values, converted to
-    metres and resampled uniformly. The iso-level is the edge of a blurred step: halfway
-    between the median gray values of the 3-px bands just inside and just outside the
-    object (or ``threshold`` itself when it is given).
-
-    Parameters
-    ----------
-    path_or_array : str, Path or ndarray
-        Image file (PNG, JPEG, ... or ``.npy``) or array ``(H, W)`` / ``(H, W, 3|4)``.
-    mm_per_px : float
-        Scale in the object's plane [mm/px], positive.
-    threshold : float, optional
-        Gray level separating object and background, in the image's own units (e.g. 0-255
-        for 8-bit images); default: Otsu's threshold.
-    invert : bool, optional
-        ``False``: the object is lighter than the threshold; ``True``: darker. Default
-        (``None``): the background is the phase covering most of the image border, the object
-        the other one (so dark-on-light and light-on-dark both work).
-    name : str, optional
-        Object name; default: the file's stem (``"image"`` for arrays).
-    spacing_m : float, optional
-        Arc-length spacing of the result [m]; default: one pixel (``mm_per_px`` / 1000).
-
-    Returns
-    -------
-    Contour
-        Counter-clockwise, in metres, ``x`` along the columns and ``y`` up (image rows flipped),
-        origin at the centre of the bottom-left pixel.
-
-    Raises
-    ------
-    ContourError
-        Unreadable file, empty/uniform image or no object ("no object found ..."), object
-        touching the border, object under 3 px, non-positive or non-finite ``mm_per_px``, an
-        object size outside 1 mm to 5 m at that scale.
-    ImportError
-        scikit-image is not installed (the ``vision`` extra).
-    """
-    scale = _as_float(mm_per_px, "mm_per_px", unit="mm/px", positive=True)
-    if invert is not None and not isinstance(invert, bool | np.bool_):
-        raise ContourError(f"invert = {invert!r}: expected None, True or False")
-    sk = _skimage()
-    source, name = _source_and_name(path_or_array, "image", name)
-    arr, label = _read_array(path_or_array, "image")
-    gray = _to_gray(arr, label)
-    if gray.size == 0 or min(gray.shape) < MIN_OBJECT_PX:
-        raise ContourError(f"no object found in {label}: the image is {gray.shape} px")
-    if not np.all(np.isfinite(gray)):
-        raise ContourError(f"image {label} contains non-finite values (NaN or inf)")
-    g_lo, g_hi = float(gray.min()), float(gray.max())
-    if g_lo == g_hi:
-        raise ContourError(
-            f"no object found in {label}: the image is uniform (every pixel = {g_lo:g})"
-        )
-    if threshold is None:
-        t = float(sk.filters.threshold_otsu(gray))
-    else:
-        t = _as_float(threshold, "threshold")
-        if not g_lo <= t < g_hi:
-            raise ContourError(
-                f"no object found in {label}: threshold = {t:g} is outside the image's gray "
-                f"range [{g_lo:g}, {g_hi:g}) so every pixel falls on one side"
-            )
-    bright = gray > t
-    if invert is None:
-        border = np.concatenate([bright[0, :], bright[-1, :], bright[:, 0], bright[:, -1]])
-        object_bright = bool(border.mean() <= 0.5)
-    else:
-        object_bright = not bool(invert)
-    obj = bright if object_bright else ~bright
-    phase = "lighter" if object_bright else "darker"
-    comp = _largest_component(
-        obj,
-        label,
-        f"no object found in {label}: no pixel is {phase} than the threshold {t:g}",
-    )
-    field = gray if object_bright else -gray
-    if threshold is None:
-        level = None
-    else:
-        level = t if object_bright else -t
-    return _contour_of_component(
-        comp,
-        field,
-        level,
-        mm_per_px=scale,
-        label=label,
-        name=name,
-        source=source,
-        spacing_m=spacing_m,
-    )
-
-
-def contour_from_depth(
-    path_or_array: str | Path | np.ndarray,
-    *,
-    mm_per_px: float,
-    depth_window_mm: tuple[float, float],
-    name: str | None = None,
-    spacing_m: float | None = None,
-) -> Contour:
-    """Contour of the object in a depth map from a 3D camera.
-
-    The object is the largest 8-connected region of pixels whose depth lies in
-    ``depth_window_mm``; depths ``<= 0`` or non-finite are "no reading" and never part of the
-    object. Holes are filled and the outer boundary of the region is traced (marching squares
-    on the region mask, level 1/2), converted to metres and resampled uniformly.
-
-    Parameters
-    ----------
-    path_or_array : str, Path or ndarray
-        Depth map [mm]: a 16-bit PNG (any single-channel image file) or a ``.npy`` file, or
-        an ``(H, W)`` array.
-    mm_per_px : float
-        Scale at the object's depth [mm/px], positive.
-    depth_window_mm : (float, float)
-        ``(near, far)`` [mm], ``0 <= near < far``; inclusive.
-    name : str, optional
-        Object name; default: the file's stem (``"depth"`` for arrays).
-    spacing_m : float, optional
-        Arc-length spacing of the result [m]; default: one pixel.
-
-    Returns
-    -------
-    Contour
-        As :func:`contour_from_image`.
-
-    Raises
-    ------
-    ContourError
-        As :func:`contour_from_image`; "no object found" when no depth lies in the window.
-    ImportError
-        scikit-image is not installed (the ``vision`` extra).
-    """
-    scale = _as_float(mm_per_px, "mm_per_px", unit="mm/px", positive=True)
-    try:
-        win = as_array(depth_window_mm, "depth_window_mm", shape=(2,), unit="mm")
-    except SoftshapeError as exc:
-        raise ContourError(str(exc)) from None
-    near, far = float(win[0]), float(win[1])
-    if not 0 <= near < far:
-        raise ContourError(
-            f"depth_window_mm = ({near:g}, {far:g}) mm: expected (near, far) with 0 <= near < far"
-        )
-    _skimage()
-    source, name = _source_and_name(path_or_array, "depth", name)
-    arr, label = _read_array(path_or_array, "depth map")
-    if arr.ndim == 3 and arr.shape[2] == 1:
-        arr = arr[:, :, 0]
-    if arr.ndim != 2 or not np.issubdtype(arr.dtype, np.number) or arr.dtype == bool:
-        raise ContourError(
-            f"depth map {label} has shape {arr.shape} and dtype {arr.dtype}: expected a "
-            "single-channel (H, W) depth map in mm (16-bit PNG or .npy)"
-        )
-    d = arr.astype(np.float64)
-    if d.size == 0 or min(d.shape) < MIN_OBJECT_PX:
-        raise ContourError(f"no object found in {label}: the depth map is {d.shape} px")
-    valid = np.isfinite(d) & (d > 0)
-    inside = valid & (d >= near) & (d <= far)
-    if valid.any():
-        rng = f"valid depths span {d[valid].min():g}-{d[valid].max():g} mm"
-    else:
-        rng = "the map has no valid depth (all <= 0 or non-finite)"
-    comp = _largest_component(
-        inside,
-        label,
-        f"no object found in {label}: no depth lies in the window [{near:g}, {far:g}] mm ({rng})",
-    )
-    return _contour_of_component(
-        comp,
-        comp.astype(np.float64),
-        0.5,
-        mm_per_px=scale,
-        label=label,
-        name=name,
-        source=source,
-        spacing_m=spacing_m,
-    )

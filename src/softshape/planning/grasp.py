@@ -24,12 +24,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
-from .._validation import SoftshapeError, as_finite_float
-from .contour import Contour
+from .._geometry import polyline_arc_lengths, resample_at
+from .._status import GraspStatus, InverseStatus
+from .._validation import SoftshapeError, as_finite_float, as_int
+from ..mechanics.loads import Loads
+from ..models.inverse import InverseResult
+from ..robots import Robot, load_robot
+from .contour import Contour, contour_from_points
+from .objects import builtin_object
 
 __all__ = ["FingerPlan", "GraspError", "GraspPlan", "plan_grasp"]
 
@@ -59,6 +64,10 @@ class FingerPlan:
         Distance between prediction and desired shape along the length.
     sme_m, max_error_m : float
     success : bool
+        ``status == GraspStatus.PLANNED``.
+    status : GraspStatus
+        ``PLANNED`` (0), ``UNREACHABLE`` (the contour's curvature is beyond the finger's
+        reach) or ``INVERSE_FAILED`` (see ``inverse.status``).
     message : str
     inverse : InverseResult
         The inverse solve, in the robot's own frame.
@@ -76,8 +85,9 @@ class FingerPlan:
     sme_m: float
     max_error_m: float
     success: bool
+    status: GraspStatus
     message: str
-    inverse: Any = field(repr=False)
+    inverse: InverseResult = field(repr=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,6 +108,18 @@ class GraspPlan:
         return all(f.success for f in self.fingers)
 
     @property
+    def status(self) -> GraspStatus:
+        """``PLANNED`` (0) if both fingers reach, else the first failing finger's status."""
+        return next((f.status for f in self.fingers if not f.success), GraspStatus.PLANNED)
+
+    @property
+    def message(self) -> str:
+        """The outcome: the shape error, or which finger fails and why."""
+        if self.success:
+            return f"both fingers reach their desired shapes (mean error {self.sme_m * 1e3:.3g} mm)"
+        return "; ".join(f"finger {f.side:+d}: {f.message}" for f in self.fingers if not f.success)
+
+    @property
     def sme_m(self) -> float:
         """Mean of the two fingers' shape mean errors [m]."""
         return float(np.mean([f.sme_m for f in self.fingers]))
@@ -111,6 +133,8 @@ class GraspPlan:
             "width_m": self.width_m,
             "gravity": self.gravity,
             "success": self.success,
+            "status": int(self.status),
+            "message": self.message,
             "fingers": [
                 {
                     "side": f.side,
@@ -123,6 +147,7 @@ class GraspPlan:
                     "sme_m": f.sme_m,
                     "max_error_m": f.max_error_m,
                     "success": f.success,
+                    "status": int(f.status),
                     "message": f.message,
                 }
                 for f in self.fingers
@@ -131,9 +156,6 @@ class GraspPlan:
 
 
 def _as_contour(obj: object) -> Contour:
-    from .contour import contour_from_points
-    from .objects import builtin_object
-
     if isinstance(obj, Contour):
         return obj
     if isinstance(obj, str):
@@ -148,7 +170,7 @@ def _frame(t: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.column_stack([t, b, np.cross(t, b)])
 
 
-def _bending_direction(robot: Any) -> np.ndarray:
+def _bending_direction(robot: Robot) -> np.ndarray:
     """World direction (robot file frame) towards which a planar finger bends at its base."""
     c = robot.chambers[0]
     # bends away from the chamber: -(cos beta d1 + sin beta d2)
@@ -158,7 +180,7 @@ def _bending_direction(robot: Any) -> np.ndarray:
 
 def plan_grasp(
     contour_or_object: object,
-    robot: Any,
+    robot: Robot | str,
     *,
     approach: object = None,
     width_m: float | None = None,
@@ -196,8 +218,8 @@ def plan_grasp(
     Returns
     -------
     GraspPlan
-        ``success=False`` fingers carry the best bounded answer and a message (e.g. an object
-        too small for the fingers to wrap: curvature beyond reach).
+        ``success=False`` fingers carry the best bounded answer, a :class:`GraspStatus` and a
+        message (e.g. an object too small for the fingers to wrap: curvature beyond reach).
 
     Raises
     ------
@@ -205,9 +227,7 @@ def plan_grasp(
         The grasp geometry is impossible: a width wider than the object, fingers longer than
         half the contour, a non-planar robot.
     """
-    from ..mechanics.loads import Loads
-    from ..robots import load_robot
-
+    n_points = as_int(n_points, "n_points", minimum=2)
     contour = _as_contour(contour_or_object)
     if smooth_m is None:
         smooth_m = 6.0 * float(np.median(contour.segment_lengths_m))
@@ -272,7 +292,6 @@ def plan_grasp(
                 gravity=gravity,
                 method=method,
                 n_points=n_points,
-                loads_cls=Loads,
             )
         )
     return GraspPlan(
@@ -310,7 +329,7 @@ def _base_on_contour(
 def _plan_finger(
     contour: Contour,
     smoothed: Contour,
-    robot: Any,
+    robot: Robot,
     *,
     a: np.ndarray,
     b: np.ndarray,
@@ -320,7 +339,6 @@ def _plan_finger(
     gravity: bool,
     method: str,
     n_points: int,
-    loads_cls: Any,
 ) -> FingerPlan:
     L = robot.length_m
     s0 = _base_on_contour(contour, a=a, b=b, centroid=centroid, offset=offset)
@@ -351,7 +369,7 @@ def _plan_finger(
         return (np.asarray(x) - p_rob0) @ rot.T + base
 
     target = to_robot(desired)
-    loads = None if gravity else loads_cls(gravity=(0.0, 0.0, 0.0))
+    loads = None if gravity else Loads(gravity=(0.0, 0.0, 0.0))
     res = robot.inverse(target, loads=loads, method=method, tol_m=0.01 * L)
     s = np.linspace(0.0, L, n_points)
     predicted = to_object(res.shape.at(s))
@@ -359,7 +377,7 @@ def _plan_finger(
     err = np.linalg.norm(predicted - want, axis=1)
     cps = to_object(res.target_fit.control_points.reshape(-1, 3)).reshape(-1, 6, 3)
     msg = res.message
-    success = bool(res.success)
+    status = GraspStatus.PLANNED if res.success else GraspStatus.INVERSE_FAILED
     # the contour's own curvature along the finger, against each section's reach
     kap = _arc_curvature(smoothed, s0_sm, direction, L)
     br = robot.section_breaks_m
@@ -369,14 +387,15 @@ def _plan_finger(
     over = kap > reach[k_sec] * (1 + 1e-3)
     if over.any():
         i = int(np.argmax(kap - reach[k_sec]))
-        success = False
+        status = GraspStatus.UNREACHABLE
         msg = (
             f"the contour's curvature is beyond the finger's reach: {kap[i]:.1f} 1/m "
             f"(radius {1e3 / kap[i]:.1f} mm) at {sl[i] * 1e3:.1f} mm along the finger, where "
             f"section {k_sec[i] + 1} bends at most {reach[k_sec[i]]:.1f} 1/m; the object is too "
             f"small (or too sharp) for this finger. Inverse: {res.message}"
         )
-    elif not res.success and res.status == 1:
+    elif not res.success and res.status == InverseStatus.UNREACHABLE:
+        status = GraspStatus.UNREACHABLE
         msg = (
             f"the contour's curvature is beyond the finger's reach ({res.message}); the "
             "object may be too small for this finger"
@@ -393,7 +412,8 @@ def _plan_finger(
         errors_m=err,
         sme_m=float(res.sme_m),
         max_error_m=float(res.max_error_m),
-        success=success,
+        success=status == GraspStatus.PLANNED,
+        status=status,
         message=msg,
         inverse=res,
     )
@@ -415,6 +435,6 @@ def _arc_curvature(contour: Contour, s0: float, direction: int, length: float) -
 
 
 def _resample(points: np.ndarray, s: np.ndarray) -> np.ndarray:
-    c = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
-    c = c * (s[-1] / c[-1])
-    return np.column_stack([np.interp(s, c, points[:, j]) for j in range(3)])
+    """Points at arc lengths ``s``, the polyline's chord lengths stretched to ``s[-1]``."""
+    c = polyline_arc_lengths(points)
+    return resample_at(points, s, arc_lengths=c * (s[-1] / c[-1]))

@@ -28,7 +28,9 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
+from scipy.integrate import cumulative_trapezoid
 
+from softshape._validation import as_int
 from softshape.planning.contour import Contour, ContourError
 
 __all__ = [
@@ -109,8 +111,6 @@ def _mango_speed(t: np.ndarray) -> np.ndarray:
 
 def _mango_points(n: int) -> np.ndarray:
     """``n`` points on the mango curve, uniform in its arc length, starting at the tip."""
-    from scipy.integrate import cumulative_trapezoid
-
     m = 1 << 16
     t = np.linspace(0.0, 2 * np.pi, m + 1)
     s = cumulative_trapezoid(_mango_speed(t), t, initial=0.0)
@@ -151,10 +151,6 @@ def builtin_object(name: str, *, n_points: int = _DEFAULT_POINTS) -> Contour:
     if key not in BUILTIN_OBJECTS:
         known = ", ".join(repr(k) for k in BUILTIN_OBJECTS)
         raise ContourError(f"unknown built-in object {name!r}: expected one of {known}")
-    if isinstance(n_points, bool) or not isinstance(n_points, int | np.integer):
-        raise ContourError(f"n_points = {n_points!r}: expected an integer >= 16")
-    if n_points < 16:
-        raise ContourError(f"n_points = {n_points}: expected an integer >= 16")
-    n = int(n_points)
+    n = as_int(n_points, "n_points", minimum=16, error=ContourError)
     pts = _ball_points(n) if key == "ball" else _mango_points(n)
     return Contour(pts, name=key, source=f"builtin:{key}")
