@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from .._validation import SoftshapeError, as_array, as_finite_float, readonly
+from ..io._csv import read_csv_table
 from ..io.motive import Y_UP_TO_Z_UP, read_motive_csv, rotation_matrix
 from ..robots.robot import Robot
 
@@ -275,25 +276,8 @@ def check_experiments(
 def _read_csv(path: Path) -> tuple[list[str], list[tuple[int, list[str]]]]:
     """Header (stripped, lower case) and data rows with their line numbers; skips blank and
     ``#`` comment lines."""
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SoftshapeError(f"{path}: cannot read: {exc}") from None
-    rows: list[tuple[int, list[str]]] = []
-    header: list[str] | None = None
-    for line_no, row in enumerate(csv.reader(text.splitlines()), start=1):
-        if not row or all(c.strip() == "" for c in row) or row[0].lstrip().startswith("#"):
-            continue
-        if header is None:
-            header = [c.strip().lower() for c in row]
-            continue
-        rows.append((line_no, [c.strip() for c in row]))
-    if header is None:
-        raise SoftshapeError(f"{path}: empty file (expected a header row)")
-    dup = sorted({h for h in header if header.count(h) > 1})
-    if dup:
-        raise SoftshapeError(f"{path}: column(s) {dup} appear more than once")
-    return header, rows
+    t = read_csv_table(path, unique_columns=True)
+    return list(t.header), [(k, list(r)) for k, r in zip(t.lines, t.rows, strict=True)]
 
 
 def _number(text: str, *, where: str, column: str, unit: str) -> float:

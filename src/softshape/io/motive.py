@@ -49,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from softshape._geometry import matrix_from_quaternion
 from softshape._validation import SoftshapeError
 
 __all__ = [
@@ -107,14 +108,7 @@ def rotation_matrix(rotation: object, name: str = "rotation") -> np.ndarray:
         n = float(np.linalg.norm(r))
         if n < 1e-12:
             raise SoftshapeError(f"{name} = {r}: a zero quaternion is not a rotation")
-        w, x, y, z = r / n
-        return np.array(
-            [
-                [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-            ]
-        )
+        return matrix_from_quaternion(r / n)
     if r.shape != (3, 3):
         raise SoftshapeError(
             f"{name} has shape {r.shape}: expected a (3, 3) matrix or a (4,) quaternion "

@@ -12,7 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._validation import SoftshapeError
+from .._validation import SoftshapeError, as_int
+from ._csv import read_csv_table
 
 __all__ = ["PointsFileError", "read_points_csv", "write_points_csv"]
 
@@ -38,43 +39,22 @@ def read_points_csv(path: str | Path, *, dims: int = 3) -> np.ndarray:
     ndarray, shape (N, dims)
         Points in metres.
     """
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise PointsFileError(f"{p}: cannot read: {exc}") from None
-    rows = [r for r in csv.reader(line for line in text.splitlines() if not line.startswith("#"))]
-    rows = [r for r in rows if any(c.strip() for c in r)]
-    if not rows:
-        raise PointsFileError(f"{p}: empty file; expected a header x_mm,y_mm,z_mm (or x_m,...)")
-    header = [h.strip().lower() for h in rows[0]]
+    dims = as_int(dims, "dims", minimum=2, maximum=3)
+    table = read_csv_table(
+        path, error=PointsFileError, expected_header="x_mm,y_mm,z_mm (or x_m,...)"
+    )
     axes = "xyz"[:dims]
-    unit = None
-    for u in ("mm", "m"):
-        if all(f"{a}_{u}" in header for a in axes):
-            unit = u
-            break
+    unit = next((u for u in ("mm", "m") if all(f"{a}_{u}" in table.header for a in axes)), None)
     if unit is None:
         want = ",".join(f"{a}_mm" for a in axes)
         raise PointsFileError(
-            f"{p}: header {rows[0]} lacks the columns {want} (or the same with _m): the unit "
-            "must be in the column names"
+            f"{table.label}: header {list(table.header)} lacks the columns {want} (or the same "
+            "with _m): the unit must be in the column names"
         )
-    cols = [header.index(f"{a}_{unit}") for a in axes]
-    data = []
-    for i, r in enumerate(rows[1:], start=2):
-        try:
-            vals = [float(r[c]) for c in cols]
-        except (IndexError, ValueError):
-            raise PointsFileError(
-                f"{p}: line {i}: expected numbers in columns {[rows[0][c] for c in cols]}, got {r}"
-            ) from None
-        if not all(np.isfinite(vals)):
-            raise PointsFileError(f"{p}: line {i}: non-finite value in {r}")
-        data.append(vals)
+    data = table.numbers([f"{a}_{unit}" for a in axes])
     if len(data) < 2:
-        raise PointsFileError(f"{p}: {len(data)} point(s): expected at least 2")
-    return np.asarray(data, dtype=float) * _SCALE[unit]
+        raise PointsFileError(f"{table.label}: {len(data)} point(s): expected at least 2")
+    return data * _SCALE[unit]
 
 
 def write_points_csv(

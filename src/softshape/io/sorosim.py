@@ -27,15 +27,12 @@ import csv
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from softshape._validation import SoftshapeError, as_finite_float
-
-if TYPE_CHECKING:  # pragma: no cover
-    from softshape.mechanics.loads import Loads
-    from softshape.mechanics.rod import RodSpec
+from softshape.mechanics.loads import Loads, PointLoad
+from softshape.mechanics.rod import RodSection, RodSpec
 
 __all__ = [
     "SOROSIM_RODS",
@@ -377,8 +374,6 @@ def sorosim_rod_spec(rod: SorosimRod) -> RodSpec:
     ``mu = rho pi r^2``, ``G = E / (2 (1 + nu))``), no chambers, base at the origin with
     ``d3 = +x``, ``d1 = +y``, ``d2 = +z``.
     """
-    from softshape.mechanics.rod import RodSection, RodSpec
-
     if not isinstance(rod, SorosimRod):
         raise SoftshapeError(f"rod = {rod!r}: expected a SorosimRod (see SOROSIM_RODS)")
     section = RodSection(
@@ -403,8 +398,6 @@ def sorosim_loads(case: SorosimCase) -> Loads:
 
     Gravity, the tip wrench, and the mid-span wrench as a :class:`PointLoad` at ``s = L/2``.
     """
-    from softshape.mechanics.loads import Loads, PointLoad
-
     if not isinstance(case, SorosimCase):
         raise SoftshapeError(f"case = {case!r}: expected a SorosimCase")
     return Loads(
