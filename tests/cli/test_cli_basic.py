@@ -6,6 +6,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from softshape.cli.main import main
 
 
@@ -70,3 +72,22 @@ def test_import_is_light():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_a_command_loads_only_its_own_module():
+    code = (
+        "import sys; from softshape.cli.main import main; main(['robots', '--json']); "
+        "mods = ('softshape.cli.cmd_grasp', 'softshape.cli.cmd_sweep', 'softshape.planning', "
+        "'softshape.calibration.fit'); "
+        "print('loaded:' + ','.join(m for m in mods if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "loaded:"
+
+
+def test_unknown_command_lists_all_commands(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["no-such-command"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "invalid choice" in err and "calibrate" in err and "grasp" in err

@@ -4,26 +4,23 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
+import sys
 from typing import Any
 
 import numpy as np
+from rich.console import Console
+from rich.table import Table
+from rich.text import Text
 
 
-def console():
-    import shutil
-    import sys
-
-    from rich.console import Console
-
+def console() -> Console:
     # wide enough for the unit-carrying headers when the output is piped or logged
     width = None if sys.stdout.isatty() else max(120, shutil.get_terminal_size().columns)
     return Console(highlight=False, width=width)
 
 
-def table(title: str, columns: list[str], rows: list[list[str]]):
-    from rich.table import Table
-    from rich.text import Text
-
+def table(title: str, columns: list[str], rows: list[list[str]]) -> Table:
     # Text objects: square brackets in units ("[mm]") are not rich markup
     t = Table(title=Text(title), title_justify="left")
     for i, c in enumerate(columns):

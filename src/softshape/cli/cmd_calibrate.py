@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from ..calibration.fit import calibrate_from_folder
+from ..calibration.report import plot_calibration
+from ..calibration.writer import write_calibrated_robot
 from ._output import console, fmt, table
 
 
@@ -21,8 +24,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..calibration import calibrate_from_folder, write_calibrated_robot
-
     res = calibrate_from_folder(
         args.robot,
         args.data,
@@ -54,8 +55,6 @@ def run(args: argparse.Namespace) -> int:
     path = write_calibrated_robot(res, args.out)
     con.print(f"wrote {path}")
     if args.plot:
-        from ..calibration import plot_calibration
-
         plot_calibration(res, args.plot)
         con.print(f"wrote {args.plot}")
     return 0 if res.success else 1

@@ -12,6 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .._status import GraspStatus
+from ..curves import CurveWarning
+from ..models.inverse import target_points
+from ..planning.grasp import plan_grasp
+from ..plotting.shapes import _plt, plot_grasp, plot_inverse
+from ..robots import builtin_robot_names, load_robot
 from ._output import console, fmt, table
 
 # demonstration targets: rod-model shapes at these pressures [kPa] under the robot's default
@@ -35,9 +41,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..curves import CurveWarning
-    from ..robots import builtin_robot_names, load_robot
-
     con = console()
     out = None if args.no_plots else Path(args.out)
     if out is not None:
@@ -90,8 +93,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _inverse_demo(robots, out):
-    from ..models.inverse import target_points
-
     rows = []
     for r in robots:
         loads = r.loads(scenario="payload-200g") if r.scenarios else r.default_loads()
@@ -115,16 +116,12 @@ def _inverse_demo(robots, out):
                 ]
             )
             if out is not None and method == "ph-eb":
-                from ..plotting.shapes import plot_inverse
-
                 pts, _, _ = target_points(r, target)
                 plot_inverse(r, res, pts, out=out / f"inverse-{r.name}.png")
     return rows
 
 
 def _grasp_demo(out):
-    from ..planning.grasp import plan_grasp
-
     rows = []
     plans = []
     for name in ("fea-1", "fea-2"):
@@ -142,14 +139,12 @@ def _grasp_demo(out):
                     if f.success
                     else (
                         "curvature beyond reach"
-                        if "beyond the finger's reach" in f.message
+                        if f.status == GraspStatus.UNREACHABLE
                         else "not within 1 % L"
                     ),
                 ]
             )
     if out is not None:
-        from ..plotting.shapes import _plt, plot_grasp
-
         plt = _plt()
         fig, axes = plt.subplots(1, 2, figsize=(11, 5))
         for ax, plan in zip(axes, plans, strict=True):

@@ -6,6 +6,8 @@ import argparse
 
 import numpy as np
 
+from ..io.points_csv import write_points_csv
+from ..robots import load_robot
 from ._common import add_load_options, add_robot_option, loads_from_args, parse_kpa_list
 from ._output import console, dump_json, fmt, table
 
@@ -27,9 +29,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..io.points_csv import write_points_csv
-    from ..robots import load_robot
-
     robot = load_robot(args.robot)
     P = parse_kpa_list(args.pressure_kpa, n=robot.n_chambers)
     robot.check_pressures(P)

@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 
 from .._validation import SoftshapeError
+from ..planning import builtin_object, contour_from_csv, contour_from_depth, contour_from_image
+from ..planning.grasp import GraspPlan, plan_grasp
+from ..plotting.shapes import plot_grasp
 from ._output import console, dump_json, fmt, table
 
 
@@ -32,13 +35,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def load_contour(args: argparse.Namespace):
     """The object's contour from exactly one of --object, --image, --depth, --contour."""
-    from ..planning import (
-        builtin_object,
-        contour_from_csv,
-        contour_from_depth,
-        contour_from_image,
-    )
-
     given = [k for k in ("object", "image", "depth", "contour") if getattr(args, k)]
     if len(given) > 1:
         raise SoftshapeError(f"give one object source, got {', '.join('--' + g for g in given)}")
@@ -65,8 +61,6 @@ def load_contour(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..planning.grasp import plan_grasp
-
     contour = load_contour(args)
     plan = plan_grasp(
         contour,
@@ -77,8 +71,6 @@ def run(args: argparse.Namespace) -> int:
         method=args.method,
     )
     if args.plot:
-        from ..plotting.shapes import plot_grasp
-
         plot_grasp(plan, out=args.plot)
     if args.json:
         print(dump_json(plan.to_dict()))
@@ -89,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     return 0 if plan.success else 1
 
 
-def print_plan(plan) -> None:
+def print_plan(plan: GraspPlan) -> None:
     con = console()
     rows = []
     for f in plan.fingers:

@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import argparse
 
+from ..io.points_csv import read_points_csv
+from ..models.inverse import target_points
+from ..plotting.shapes import plot_inverse
+from ..robots import load_robot
 from ._common import add_load_options, add_robot_option, loads_from_args
 from ._output import console, dump_json, fmt, table
 
@@ -27,17 +31,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..io.points_csv import read_points_csv
-    from ..models.inverse import target_points
-    from ..robots import load_robot
-
     robot = load_robot(args.robot)
     target = read_points_csv(args.target)
     loads = loads_from_args(robot, args)
     res = robot.inverse(target, loads=loads, method=args.method, allow_short=args.allow_short)
     if args.plot:
-        from ..plotting.shapes import plot_inverse
-
         pts, _, _ = target_points(robot, target, allow_short=args.allow_short)
         plot_inverse(robot, res, pts, out=args.plot)
     if args.json:

@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 
+from .._validation import SoftshapeError
+from ..robots import builtin_robot_names, load_robot
 from ._output import console, dump_json, fmt, table
 
 
@@ -27,8 +29,6 @@ def key_figures(robot) -> list[dict]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..robots import builtin_robot_names, load_robot
-
     if args.action == "list" and args.name is None:
         robots = [load_robot(n) for n in builtin_robot_names()]
         if args.json:
@@ -60,8 +60,6 @@ def run(args: argparse.Namespace) -> int:
         return 0
     name = args.name if args.name is not None else None
     if name is None:
-        from .._validation import SoftshapeError
-
         raise SoftshapeError(
             "robots show needs a robot name or file, e.g. 'softshape robots show cbha'"
         )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from importlib import import_module
 
 from .. import __version__
 from .._validation import SoftshapeError
@@ -24,10 +25,16 @@ _COMMANDS = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``softshape`` command."""
-    from importlib import import_module
+def build_parser(commands: Sequence[str] = _COMMANDS) -> argparse.ArgumentParser:
+    """The argument parser of the ``softshape`` command.
 
+    Parameters
+    ----------
+    commands : sequence of str, optional
+        The commands to register (default: all). Each command's module imports what it
+        needs (the models, scipy, numba...), so :func:`main` registers only the command
+        being run.
+    """
     parser = argparse.ArgumentParser(
         prog="softshape",
         description=(
@@ -37,14 +44,23 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"softshape {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in _COMMANDS:
+    for name in commands:
         import_module(f"softshape.cli.cmd_{name}").register(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (0 success, 1 failed solve, 2 bad input)."""
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    # the command is the first argument not an option (the tool's own options take no value)
+    first = next((a for a in argv if not a.startswith("-")), None)
+    if first in _COMMANDS:
+        commands: Sequence[str] = (first,)
+    elif first is None and "--version" in argv:
+        commands = ()
+    else:
+        commands = _COMMANDS
+    parser = build_parser(commands)
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()

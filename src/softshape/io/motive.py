@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from softshape._geometry import matrix_from_quaternion
-from softshape._validation import SoftshapeError
+from softshape._validation import SoftshapeError, readonly
 
 __all__ = [
     "LENGTH_UNITS_M",
@@ -190,12 +190,6 @@ def _axis_label(v: np.ndarray) -> str:
 # result
 
 
-def _frozen(a: np.ndarray) -> np.ndarray:
-    a = np.array(a)
-    a.setflags(write=False)
-    return a
-
-
 @dataclass(frozen=True)
 class MotiveTake:
     """Marker positions of one Motive take.
@@ -233,9 +227,9 @@ class MotiveTake:
     source: str = ""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "times_s", _frozen(np.asarray(self.times_s, np.float64)))
-        object.__setattr__(self, "frames", _frozen(np.asarray(self.frames, np.int64)))
-        object.__setattr__(self, "positions_m", _frozen(np.asarray(self.positions_m, np.float64)))
+        object.__setattr__(self, "times_s", readonly(self.times_s))
+        object.__setattr__(self, "frames", readonly(self.frames, np.int64))
+        object.__setattr__(self, "positions_m", readonly(self.positions_m))
         object.__setattr__(self, "marker_names", tuple(self.marker_names))
         object.__setattr__(self, "metadata", _types.MappingProxyType(dict(self.metadata)))
         f, m = self.times_s.shape[0], len(self.marker_names)

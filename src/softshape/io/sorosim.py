@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from softshape._validation import SoftshapeError, as_finite_float
+from softshape._validation import SoftshapeError, as_finite_float, readonly
 from softshape.mechanics.loads import Loads, PointLoad
 from softshape.mechanics.rod import RodSection, RodSpec
 
@@ -56,12 +56,6 @@ HEADER = (
     *(f"seg{g}_s{j:02d}" for g in range(1, N_SEGMENTS + 1) for j in range(1, 8)),
 )
 _LABEL = re.compile(r"^(EulX|EulY|EulZ|Px|Py|Pz)_s(\d+)$")
-
-
-def _frozen(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -194,7 +188,7 @@ class SorosimCase:
             ("positions_m", (N_STATIONS, 3)),
             ("euler_rad", (N_STATIONS, 3)),
         ):
-            a = _frozen(getattr(self, name))
+            a = readonly(getattr(self, name))
             if a.shape != shape:
                 raise SoftshapeError(f"SorosimCase.{name} has shape {a.shape}: expected {shape}")
             object.__setattr__(self, name, a)
