@@ -17,8 +17,10 @@ validate their input beyond shapes: public entry points validate once.
 
 from __future__ import annotations
 
+from functools import cache
+from typing import Any
+
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 __all__ = [
     "matrix_from_quaternion",
@@ -34,6 +36,14 @@ __all__ = [
     "smallest_rotations",
     "transport_frames",
 ]
+
+
+@cache
+def _rotation() -> Any:
+    """``scipy.spatial.transform.Rotation``, imported on first use (a slow import)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation
 
 
 # ------------------------------------------------------------------------------------------
@@ -88,7 +98,7 @@ def matrix_from_quaternion(q: np.ndarray) -> np.ndarray:
     """
     q = np.asarray(q, dtype=np.float64)
     batch = q.shape[:-1]
-    R = Rotation.from_quat(q.reshape(-1, 4), scalar_first=True).as_matrix()
+    R = _rotation().from_quat(q.reshape(-1, 4), scalar_first=True).as_matrix()
     return R.reshape(*batch, 3, 3)
 
 
@@ -108,7 +118,7 @@ def quaternion_from_matrix(R: np.ndarray) -> np.ndarray:
     """
     R = np.asarray(R, dtype=np.float64)
     batch = R.shape[:-2]
-    q = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat(scalar_first=True, canonical=True)
+    q = _rotation().from_matrix(R.reshape(-1, 3, 3)).as_quat(scalar_first=True, canonical=True)
     return q.reshape(*batch, 4)
 
 
@@ -147,7 +157,7 @@ def rotation_exp(rotvec: np.ndarray) -> np.ndarray:
     """
     w = np.asarray(rotvec, dtype=np.float64)
     batch = w.shape[:-1]
-    return Rotation.from_rotvec(w.reshape(-1, 3)).as_matrix().reshape(*batch, 3, 3)
+    return _rotation().from_rotvec(w.reshape(-1, 3)).as_matrix().reshape(*batch, 3, 3)
 
 
 def rotation_log(R: np.ndarray) -> np.ndarray:
@@ -163,7 +173,7 @@ def rotation_log(R: np.ndarray) -> np.ndarray:
     """
     R = np.asarray(R, dtype=np.float64)
     batch = R.shape[:-2]
-    return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_rotvec().reshape(*batch, 3)
+    return _rotation().from_matrix(R.reshape(-1, 3, 3)).as_rotvec().reshape(*batch, 3)
 
 
 def smallest_rotations(a: np.ndarray, b: np.ndarray) -> np.ndarray:
