@@ -132,10 +132,29 @@ def test_motive_sensor_replay(capsys):
     importlib.util.find_spec("serial") is None or not hasattr(os, "openpty"),
     reason="pyserial and pseudo-terminals needed",
 )
-def test_fake_device_driver(capsys):
-    code, d = run_json(capsys, "--robot", "fea-2", "--driver", "fake", "--duration", "0.3")
-    assert code == 0 and d["vented"] and d["n_cycles"] >= 100
+def test_fake_device_driver(capsys, tmp_path):
+    # real bytes cross the pseudo-terminal, the loop is timed by the simulated clock: the run
+    # is the simulated driver's, command for command
+    opts = ["--robot", "fea-2", "--sim-clock", "--duration", "1.2", "--sensor", "none"]
+    opts += ["--no-gravity"]
+    code, d = run_json(capsys, *opts, "--driver", "fake", "--log", str(tmp_path / "fake.csv"))
+    assert code == 0 and d["stop_reason"] == "completed" and d["success"]
+    assert d["vented"] and d["n_control_cycles"] == 600  # 1.2 s at 500 Hz
     assert d["sme_source"] == "none" and d["sme_m"] is None
+    code_s, ds = run_json(capsys, *opts, "--driver", "sim", "--log", str(tmp_path / "sim.csv"))
+    assert code_s == 0 and ds["stop_reason"] == "completed"
+    assert d["n_cycles"] == ds["n_cycles"] > 600  # and the same ramp-down at the end
+    fake, sim = read_log(tmp_path / "fake.csv"), read_log(tmp_path / "sim.csv")
+    for col in ("cycle", "time_s", "cmd_P1_pa", "cmd_P2_pa"):
+        np.testing.assert_array_equal(fake[col], sim[col])
+    assert d["held_cycles"] == 0 and np.max(fake["cmd_P1_pa"]) > 10e3
+    # each acknowledgement carries the chamber pressure the device's regulators reached one
+    # period (4 time constants) after the previous command: within their 2 % accuracy where
+    # that command was steady (rounded to pascals)
+    cmd, meas = fake["cmd_P1_pa"], fake["meas_P1_pa"]
+    k = np.flatnonzero((cmd[1:-2] == cmd[:-3]) & (cmd[1:-2] > 1e3)) + 2
+    assert k.size >= 50
+    assert np.all(np.abs(meas[k] - cmd[k - 1]) <= 0.02 * cmd[k - 1] + 1.0)
 
 
 @pytest.mark.parametrize(
@@ -148,7 +167,7 @@ def test_fake_device_driver(capsys):
         (["--rate", "0"], "--rate"),
         (["--mismatch", "-2"], "--mismatch"),
         (["--driver", "fake", "--mismatch", "0.2"], "apply to --driver sim only"),
-        (["--driver", "fake", "--sim-clock"], "--sim-clock needs --driver sim"),
+        (["--driver", "serial:/dev/null", "--sim-clock"], "--sim-clock needs --driver sim"),
         (["--marker-s-mm", "a,b", "--sensor", "motive:x.csv"], "no such file|--marker-s-mm"),
     ],
 )

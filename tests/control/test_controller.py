@@ -140,6 +140,7 @@ def _run(robot, target, *, closed, mismatch=0.2, duration=2.0, seed=0, **sensor_
     sensor = SimulatedShapeSensor(sim, seed=seed + 1, **sensor_kw) if closed else None
     ctl = Controller(robot, sim, loads=NO_LOAD, sensor=sensor)
     summary = ctl.run(target, duration_s=duration, end="hold")
+    assert summary.stop_reason == "completed" and summary.success
     return sim, ctl, summary
 
 
@@ -179,6 +180,7 @@ def test_closed_loop_along_a_trajectory_and_log(fea2, tmp_path):
     ctl = Controller(fea2, sim, loads=NO_LOAD, sensor=SimulatedShapeSensor(sim))
     log = tmp_path / "run.csv"
     s = ctl.run(traj, duration_s=4.0, log=log, end="hold")
+    assert s.stop_reason == "completed" and s.missed_deadlines == 0
     assert true_sme(sim, keys[-1]) <= 0.005 * fea2.length_m
     lg = read_log(log)
     assert len(lg["cycle"]) == s.n_cycles == 2000
@@ -198,6 +200,7 @@ def test_hold_on_an_invalid_keyframe(fea2, tmp_path):
     sim = SimulatedRobot(fea2, loads=NO_LOAD, clock="sim", record=True)
     ctl = Controller(fea2, sim, loads=NO_LOAD)
     s = ctl.run(traj, duration_s=3.5, log=tmp_path / "h.csv", end="hold")
+    assert s.stop_reason == "completed"
     lg = read_log(tmp_path / "h.csv")
     held = np.char.find(lg["flags"], "hold") >= 0
     # held from t = 1 s (leaving the last valid node towards the invalid keyframe) to 3 s
@@ -217,6 +220,7 @@ def test_step_api_and_summary(fea2):
         sim.clock.advance(1 / 250)
         ctl.step()
     s = ctl.finish()
+    assert s.stop_reason == "completed"
     assert s.n_cycles == 100 and s.rate_hz == pytest.approx(250.0)
     assert s.vented and sim.n_vents == 1 and not ctl.running
     d = s.to_dict()
@@ -283,7 +287,7 @@ def test_anti_windup_recovers_at_once_after_saturation(fea2):
             seen["z"] = ctl.integral_pa
 
     s = ctl.run(traj, duration_s=2.6, end="hold", on_cycle=on_cycle)
-    assert s.saturations > 0
+    assert s.stop_reason == "completed" and s.saturations > 0
     ff_a = ctl.last_plan.pressures_pa[0]
     assert np.all(ff_a + seen["z"] <= ctl.hi + 1e-6)  # the integral stopped at the bound
     # 0.6 s after the jump (the slew from 55 kPa takes 0.07 s) B is reached

@@ -1,8 +1,9 @@
 """Safety of the control loop: bounds and slew limits whatever the target, watchdog, driver
 failures, exceptions, signals, crash-proof log, residual pressure ramp-down.
 
-Runs use the simulated clock where time does not matter; the tests about the watchdog, the
-serial link and signals run in real time with generous margins (hundreds of ms).
+Every run is timed by a simulated clock, so that no outcome depends on the machine's load;
+the serial link (fake device on a pseudo-terminal) carries real bytes with generous
+deadlines, and one test drives the wall-clock watchdog thread with a clock the test moves.
 """
 
 from __future__ import annotations
@@ -163,7 +164,8 @@ def test_bounds_and_slew_hold_for_arbitrary_numbers(fea2, data, slew, ki):
     ctl = Controller(
         fea2, sim, loads=NO_LOAD, sensor=SimulatedShapeSensor(sim), slew_pa_s=slew, ki=ki
     )
-    ctl.run(traj, duration_s=0.2)
+    s = ctl.run(traj, duration_s=0.2)
+    assert s.stop_reason == "completed" and s.vented
     check_limits(sim.commands_pa, ctl.hi, np.full(2, slew / 500), np.array([30e3, 0.0]))
 
 
@@ -180,6 +182,7 @@ def test_residual_pressure_is_ramped_down_first(fea2, tmp_path):
     target = fea2.forward(np.array([20e3, 20e3]), loads=NO_LOAD).points(400)
     ctl = Controller(fea2, sim, loads=NO_LOAD, slew_pa_s=100e3)  # 200 Pa per cycle
     s = ctl.run(target, duration_s=0.5, log=tmp_path / "r.csv", end="hold")
+    assert s.stop_reason == "completed"
     step = 100e3 / 500
     n = int(np.ceil(40e3 / step))
     assert s.rampdown_cycles == n
@@ -198,25 +201,101 @@ def test_residual_pressure_is_ramped_down_first(fea2, tmp_path):
 
 
 def test_watchdog_vents_a_stalled_loop(fea2):
-    drv = RecordingDriver(2, max_pressure_pa=55e3)
+    # the loop hangs 0.8 s in a callback (e.g. a blocking call), on the simulated clock: the
+    # watchdog trips at heartbeat + 100 ms of simulated time, whatever the machine's load
+    clock = SimClock()
+    drv = RecordingDriver(2, max_pressure_pa=55e3, clock=clock)
     ctl = Controller(fea2, drv, loads=NO_LOAD, rate_hz=200.0, watchdog_s=0.1)
     target = fea2.forward(np.array([20e3, 20e3]), loads=NO_LOAD).points(300)
     stall: dict[str, float] = {}
 
     def on_cycle(k: int) -> None:
         if k == 30:
-            stall["t0"] = time.perf_counter()
-            time.sleep(0.8)  # the loop hangs (e.g. a blocking call)
-            stall["t1"] = time.perf_counter()
+            stall["t0"] = clock.now()
+            clock.advance(0.8)
+            stall["t1"] = clock.now()
 
     s = ctl.run(target, duration_s=5.0, on_cycle=on_cycle)
-    assert s.stop_reason.startswith("watchdog: control loop stalled")
-    assert "deadline 100 ms" in s.stop_reason and s.vented and not s.success
+    assert s.stop_reason == "watchdog: control loop stalled for 100 ms (deadline 100 ms)"
+    assert s.vented and not s.success
     kinds = [e[0] for e in drv.events]
     i_vent = kinds.index("vent")
-    t_vent = drv.events[i_vent][1]
-    assert stall["t0"] + 0.1 <= t_vent < stall["t1"]  # vented during the stall
-    assert "set" not in kinds[i_vent:]  # and nothing commanded afterwards
+    # the last heartbeat was cycle 30's command, at 30 periods
+    assert stall["t0"] == pytest.approx(30 / 200.0, abs=1e-12)
+    assert drv.events[i_vent][1] == pytest.approx(stall["t0"] + 0.1, abs=1e-12)
+    assert stall["t1"] == pytest.approx(stall["t0"] + 0.8, abs=1e-12)
+    assert kinds.count("set") == 31  # cycles 0..30, nothing commanded after the vent
+    assert "set" not in kinds[i_vent:]
+
+
+class _StallingDriver(RecordingDriver):
+    """Moves the simulated clock by ``stall_s`` inside its ``stall_at``-th command."""
+
+    def __init__(self, clock: SimClock, stall_at: int, stall_s: float) -> None:
+        super().__init__(2, max_pressure_pa=55e3, clock=clock)
+        self._clock, self.stall_at, self.stall_s, self.n_set = clock, stall_at, stall_s, 0
+
+    def set_pressures(self, pressures_pa):  # type: ignore[override]
+        self.n_set += 1
+        ack = super().set_pressures(pressures_pa)
+        if self.n_set == self.stall_at:
+            self.t_stall = self._clock.now()
+            self._clock.advance(self.stall_s)
+        return ack
+
+
+def test_watchdog_trips_inside_a_stalled_driver_call(fea2, tmp_path):
+    # the watchdog fires on the loop's thread, while the loop holds the driver (re-entrant)
+    clock = SimClock()
+    drv = _StallingDriver(clock, stall_at=20, stall_s=0.8)
+    ctl = Controller(fea2, drv, loads=NO_LOAD, rate_hz=500.0, watchdog_s=0.1)
+    target = fea2.forward(np.array([20e3, 20e3]), loads=NO_LOAD).points(300)
+    s = ctl.run(target, duration_s=5.0, log=tmp_path / "w.csv")
+    assert s.stop_reason == "watchdog: control loop stalled for 100 ms (deadline 100 ms)"
+    kinds = [e[0] for e in drv.events]
+    i_vent = kinds.index("vent")
+    assert drv.events[i_vent][1] == pytest.approx(drv.t_stall + 0.1, abs=1e-12)
+    assert kinds.count("set") == 20 and "set" not in kinds[i_vent:]
+    assert s.n_cycles == 20 and s.vented and not s.success
+    # the stalled cycle is logged as such: 800 ms latency on the controller's clock, its
+    # deadline missed
+    assert s.latency_max_s == pytest.approx(0.8, abs=1e-12)
+    lg = read_log(tmp_path / "w.csv")
+    assert "vent" in lg["flags"][-1] and "stop" in lg["flags"][-1] and "miss" in lg["flags"][-1]
+
+
+class _ManualWallClock(SimClock):
+    """A clock the test moves, that the controller treats as a wall clock (a watchdog
+    thread polls it)."""
+
+    simulated = False
+
+    def add_timer(self, timer):  # pragma: no cover - never called for a wall clock
+        raise AssertionError("a wall clock has no timers")
+
+
+def test_watchdog_thread_vents_while_the_loop_hangs(fea2):
+    # the wall-clock path: a thread polls the watchdog. The loop hangs in a callback until
+    # the driver was vented (at most 10 s: a correctness bound, not a timing)
+    clock = _ManualWallClock()
+    drv = RecordingDriver(2, max_pressure_pa=55e3, clock=clock)
+    ctl = Controller(fea2, drv, loads=NO_LOAD, rate_hz=200.0, watchdog_s=0.1)
+    target = fea2.forward(np.array([20e3, 20e3]), loads=NO_LOAD).points(300)
+    seen: dict[str, object] = {}
+
+    def on_cycle(k: int) -> None:
+        if k == 30:
+            clock.advance(0.8)
+            t_end = time.monotonic() + 10.0
+            while drv.n_vents == 0 and time.monotonic() < t_end:
+                time.sleep(0.005)
+            seen["vented_during_hang"] = drv.n_vents > 0
+
+    s = ctl.run(target, duration_s=5.0, on_cycle=on_cycle)
+    assert seen["vented_during_hang"] is True
+    assert s.stop_reason == "watchdog: control loop stalled for 800 ms (deadline 100 ms)"
+    kinds = [e[0] for e in drv.events]
+    assert kinds.count("set") == 31 and "set" not in kinds[kinds.index("vent") :]
 
 
 class _StopsAcknowledging(NullDriver):
@@ -254,13 +333,18 @@ def test_silent_device_over_serial_is_vented(fea2):
     from softshape.control.fake_device import FakeDevice
     from softshape.control.serial_driver import SerialDriver
 
-    with FakeDevice(2, max_pressure_pa=55e3, mode="silent", after=40) as dev:
-        with SerialDriver(dev.port, timeout_s=0.004, handshake_timeout_s=5.0) as drv:
-            ctl = Controller(fea2, drv, loads=NO_LOAD, rate_hz=200.0, watchdog_s=0.06)
+    # the controller runs on a simulated clock (shared with the device's regulators): the
+    # unacknowledged commands are tolerated for 60 ms of simulated time (12 periods at 200 Hz),
+    # the link's own deadline (50 ms of real time per command) only decides that an answer is
+    # missing
+    clock = SimClock()
+    with FakeDevice(2, max_pressure_pa=55e3, mode="silent", after=40, clock=clock) as dev:
+        with SerialDriver(dev.port, timeout_s=0.05, handshake_timeout_s=5.0) as drv:
+            ctl = Controller(fea2, drv, loads=NO_LOAD, rate_hz=200.0, watchdog_s=0.06, clock=clock)
             target = fea2.forward(np.array([20e3, 20e3]), loads=NO_LOAD).points(300)
             s = ctl.run(target, duration_s=5.0)
-            assert s.stop_reason.startswith("driver: no acknowledgement")
-            assert s.vented and s.driver_timeouts >= 2
+            assert s.stop_reason.startswith("driver: no acknowledgement for 65 ms")
+            assert s.vented and s.driver_timeouts >= 13
             lines = dev.received_lines
             last_set = max(i for i, ln in enumerate(lines) if ln.startswith(b"SET"))
             assert any(ln.startswith(b"VENT") for ln in lines[last_set:])
@@ -271,9 +355,10 @@ def test_device_fault_stops_at_once(fea2):
     from softshape.control.fake_device import FakeDevice
     from softshape.control.serial_driver import SerialDriver
 
-    with FakeDevice(2, max_pressure_pa=55e3, mode="fault", after=20) as dev:
+    clock = SimClock()
+    with FakeDevice(2, max_pressure_pa=55e3, mode="fault", after=20, clock=clock) as dev:
         with SerialDriver(dev.port, timeout_s=0.5, handshake_timeout_s=5.0) as drv:
-            ctl = Controller(fea2, drv, loads=NO_LOAD, rate_hz=200.0)
+            ctl = Controller(fea2, drv, loads=NO_LOAD, rate_hz=200.0, clock=clock)
             target = fea2.forward(np.array([20e3, 20e3]), loads=NO_LOAD).points(300)
             s = ctl.run(target, duration_s=5.0)
             assert (
@@ -288,11 +373,15 @@ def test_residual_pressure_of_a_serial_device_is_ramped_down(fea2):
     from softshape.control.fake_device import FakeDevice
     from softshape.control.serial_driver import SerialDriver
 
-    with FakeDevice(2, max_pressure_pa=55e3, residual_pa=[30e3, 12e3], accuracy=0.0) as dev:
+    clock = SimClock()
+    with FakeDevice(
+        2, max_pressure_pa=55e3, residual_pa=[30e3, 12e3], accuracy=0.0, clock=clock
+    ) as dev:
         with SerialDriver(dev.port, timeout_s=0.5, handshake_timeout_s=5.0) as drv:
-            ctl = Controller(fea2, drv, loads=NO_LOAD, rate_hz=200.0, slew_pa_s=600e3)
+            ctl = Controller(fea2, drv, loads=NO_LOAD, rate_hz=200.0, slew_pa_s=600e3, clock=clock)
             s = ctl.run(np.array([[0.0, 0, 0], [0.12, 0, 0]]), duration_s=0.05)
             cmds = np.asarray(dev.commands, dtype=float)
+    assert s.stop_reason == "completed" and s.vented
     n = s.rampdown_cycles
     assert n == 10  # 30 kPa at 3 kPa per cycle
     np.testing.assert_allclose(cmds[:n, 0], 30e3 - 3e3 * np.arange(1, n + 1), atol=1.0)
@@ -348,15 +437,15 @@ from softshape.mechanics.loads import Loads
 mode, log = sys.argv[1], sys.argv[2]
 robot = load_robot("fea-2")
 no = Loads(gravity=(0.0, 0.0, 0.0))
-sim = SimulatedRobot(robot, loads=no, record=True, clock="sim" if mode == "kill" else "real")
+sim = SimulatedRobot(robot, loads=no, record=True, clock="sim")
 ctl = Controller(robot, sim, loads=no, rate_hz=200.0)
 target = robot.forward(np.array([20e3, 20e3]), loads=no).points(300)
 
 def on_cycle(k):
-    if mode == "kill" and k == 150:
-        os.kill(os.getpid(), signal.SIGKILL)
+    if k == 150:  # a real signal, from the operating system, at a known cycle
+        os.kill(os.getpid(), getattr(signal, mode))
 
-s = ctl.run(target, duration_s=60.0, log=log, on_cycle=on_cycle)
+s = ctl.run(target, log=log, on_cycle=on_cycle)  # one target: runs until stopped
 c = sim.commands_pa
 vent_rows = np.flatnonzero(np.isnan(c[:, 0]))
 print(json.dumps({
@@ -382,25 +471,11 @@ def _spawn(tmp_path: Path, mode: str) -> tuple[subprocess.Popen, Path]:
     return proc, log
 
 
-def _wait_rows(log: Path, n: int, proc: subprocess.Popen, timeout: float = 120.0) -> None:
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        if proc.poll() is not None:
-            raise AssertionError(f"child ended early: {proc.communicate()}")
-        if log.exists() and log.read_text().count("\n") > n:
-            return
-        time.sleep(0.05)
-    proc.kill()
-    raise AssertionError("the child never started its loop")
-
-
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signals_vent_before_exit(tmp_path, sig):
-    proc, log = _spawn(tmp_path, "signal")
+    proc, log = _spawn(tmp_path, sig.name)
     try:
-        _wait_rows(log, 40, proc)
-        proc.send_signal(sig)
-        out, err = proc.communicate(timeout=60)
+        out, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -410,10 +485,12 @@ def test_signals_vent_before_exit(tmp_path, sig):
     assert res["vented"] and res["n_vents"] == 1 and res["after_vent"] == 0
     lg = read_log(log)
     assert "vent" in lg["flags"][-1] and "stop" in lg["flags"][-1]
+    # the cycle after the signal vented and stopped: rows of cycles 0..150, then the stop row
+    np.testing.assert_array_equal(lg["cycle"], [*range(151), 151])
 
 
 def test_log_is_complete_up_to_a_crash(tmp_path):
-    proc, log = _spawn(tmp_path, "kill")
+    proc, log = _spawn(tmp_path, "SIGKILL")
     proc.communicate(timeout=120)
     assert proc.returncode == -signal.SIGKILL
     text = log.read_text()

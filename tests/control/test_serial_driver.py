@@ -1,8 +1,10 @@
 """End-to-end tests of SerialDriver against the fake device on a pseudo-terminal, and of the
 in-memory drivers.
 
-Deadlines are generous (hundreds of ms) wherever a test is not about the deadline itself, so
-that the tests hold on a loaded 2-core machine; every fake device is stopped by its context
+The fake device's regulators and firmware watchdog run on a simulated clock the test moves,
+so their behaviour does not depend on the machine's load; the link's deadlines are real and
+generous (hundreds of ms) wherever a test is not about the deadline itself. The three tests
+about real-time deadlines are marked ``slow``. Every fake device is stopped by its context
 manager and an autouse fixture checks that no device thread outlives its test.
 """
 
@@ -35,6 +37,7 @@ pytest.importorskip("serial", reason="pyserial (extra 'hardware') not installed"
 if not hasattr(os, "openpty"):  # pragma: no cover
     pytest.skip("pseudo-terminals needed", allow_module_level=True)
 
+from softshape.control.clock import SimClock
 from softshape.control.fake_device import FakeDevice, regulator_step
 from softshape.control.serial_driver import SerialDriver
 
@@ -46,6 +49,16 @@ def _no_leaked_device_threads():
     yield
     alive = [t for t in threading.enumerate() if t.name == "softshape-fake-device"]
     assert not alive, f"fake device threads left running: {alive}"
+
+
+def _wait_for(condition, timeout_s: float = 10.0) -> bool:
+    """Wait (real time, bounded) until the device thread made ``condition()`` true."""
+    t_end = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > t_end:
+            return False
+        time.sleep(0.002)
+    return True
 
 
 def _drv(dev: FakeDevice, **kw) -> SerialDriver:
@@ -90,6 +103,7 @@ def test_host_bound_above_device_bound_is_refused():
             _drv(dev, max_pressure_pa=120e3)
 
 
+@pytest.mark.slow  # about a real-time deadline
 def test_handshake_times_out_on_a_mute_device():
     with FakeDevice(2, mode="silent") as dev:
         t0 = time.perf_counter()
@@ -113,54 +127,45 @@ def test_residual_pressure_is_reported_at_start():
 
 
 def test_few_hundred_cycles_follow_first_order_dynamics():
-    """Measured pressures stay inside the envelope of the first-order step response.
+    """Measured pressures are the exact first-order step response, on the device's clock.
 
-    Host and fake device share ``time.perf_counter``. The step is applied at a device time
-    ``T0`` within ``[s_0, r_0]`` (send and receive times of cycle 0) and cycle ``k`` is
-    measured at some ``t_k`` within ``[s_k, r_k]``; the exact response
-    ``P (1 - exp(-(t_k - T0) / tau))`` is monotone in ``t_k - T0``, which bounds it by its
-    values at ``s_k - r_0`` and ``r_k - s_0`` (plus 0.5 Pa of rounding).
+    The device's regulators run on a simulated clock that moves 1 ms between cycles: cycle
+    ``k`` is measured ``k`` ms after the step, ``P (1 - exp(-k ms / tau))``, rounded to pascals.
     """
     tau = 0.02
     target = np.array([60e3, 30e3, 0.0])
     n = 300
-    with FakeDevice(3, accuracy=0.0, time_constant_s=tau) as dev, _drv(dev) as drv:
-        sent = np.empty(n)
-        recv = np.empty(n)
+    clock = SimClock()
+    with FakeDevice(3, accuracy=0.0, time_constant_s=tau, clock=clock) as dev, _drv(dev) as drv:
         meas = np.empty((n, 3))
         seqs = []
         for k in range(n):
-            sent[k] = time.perf_counter()
             ack = drv.set_pressures(target)
-            recv[k] = time.perf_counter()
             meas[k] = ack.measured_pa
             seqs.append(ack.seq)
-            assert 0.0 < ack.rtt_s <= recv[k] - sent[k]
-            time.sleep(0.001)
+            assert ack.rtt_s > 0.0
+            clock.advance(0.001)
         assert dev.commands == [tuple(int(v) for v in target)] * n
     assert len(set(seqs)) == n
-    lo_dt = np.maximum(sent - recv[0], 0.0)
-    hi_dt = recv - sent[0]
-    lower = target[None, :] * (1.0 - np.exp(-lo_dt[:, None] / tau)) - 0.5
-    upper = target[None, :] * (1.0 - np.exp(-hi_dt[:, None] / tau)) + 0.5
-    assert np.all(meas >= lower), np.argwhere(meas < lower)[:5]
-    assert np.all(meas <= upper), np.argwhere(meas > upper)[:5]
-    # the run lasted many time constants: the last measurement is the target
-    assert recv[-1] - sent[0] > 8 * tau
-    np.testing.assert_allclose(meas[-1], target, atol=1.0)
-    # and the first cycles were clearly not settled (the lag is real)
-    assert meas[0, 0] < 0.5 * target[0]
+    t = 1e-3 * np.arange(n)
+    expected = target[None, :] * (1.0 - np.exp(-t[:, None] / tau))
+    np.testing.assert_allclose(meas, expected, atol=0.5 + 1e-6)
+    assert meas[0, 0] == 0.0 and meas[-1, 0] > 0.999 * target[0]  # the lag is real
 
 
 def test_steady_state_within_regulator_accuracy():
     accuracy = 0.02
     cmd = np.array([100e3, 40e3, 10e3])
-    with FakeDevice(3, accuracy=accuracy, time_constant_s=0.5e-3, seed=7) as dev, _drv(dev) as drv:
+    clock = SimClock()
+    with (
+        FakeDevice(3, accuracy=accuracy, time_constant_s=0.5e-3, seed=7, clock=clock) as dev,
+        _drv(dev) as drv,
+    ):
         gains = dev.gains
         for _ in range(20):
             ack = drv.set_pressures(cmd)
-            time.sleep(0.001)
-        time.sleep(0.02)  # 40 time constants
+            clock.advance(0.001)
+        clock.advance(0.02)  # 40 time constants
         ack = drv.set_pressures(cmd)
     assert np.all(np.abs(gains - 1.0) <= accuracy)
     assert np.any(np.abs(gains - 1.0) > 1e-4)  # the error is really there
@@ -188,6 +193,7 @@ def test_read_pressures_does_not_command():
 # ---------------------------------------------------------------------------------- failures
 
 
+@pytest.mark.slow  # about a real-time deadline
 def test_device_that_stops_answering_raises_timeout_at_the_deadline():
     deadline = 0.02
     with FakeDevice(2, mode="silent", after=5) as dev:
@@ -211,16 +217,19 @@ def test_device_that_stops_answering_raises_timeout_at_the_deadline():
     assert close_s < 2.0  # close does not hang on a mute device
 
 
+@pytest.mark.slow  # the order of real-time events: margins of 0.45 s and more
 def test_late_ack_of_a_timed_out_command_is_discarded():
-    with FakeDevice(2, mode="late", after=3, late_by_s=0.15, time_constant_s=0.0) as dev:
-        with _drv(dev, timeout_s=0.05) as drv:
+    with FakeDevice(2, mode="late", after=3, late_by_s=0.5, time_constant_s=0.0) as dev:
+        with _drv(dev) as drv:
             for _ in range(3):
                 drv.set_pressures([1e3, 2e3])
+            drv.timeout_s = 0.05
             with pytest.raises(DriverTimeout) as info:
                 drv.set_pressures([3e3, 4e3])
             late_seq = info.value.seq
-            # the next command succeeds: the late ACK is recognised and dropped
-            drv.timeout_s = SLOW
+            # the next command succeeds: the late ACK is recognised and dropped (the device
+            # sends it 0.5 s after the command, then answers the next one)
+            drv.timeout_s = 10 * SLOW
             ack = drv.set_pressures([5e3, 6e3])
             assert ack.seq != late_seq
             assert drv.n_stale_acks == 1
@@ -257,10 +266,18 @@ def test_device_fault_raises_driver_fault_and_is_latched():
 
 
 def test_device_watchdog_vents_and_reports():
-    with FakeDevice(2, watchdog_s=0.05, time_constant_s=0.0) as dev, _drv(dev) as drv:
+    clock = SimClock()
+    with (
+        FakeDevice(2, watchdog_s=0.05, time_constant_s=0.0, clock=clock) as dev,
+        _drv(dev) as drv,
+    ):
         assert drv.device_watchdog_s == pytest.approx(0.05)
         drv.set_pressures([10e3, 0.0])
-        time.sleep(0.3)
+        clock.advance(0.049)  # not yet
+        time.sleep(0.1)  # (the device thread polls its watchdog every 20 ms)
+        assert dev.fault is None and np.all(dev.setpoints_pa[:1] > 0)
+        clock.advance(0.25)
+        assert _wait_for(lambda: dev.fault is not None)
         np.testing.assert_array_equal(dev.setpoints_pa, 0.0)
         with pytest.raises(DriverFault, match="WATCHDOG"):
             drv.set_pressures([10e3, 0.0])
@@ -285,8 +302,8 @@ def test_out_of_range_pressures_are_refused_and_never_sent(cmd, error, match):
         n_lines = len(dev.received_lines)
         with pytest.raises(error, match=match):
             drv.set_pressures(cmd)
-        time.sleep(0.02)
-        assert len(dev.received_lines) == n_lines
+        drv.read_pressures()  # answered after whatever was sent before it
+        assert [ln.split(b" ")[0] for ln in dev.received_lines[n_lines:]] == [b"READ"]
         assert dev.commands == [(0, 0)]
 
 
@@ -309,14 +326,15 @@ def test_rounding_never_exceeds_a_fractional_bound():
 
 
 def test_close_vents_and_is_idempotent():
-    with FakeDevice(2, accuracy=0.0, time_constant_s=0.001) as dev:
+    clock = SimClock()
+    with FakeDevice(2, accuracy=0.0, time_constant_s=0.001, clock=clock) as dev:
         drv = _drv(dev)
         drv.set_pressures([40e3, 10e3])
         drv.close()
         assert dev.n_vents == 1
         assert drv.last_vent_ok is True
         np.testing.assert_array_equal(dev.setpoints_pa, 0.0)
-        time.sleep(0.05)  # 50 time constants
+        clock.advance(0.05)  # 50 time constants
         np.testing.assert_allclose(dev.pressures_pa(), 0.0, atol=1.0)
         drv.close()
         assert dev.n_vents == 1
@@ -347,10 +365,15 @@ def test_vent_is_confirmed_in_a_latched_fault_state():
 
 
 def test_vent_counts_an_unsolicited_fault_as_vented():
-    with FakeDevice(2, watchdog_s=0.05, time_constant_s=0.0) as dev, _drv(dev) as drv:
+    clock = SimClock()
+    with (
+        FakeDevice(2, watchdog_s=0.05, time_constant_s=0.0, clock=clock) as dev,
+        _drv(dev) as drv,
+    ):
         drv.set_pressures([10e3, 0.0])
-        time.sleep(0.3)  # the watchdog fires and its FAULT waits in the host's input
-        assert dev.fault is not None and dev.fault[0] == "WATCHDOG"
+        clock.advance(0.3)  # the watchdog fires and its FAULT waits in the host's input
+        assert _wait_for(lambda: dev.fault is not None)
+        assert dev.fault[0] == "WATCHDOG"
         assert drv.vent() is True  # the FAULT (the device vented) counts as confirmation
         assert drv.last_vent_ok is True
 

@@ -53,6 +53,32 @@ def test_sim_clock_moves_only_when_told():
         c.advance(-1.0)
 
 
+def test_sim_clock_fires_timers_at_their_due_times():
+    c = SimClock()
+    fired: list[tuple[str, float]] = []
+
+    class Every:
+        def __init__(self, name, first, period):
+            self.name, self.next, self.period = name, first, period
+
+        def due(self):
+            return self.next
+
+        def fire(self, now):
+            fired.append((self.name, now))
+            self.next += self.period
+
+    a, b = Every("a", 0.1, 0.1), Every("b", 0.25, 1.0)
+    c.add_timer(a)
+    c.add_timer(b)
+    c.advance(0.35)  # one move: the clock stops at every due time, in order
+    assert fired == [("a", 0.1), ("a", 0.2), ("b", 0.25), ("a", pytest.approx(0.3))]
+    assert c.now() == pytest.approx(0.35)
+    c.remove_timer(a)
+    c.sleep_until(1.3)
+    assert fired[-1] == ("b", 1.25) and len(fired) == 5
+
+
 def test_real_clock_never_returns_before_the_deadline():
     c = RealClock()
     for delay in (0.0, 1e-4, 2e-3):

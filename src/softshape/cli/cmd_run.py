@@ -93,7 +93,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--sim-clock",
         action="store_true",
-        help="simulated time (--driver sim): as fast as possible and deterministic",
+        help="simulated time (--driver sim or fake): the loop runs as fast as possible and "
+        "its timing (cycles, watchdog, deadlines) is deterministic; with --driver fake the "
+        "bytes still cross the pseudo-terminal in real time",
     )
     p.add_argument(
         "--rt-priority",
@@ -119,7 +121,9 @@ def _floats(text: str, name: str, scale: float = 1.0) -> np.ndarray:
     return np.asarray(vals)
 
 
-def _make_driver(args: argparse.Namespace, robot: Any, loads: Any, stack: contextlib.ExitStack):
+def _make_driver(
+    args: argparse.Namespace, robot: Any, loads: Any, stack: contextlib.ExitStack, clock: Any
+):
     from ..control.simulated import SimulatedRobot
 
     spec = args.driver
@@ -129,15 +133,15 @@ def _make_driver(args: argparse.Namespace, robot: Any, loads: Any, stack: contex
             loads=loads,
             stiffness_scale=1.0 + args.mismatch,
             psi_scale=1.0 + args.psi_mismatch,
-            clock="sim" if args.sim_clock else "real",
+            clock=clock,
             seed=args.seed,
         )
         stack.callback(sim.close)
         return sim
     if args.mismatch or args.psi_mismatch:
         raise SoftshapeError("--mismatch and --psi-mismatch apply to --driver sim only")
-    if args.sim_clock:
-        raise SoftshapeError("--sim-clock needs --driver sim (hardware runs in real time)")
+    if args.sim_clock and spec != "fake":
+        raise SoftshapeError("--sim-clock needs --driver sim or fake (hardware runs in real time)")
     try:
         from ..control.serial_driver import SerialDriver
     except ImportError as exc:  # pragma: no cover - the module itself has no hard deps
@@ -147,9 +151,16 @@ def _make_driver(args: argparse.Namespace, robot: Any, loads: Any, stack: contex
         if spec == "fake":
             from ..control.fake_device import FakeDevice
 
-            dev = FakeDevice(robot.n_chambers, max_pressure_pa=bounds, seed=args.seed)
+            dev = FakeDevice(robot.n_chambers, max_pressure_pa=bounds, seed=args.seed, clock=clock)
             stack.enter_context(dev)
-            drv = SerialDriver(dev.port, n_channels=robot.n_chambers, max_pressure_pa=bounds)
+            # on a simulated clock the link's deadlines stay real: generous ones, so that a
+            # loaded machine does not change the run
+            drv = SerialDriver(
+                dev.port,
+                n_channels=robot.n_chambers,
+                max_pressure_pa=bounds,
+                timeout_s=0.5 if args.sim_clock else 0.005,
+            )
         elif spec.startswith("serial:") and len(spec) > len("serial:"):
             drv = SerialDriver(
                 spec[len("serial:") :], n_channels=robot.n_chambers, max_pressure_pa=bounds
@@ -229,6 +240,7 @@ class _Status:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..control.clock import RealClock, SimClock
     from ..control.controller import Controller
     from ..control.trajectory import Trajectory, demo_trajectory
     from ..robots import load_robot
@@ -251,7 +263,8 @@ def run(args: argparse.Namespace) -> int:
     if duration is None and traj.end_s <= 0:
         duration = 10.0
     with contextlib.ExitStack() as stack:
-        driver = _make_driver(args, robot, loads, stack)
+        clock = SimClock() if args.sim_clock else RealClock()
+        driver = _make_driver(args, robot, loads, stack, clock)
         sensor = _make_sensor(args, robot, driver)
         ctl = Controller(
             robot,
@@ -263,6 +276,7 @@ def run(args: argparse.Namespace) -> int:
             slew_pa_s=args.slew_kpa_s * 1e3,
             ki=args.ki,
             watchdog_s=args.watchdog_ms * 1e-3,
+            clock=clock,
         )
         plan = ctl.plan(traj)
         status = _Status(not args.quiet, robot)

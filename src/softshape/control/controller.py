@@ -97,8 +97,17 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._validation import SoftshapeError, as_array, as_finite_float
+from .clock import make_clock
 from .drivers import DriverError, DriverTimeout
-from .simulated import SimulatedRobot, make_clock
+from .safety import (
+    Watchdog,
+    arm_watchdog,
+    install_stop_signals,
+    restore_scheduler,
+    restore_signals,
+    set_realtime_priority,
+)
+from .simulated import SimulatedRobot
 from .trajectory import Trajectory
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -586,7 +595,9 @@ class Controller:
         self._span = np.maximum(self.hi - self.lo, 1.0)
         self._null = _null_directions(robot)
         self._has_truth = isinstance(driver, SimulatedRobot)
-        self._lock = threading.Lock()
+        # re-entrant: on a simulated clock the watchdog fires on the loop's thread, possibly
+        # inside a driver call (a driver that moves the clock)
+        self._lock = threading.RLock()
         self._stop_requested = False
         self._session = False
         self.last_plan: FeedForwardPlan | None = None
@@ -862,7 +873,8 @@ class Controller:
         self._stop_requested = False
         self._messages: list[str] = list(plan.messages)
         self._held_reported = False
-        self._heartbeat = time.perf_counter()
+        self._watchdog = Watchdog(self.watchdog_s, self._on_watchdog)
+        self._watchdog.feed(self._t_run0)
         self._t_first_cycle: float | None = None
         self._slot_end: float | None = None
         self._t_last_cycle = self._t_run0
@@ -949,9 +961,8 @@ class Controller:
         """
         if not self._session:
             raise SoftshapeError("Controller.step: no session (call start() first)")
-        t_wake = time.perf_counter()
-        self._heartbeat = t_wake
         now = self.clock.now()
+        self._watchdog.feed(now)
         if self._t_first_cycle is None:
             self._t_first_cycle = now
         self._t_last_cycle = now
@@ -1043,13 +1054,16 @@ class Controller:
             except DriverError as exc:
                 ack = None
                 self._stop_reason = f"driver: {type(exc).__name__}: {exc}"
-        t_sent = time.perf_counter()
-        self._heartbeat = t_sent
-        latency = t_sent - t_wake
-        if self._slot_end is not None and self.clock.now() > self._slot_end:
+        t_sent = self.clock.now()
+        self._watchdog.feed(t_sent)
+        latency = t_sent - now
+        if self._slot_end is not None and t_sent > self._slot_end:
             flags.append("miss")
         self._latency.append(latency)
         self._prev = cmd
+        if self._tripped is not None and self._stop_reason is None:
+            # the watchdog fired during the driver call (a simulated clock moved by it)
+            self._stop_reason = self._tripped
         if self._stop_reason is not None:
             self._emergency_vent()
             self._log_row(now, [*flags, "vent", "stop"], latency, rtt, cmd=cmd)
@@ -1188,85 +1202,26 @@ class Controller:
         self._prev = np.zeros(self.n)
         return ok
 
-    def _watchdog(self, stop: threading.Event, priority: int | None = None) -> None:
-        if priority is not None:
-            # same real-time policy as the loop: a watchdog preempted while it holds the GIL
-            # would block the loop (priority inversion)
-            try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-            except (AttributeError, OSError):  # pragma: no cover
-                pass
-        poll = min(self.watchdog_s / 4.0, 0.025)
-        while not stop.wait(poll):
-            stalled = time.perf_counter() - self._heartbeat
-            if stalled > self.watchdog_s:
-                reason = (
-                    f"watchdog: control loop stalled for {stalled * 1e3:.0f} ms (deadline "
-                    f"{self.watchdog_s * 1e3:.0f} ms)"
-                )
-                got = self._lock.acquire(timeout=self.watchdog_s)
-                try:
-                    self._tripped = reason
-                    try:
-                        self.driver.vent()
-                    except Exception:  # pragma: no cover - best effort
-                        pass
-                    self._vented = True
-                finally:
-                    if got:
-                        self._lock.release()
-                return
-
-    def _install_signals(self) -> dict[int, Any]:
-        old: dict[int, Any] = {}
-        if threading.current_thread() is not threading.main_thread():
-            return old
-
-        def handler(signum: int, frame: Any) -> None:
-            self._signal = signum
-
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                old[sig] = signal.signal(sig, handler)
-            except (ValueError, OSError):  # pragma: no cover
-                pass
-        return old
-
-    @staticmethod
-    def _restore_signals(old: dict[int, Any]) -> None:
-        for sig, h in old.items():
-            try:
-                signal.signal(sig, h)
-            except (ValueError, OSError, TypeError):  # pragma: no cover
-                pass
-
-    def _set_realtime(self, priority: int | None) -> Any:
-        if priority is None:
-            return None
-        if isinstance(priority, bool) or not isinstance(priority, int) or not 1 <= priority <= 99:
-            raise SoftshapeError(
-                f"realtime_priority = {priority!r}: expected an integer in 1..99 (or None)"
-            )
+    def _on_watchdog(self, stalled_s: float) -> None:
+        """The watchdog tripped: take the driver, vent, and make the loop stop."""
+        reason = (
+            f"watchdog: control loop stalled for {stalled_s * 1e3:.0f} ms (deadline "
+            f"{self.watchdog_s * 1e3:.0f} ms)"
+        )
+        got = self._lock.acquire(timeout=self.watchdog_s)
         try:
-            old = (os.sched_getscheduler(0), os.sched_getparam(0))
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-        except (AttributeError, OSError) as exc:
-            self._messages.append(
-                f"real-time priority {priority} refused ({exc}); ran with the ordinary "
-                "scheduling policy"
-            )
-            return None
-        self._messages.append(f"loop thread ran with SCHED_FIFO priority {priority}")
-        return old
+            self._tripped = reason
+            try:
+                self.driver.vent()
+            except Exception:  # pragma: no cover - best effort
+                pass
+            self._vented = True
+        finally:
+            if got:
+                self._lock.release()
 
-    @staticmethod
-    def _restore_sched(old: Any) -> None:
-        if old is None:
-            return
-        try:
-            os.sched_setscheduler(0, old[0], old[1])
-        except (AttributeError, OSError):  # pragma: no cover
-            pass
+    def _on_signal(self, signum: int) -> None:
+        self._signal = signum
 
     # -------------------------------------------------------------------------- run
     def run(
@@ -1326,22 +1281,18 @@ class Controller:
             return self._summary()
         self._duration = dur
         self._end = end
-        old = self._install_signals()
-        sched_old = self._set_realtime(realtime_priority)
-        stop_wd = threading.Event()
-        wd = threading.Thread(
-            target=self._watchdog,
-            args=(stop_wd, realtime_priority if sched_old is not None else None),
-            name="softshape-watchdog",
-            daemon=True,
-        )
+        old = install_stop_signals(self._on_signal)
+        sched_old, note = set_realtime_priority(realtime_priority)
+        if note is not None:
+            self._messages.append(note)
         gc.collect()
         gc.freeze()
-        self._heartbeat = time.perf_counter()
-        wd.start()
         clock = self.clock
+        self._watchdog.feed(clock.now())
+        armed = arm_watchdog(
+            self._watchdog, clock, priority=realtime_priority if sched_old is not None else None
+        )
         period = self.period_s
-        simulated = bool(getattr(clock, "simulated", False))
         status_every = 1.0 / sh
         st_next = clock.now() + status_every
         st_cycles = 0
@@ -1353,18 +1304,15 @@ class Controller:
             k = 0
             while True:
                 clock.sleep_until(t0 + k * period)
-                if not simulated:
-                    self._slot_end = t0 + (k + 1) * period
+                self._slot_end = t0 + (k + 1) * period
                 try:
                     flags = self.step()
                 except ControlStopped:
                     break
-                if not simulated:
-                    t_sent = clock.now()
-                    j = int((t_sent - t0) / period + 1e-9)
-                    if j > k:
-                        self._missed += j - k
-                        k = j
+                j = int((clock.now() - t0) / period + 1e-9)
+                if j > k:
+                    self._missed += j - k
+                    k = j
                 k += 1
                 lat = self._latency[-1]
                 if lat > st_worst:
@@ -1403,10 +1351,9 @@ class Controller:
                 pass
             raise
         finally:
-            stop_wd.set()
-            wd.join(timeout=1.0)
-            self._restore_signals(old)
-            self._restore_sched(sched_old)
+            armed.disarm()
+            restore_signals(old)
+            restore_scheduler(sched_old)
             gc.unfreeze()
             self._close_log()
             self._session_end = clock.now()

@@ -374,17 +374,34 @@ class RecordingDriver(NullDriver):
     Attributes
     ----------
     events : list of (kind, time_s, pressures_pa or None)
-        ``kind`` is ``"set"``, ``"vent"`` or ``"close"``; ``time_s`` from
-        ``time.perf_counter()``.
+        ``kind`` is ``"set"``, ``"vent"`` or ``"close"``; ``time_s`` on ``clock``.
+
+    Parameters
+    ----------
+    n_channels, max_pressure_pa, residual_pa
+        As :class:`NullDriver`.
+    clock : clock, optional
+        Time base of the events (an object with ``now()``); default ``time.perf_counter``.
+        A driver with a ``clock`` attribute lends it to the controller that drives it.
     """
 
-    def __init__(self, n_channels: int, *, max_pressure_pa: object, residual_pa: object = 0.0):
+    def __init__(
+        self,
+        n_channels: int,
+        *,
+        max_pressure_pa: object,
+        residual_pa: object = 0.0,
+        clock: object = None,
+    ):
         self._events: list[_Event] = []
+        if clock is not None:
+            self.clock = clock
+        self._now = time.perf_counter if clock is None else clock.now  # type: ignore[attr-defined]
         super().__init__(n_channels, max_pressure_pa=max_pressure_pa, residual_pa=residual_pa)
 
     def _record(self, kind: str, pressures_pa: np.ndarray | None) -> None:
         self._events.append(
-            _Event(kind, time.perf_counter(), None if pressures_pa is None else pressures_pa.copy())
+            _Event(kind, self._now(), None if pressures_pa is None else pressures_pa.copy())
         )
 
     @property

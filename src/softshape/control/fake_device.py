@@ -115,6 +115,10 @@ class FakeDevice:
         Protocol version the fake speaks (default :data:`~serial_protocol.PROTOCOL_VERSION`).
     seed : int, optional
         Seed of the gain errors, the noise and the garbage.
+    clock : clock, optional
+        Time base of the regulators and of the firmware watchdog (an object with ``now()``
+        [s], e.g. a :class:`~softshape.control.clock.SimClock` shared with the controller);
+        default ``time.perf_counter``. The serial link itself always runs in real time.
 
     Examples
     --------
@@ -140,6 +144,7 @@ class FakeDevice:
         firmware_version: str = "fake-1.0",
         protocol_version: int = sp.PROTOCOL_VERSION,
         seed: int = 0,
+        clock: object = None,
     ) -> None:
         if isinstance(n_channels, bool) or not isinstance(n_channels, int):
             raise SoftshapeError(f"n_channels = {n_channels!r}: expected a positive integer")
@@ -185,6 +190,7 @@ class FakeDevice:
         )
         self.firmware_version = firmware_version
         self.protocol_version = int(protocol_version)
+        self._now = time.perf_counter if clock is None else clock.now  # type: ignore[attr-defined]
         self._rng = np.random.default_rng(seed)
         self._gain = 1.0 + self._rng.uniform(-self.accuracy, self.accuracy, n_channels)
 
@@ -192,7 +198,7 @@ class FakeDevice:
         self._lock = threading.Lock()
         self._pressure = r.astype(np.float64).copy()
         self._setpoint = r.astype(np.float64).copy()
-        self._t_state = time.perf_counter()
+        self._t_state = self._now()
         self._session = False
         self._fault: tuple[str, str] | None = None
         self._watchdog_armed = False
@@ -278,7 +284,7 @@ class FakeDevice:
     def pressures_pa(self) -> np.ndarray:
         """True chamber pressures now, shape ``(n_channels,)`` [Pa]."""
         with self._lock:
-            self._advance(time.perf_counter())
+            self._advance(self._now())
             return self._pressure.copy()
 
     @property
@@ -341,14 +347,14 @@ class FakeDevice:
         self._t_state = now
 
     def _measure(self) -> np.ndarray:
-        self._advance(time.perf_counter())
+        self._advance(self._now())
         m = self._pressure.copy()
         if self.noise_pa > 0:
             m = m + self._rng.normal(0.0, self.noise_pa, self.n_channels)
         return np.rint(m)
 
     def _vent_locked(self) -> None:
-        self._advance(time.perf_counter())
+        self._advance(self._now())
         self._setpoint[:] = 0.0
         self._watchdog_armed = False
         self.n_vents += 1
@@ -363,7 +369,7 @@ class FakeDevice:
             return
         out = None
         with self._lock:
-            now = time.perf_counter()
+            now = self._now()
             if self._watchdog_armed and now - self._last_command_t > self.watchdog_s:
                 out = self._latch(
                     "WATCHDOG", f"no command for {self.watchdog_s * 1e3:.0f} ms; vented"
@@ -412,7 +418,7 @@ class FakeDevice:
         self._write(reply)
 
     def _respond(self, msg: sp.Message) -> tuple[bytes | None, float]:
-        now = time.perf_counter()
+        now = self._now()
         if isinstance(msg, sp.HelloMessage):
             self.n_hellos += 1
             if msg.protocol_version != self.protocol_version:

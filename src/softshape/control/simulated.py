@@ -27,13 +27,13 @@ loop runs deterministic and as fast as the computer allows.
 
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .._validation import SoftshapeError, as_array, as_finite_float
+from .clock import RealClock, SimClock, make_clock
 from .drivers import Ack, DriverClosedError, check_pressures
 from .fake_device import regulator_step
 
@@ -42,89 +42,6 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..robots.robot import Robot
 
 __all__ = ["RealClock", "SimClock", "SimulatedRobot", "make_clock", "mismatched_robot"]
-
-#: default spin margin of :meth:`RealClock.sleep_until` [s]
-SPIN_S = 0.3e-3
-
-
-# ------------------------------------------------------------------------------------------
-# clocks
-# ------------------------------------------------------------------------------------------
-class RealClock:
-    """Wall-clock time from ``time.perf_counter`` with a hybrid sleep.
-
-    Parameters
-    ----------
-    spin_s : float
-        :meth:`sleep_until` sleeps (``time.sleep``) until ``spin_s`` before the deadline, then
-        spins on ``perf_counter`` (default 0.3 ms): the OS wakes a sleeping thread late by tens
-        to hundreds of microseconds, the spin absorbs that.
-    """
-
-    simulated = False
-
-    def __init__(self, spin_s: float = SPIN_S) -> None:
-        self.spin_s = as_finite_float(spin_s, "spin_s", unit="s", nonnegative=True)
-
-    def now(self) -> float:
-        """Current time [s] (``time.perf_counter``)."""
-        return time.perf_counter()
-
-    def sleep_until(self, deadline_s: float) -> None:
-        """Return at ``deadline_s`` (on this clock), or at once if it has passed."""
-        remaining = deadline_s - time.perf_counter()
-        if remaining > self.spin_s:
-            time.sleep(remaining - self.spin_s)
-        while time.perf_counter() < deadline_s:
-            pass
-
-    def __repr__(self) -> str:
-        return f"RealClock(spin_s={self.spin_s:g})"
-
-
-class SimClock:
-    """A simulated clock: time moves only by :meth:`sleep_until` and :meth:`advance`.
-
-    Parameters
-    ----------
-    start_s : float
-        Initial time [s].
-    """
-
-    simulated = True
-
-    def __init__(self, start_s: float = 0.0) -> None:
-        self._t = as_finite_float(start_s, "start_s", unit="s")
-
-    def now(self) -> float:
-        """Current simulated time [s]."""
-        return self._t
-
-    def sleep_until(self, deadline_s: float) -> None:
-        """Jump to ``deadline_s`` if it is in the future (no real waiting)."""
-        if deadline_s > self._t:
-            self._t = float(deadline_s)
-
-    def advance(self, dt_s: float) -> None:
-        """Move the time forward by ``dt_s`` >= 0 [s]."""
-        dt = as_finite_float(dt_s, "dt_s", unit="s", nonnegative=True)
-        self._t += dt
-
-    def __repr__(self) -> str:
-        return f"SimClock(now={self._t:g})"
-
-
-def make_clock(clock: object) -> Any:
-    """``None``/``"real"`` -> :class:`RealClock`, ``"sim"`` -> :class:`SimClock`, or a clock."""
-    if clock is None or clock == "real":
-        return RealClock()
-    if clock == "sim":
-        return SimClock()
-    if hasattr(clock, "now") and hasattr(clock, "sleep_until"):
-        return clock
-    raise SoftshapeError(
-        f"clock = {clock!r}: expected 'real', 'sim' or an object with now() and sleep_until()"
-    )
 
 
 # ------------------------------------------------------------------------------------------
