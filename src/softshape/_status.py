@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from enum import IntEnum
 
-__all__ = ["InverseStatus", "RodStatus", "SweepStatus"]
+__all__ = ["InverseStatus", "RodStatus", "RunStatus", "SweepStatus"]
 
 
 class RodStatus(IntEnum):
@@ -51,3 +51,22 @@ class SweepStatus(IntEnum):
     INTERRUPTED = 1
     #: some chunks are missing from the store
     INCOMPLETE = 2
+
+
+class RunStatus(IntEnum):
+    """Outcome of a control run (:meth:`softshape.control.Controller.run`, ``RunSummary``).
+
+    Every code but ``COMPLETED`` is an emergency stop: the chambers were vented.
+    """
+
+    #: the run reached its end (duration, then the end ramp or vent, or the hold)
+    COMPLETED = 0
+    #: stopped on request: SIGINT / SIGTERM or ``Controller.request_stop``
+    STOPPED = 1
+    #: the loop stalled for longer than the watchdog deadline
+    WATCHDOG = 2
+    #: the driver failed: no acknowledgement within the deadline, device fault, protocol error
+    #: or closed link
+    DRIVER_FAILURE = 3
+    #: an exception in the loop (re-raised by ``Controller.run``)
+    EXCEPTION = 4

@@ -18,10 +18,10 @@ from softshape.control.controller import (
     Controller,
     ControlStopped,
     FeedForwardPlan,
-    _damped_pinv,
     read_log,
 )
 from softshape.control.drivers import NullDriver
+from softshape.control.plan import damped_pinv
 from softshape.control.sensors import SimulatedShapeSensor
 from softshape.control.simulated import SimulatedRobot
 from softshape.control.trajectory import Trajectory
@@ -125,10 +125,10 @@ def test_damped_pseudo_inverse():
     rng = np.random.default_rng(0)
     J = rng.normal(size=(12, 3))
     span = np.array([1.0, 2.0, 0.5])
-    np.testing.assert_allclose(_damped_pinv(J, span, 0.0), np.linalg.pinv(J), atol=1e-12)
+    np.testing.assert_allclose(damped_pinv(J, span, 0.0), np.linalg.pinv(J), atol=1e-12)
     # damping shrinks the gain along weak directions only
     J[:, 2] = 1e-6 * J[:, 0]
-    G = _damped_pinv(J, np.ones(3), 0.02)
+    G = damped_pinv(J, np.ones(3), 0.02)
     assert np.all(np.isfinite(G)) and np.abs(G).max() < 1e3
 
 
