@@ -169,6 +169,11 @@ def test_fake_device_driver(capsys, tmp_path):
         (["--driver", "fake", "--mismatch", "0.2"], "apply to --driver sim only"),
         (["--driver", "serial:/dev/null", "--sim-clock"], "--sim-clock needs --driver sim"),
         (["--marker-s-mm", "a,b", "--sensor", "motive:x.csv"], "no such file|--marker-s-mm"),
+        (["--sensor", "motive:no-such-take.csv"], "no-such-take.csv"),
+        (
+            ["--driver", "serial:/nonexistent/tty", "--sensor", "none"],
+            "--driver = 'serial:/nonexistent/tty': cannot open serial port",
+        ),
     ],
 )
 def test_errors_exit_2_with_a_message(capsys, argv, match):
@@ -176,3 +181,4 @@ def test_errors_exit_2_with_a_message(capsys, argv, match):
     err = capsys.readouterr().err
     assert code == 2
     assert re.search(match, err), err
+    assert "Traceback" not in err

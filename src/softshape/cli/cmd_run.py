@@ -11,6 +11,11 @@ from typing import Any
 import numpy as np
 
 from .._validation import SoftshapeError
+from ..control.clock import RealClock, SimClock
+from ..control.controller import Controller
+from ..control.setup import make_driver, make_sensor
+from ..control.trajectory import Trajectory, demo_trajectory
+from ..robots import load_robot
 from ._common import add_load_options, add_robot_option, loads_from_args
 from ._output import console, dump_json, fmt, table
 
@@ -121,82 +126,6 @@ def _floats(text: str, name: str, scale: float = 1.0) -> np.ndarray:
     return np.asarray(vals)
 
 
-def _make_driver(
-    args: argparse.Namespace, robot: Any, loads: Any, stack: contextlib.ExitStack, clock: Any
-):
-    from ..control.simulated import SimulatedRobot
-
-    spec = args.driver
-    if spec == "sim":
-        sim = SimulatedRobot(
-            robot,
-            loads=loads,
-            stiffness_scale=1.0 + args.mismatch,
-            psi_scale=1.0 + args.psi_mismatch,
-            clock=clock,
-            seed=args.seed,
-        )
-        stack.callback(sim.close)
-        return sim
-    if args.mismatch or args.psi_mismatch:
-        raise SoftshapeError("--mismatch and --psi-mismatch apply to --driver sim only")
-    if args.sim_clock and spec != "fake":
-        raise SoftshapeError("--sim-clock needs --driver sim or fake (hardware runs in real time)")
-    try:
-        from ..control.serial_driver import SerialDriver
-    except ImportError as exc:  # pragma: no cover - the module itself has no hard deps
-        raise SoftshapeError(str(exc)) from None
-    bounds = robot.pressure_bounds_pa[:, 1]
-    try:
-        if spec == "fake":
-            from ..control.fake_device import FakeDevice
-
-            dev = FakeDevice(robot.n_chambers, max_pressure_pa=bounds, seed=args.seed, clock=clock)
-            stack.enter_context(dev)
-            # on a simulated clock the link's deadlines stay real: generous ones, so that a
-            # loaded machine does not change the run
-            drv = SerialDriver(
-                dev.port,
-                n_channels=robot.n_chambers,
-                max_pressure_pa=bounds,
-                timeout_s=0.5 if args.sim_clock else 0.005,
-            )
-        elif spec.startswith("serial:") and len(spec) > len("serial:"):
-            drv = SerialDriver(
-                spec[len("serial:") :], n_channels=robot.n_chambers, max_pressure_pa=bounds
-            )
-        else:
-            raise SoftshapeError(
-                f"--driver = {spec!r}: expected sim, fake or serial:PORT (e.g. serial:/dev/ttyACM0)"
-            )
-    except ImportError as exc:
-        raise SoftshapeError(str(exc)) from None
-    stack.callback(drv.close)
-    return drv
-
-
-def _make_sensor(args: argparse.Namespace, robot: Any, driver: Any):
-    from ..control.sensors import MotiveCsvSensor, SimulatedShapeSensor
-    from ..control.simulated import SimulatedRobot
-
-    spec = args.sensor
-    if spec is None:
-        spec = "sim" if isinstance(driver, SimulatedRobot) else "none"
-    if spec == "none":
-        return None
-    if spec == "sim":
-        if not isinstance(driver, SimulatedRobot):
-            raise SoftshapeError(
-                "--sensor sim needs --driver sim (it observes the simulated plant)"
-            )
-        return SimulatedShapeSensor(driver, seed=args.seed + 1)
-    if spec.startswith("motive:") and len(spec) > len("motive:"):
-        markers = None if args.markers is None else [m.strip() for m in args.markers.split(",")]
-        s = None if args.marker_s_mm is None else _floats(args.marker_s_mm, "--marker-s-mm", 1e-3)
-        return MotiveCsvSensor(spec[len("motive:") :], robot, markers=markers, arc_lengths_m=s)
-    raise SoftshapeError(f"--sensor = {spec!r}: expected none, sim or motive:FILE.csv")
-
-
 class _Status:
     """The live status line (rich, on stderr, only on a terminal)."""
 
@@ -240,10 +169,6 @@ class _Status:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..control.clock import RealClock, SimClock
-    from ..control.controller import Controller
-    from ..control.trajectory import Trajectory, demo_trajectory
-    from ..robots import load_robot
 
     robot = load_robot(args.robot)
     loads = loads_from_args(robot, args)
@@ -264,8 +189,23 @@ def run(args: argparse.Namespace) -> int:
         duration = 10.0
     with contextlib.ExitStack() as stack:
         clock = SimClock() if args.sim_clock else RealClock()
-        driver = _make_driver(args, robot, loads, stack, clock)
-        sensor = _make_sensor(args, robot, driver)
+        driver = make_driver(
+            args.driver,
+            robot,
+            loads=loads,
+            clock=clock,
+            stack=stack,
+            stiffness_scale=1.0 + args.mismatch,
+            psi_scale=1.0 + args.psi_mismatch,
+            seed=args.seed,
+        )
+        markers = None if args.markers is None else [m.strip() for m in args.markers.split(",")]
+        s_mm = (
+            None if args.marker_s_mm is None else _floats(args.marker_s_mm, "--marker-s-mm", 1e-3)
+        )
+        sensor = make_sensor(
+            args.sensor, robot, driver, markers=markers, arc_lengths_m=s_mm, seed=args.seed + 1
+        )
         ctl = Controller(
             robot,
             driver,
