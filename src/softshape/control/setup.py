@@ -12,6 +12,7 @@ from .._validation import SoftshapeError
 from .drivers import DriverError
 from .fake_device import FakeDevice
 from .sensors import MotiveCsvSensor, SimulatedShapeSensor
+from .serial_driver import SerialDriver  # pyserial is imported when a driver opens
 from .simulated import SimulatedRobot
 
 __all__ = ["make_driver", "make_sensor"]
@@ -72,8 +73,6 @@ def make_driver(
         )
     bounds = robot.pressure_bounds_pa[:, 1]
     try:
-        from .serial_driver import SerialDriver  # pyserial is imported when a driver opens
-
         if spec == "fake":
             dev = FakeDevice(robot.n_chambers, max_pressure_pa=bounds, seed=seed, clock=clock)
             stack.enter_context(dev)

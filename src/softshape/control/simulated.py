@@ -27,12 +27,14 @@ loop runs deterministic and as fast as the computer allows.
 
 from __future__ import annotations
 
-from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .._validation import SoftshapeError, as_array, as_finite_float
+from ..mechanics.rod import solve_statics
+from ..models.forward import resolve_loads, rod_spec
+from ..models.shape import Shape
 from .clock import RealClock, SimClock, make_clock
 from .drivers import Ack, DriverClosedError, check_pressures
 from .fake_device import regulator_step
@@ -65,14 +67,7 @@ def mismatched_robot(robot: Robot, *, stiffness_scale: float = 1.0, psi_scale: f
     ps = as_finite_float(psi_scale, "psi_scale", positive=True)
     if ks == 1.0 and ps == 1.0:
         return robot
-    sections = tuple(replace(s, youngs_modulus_pa=s.youngs_modulus_pa * ks) for s in robot.sections)
-    chambers = tuple(replace(c, psi_m3=c.psi_m3 * ps) for c in robot.chambers)
-    return replace(
-        robot,
-        sections=sections,
-        chambers=chambers,
-        name=f"{robot.name} (E x {ks:g}, Psi x {ps:g})",
-    )
+    return robot.scaled(E=ks, psi=ps, name=f"{robot.name} (E x {ks:g}, Psi x {ps:g})")
 
 
 class SimulatedRobot:
@@ -142,7 +137,6 @@ class SimulatedRobot:
         record: bool = False,
         solve_tolerance_pa: float = 1.0,
     ) -> None:
-        from ..models.forward import resolve_loads, rod_spec
 
         self.robot = robot
         self.plant_robot = mismatched_robot(
@@ -334,7 +328,6 @@ class SimulatedRobot:
 
     # -- plant --------------------------------------------------------------------------------
     def _solve(self, pressures: np.ndarray) -> Any:
-        from ..mechanics.rod import solve_statics
 
         if self._sol_p is not None and (
             float(np.max(np.abs(pressures - self._sol_p))) <= self.solve_tolerance_pa
@@ -359,7 +352,6 @@ class SimulatedRobot:
 
     def plant_shape(self) -> Any:
         """The plant's current shape (:class:`~softshape.models.shape.Shape`, rod model)."""
-        from ..models.shape import Shape
 
         return Shape.from_rod_solution(self.plant_solution())
 
