@@ -9,7 +9,14 @@ from __future__ import annotations
 
 from enum import IntEnum
 
-__all__ = ["CalibrationStatus", "GraspStatus", "InverseStatus", "RodStatus", "SweepStatus"]
+__all__ = [
+    "CalibrationStatus",
+    "GraspStatus",
+    "InverseStatus",
+    "RodStatus",
+    "RunStatus",
+    "SweepStatus",
+]
 
 
 class RodStatus(IntEnum):
@@ -85,3 +92,22 @@ class GraspStatus(IntEnum):
     #: the finger's inverse solve failed otherwise (missed tolerance, no convergence, failed
     #: prediction): see the finger's message
     INVERSE_FAILED = 2
+
+
+class RunStatus(IntEnum):
+    """Outcome of a control run (:meth:`softshape.control.Controller.run`, ``RunSummary``).
+
+    Every code but ``COMPLETED`` is an emergency stop: the chambers were vented.
+    """
+
+    #: the run reached its end (duration, then the end ramp or vent, or the hold)
+    COMPLETED = 0
+    #: stopped on request: SIGINT / SIGTERM or ``Controller.request_stop``
+    STOPPED = 1
+    #: the loop stalled for longer than the watchdog deadline
+    WATCHDOG = 2
+    #: the driver failed: no acknowledgement within the deadline, device fault, protocol error
+    #: or closed link
+    DRIVER_FAILURE = 3
+    #: an exception in the loop (re-raised by ``Controller.run``)
+    EXCEPTION = 4

@@ -50,7 +50,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._geometry import resample_uniform
 from .._validation import SoftshapeError, as_finite_float
+from ..models.forward import resolve_loads
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..mechanics.loads import Loads
@@ -82,38 +84,6 @@ class TrajectoryFileError(SoftshapeError):
 # ------------------------------------------------------------------------------------------
 # geometry helpers
 # ------------------------------------------------------------------------------------------
-def resample_uniform(points_m: np.ndarray, n: int = N_POINTS) -> np.ndarray:
-    """``n`` points uniform in arc length along a polyline (first and last points kept).
-
-    Parameters
-    ----------
-    points_m : ndarray, shape (N, 3)
-        Ordered points [m], ``N >= 2``; repeated points are allowed.
-    n : int
-        Number of output points, ``>= 2``.
-
-    Returns
-    -------
-    ndarray, shape (n, 3)
-        Resampled points [m] (the input itself if it already has ``n`` points uniformly
-        spaced to 0.1 %); all NaN if the input has a non-finite value or zero length.
-    """
-    p = np.asarray(points_m, dtype=np.float64)
-    if not np.all(np.isfinite(p)):
-        return np.full((n, 3), np.nan)
-    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    c = np.concatenate([[0.0], np.cumsum(seg)])
-    total = float(c[-1])
-    if not total > 0.0:
-        return np.full((n, 3), np.nan)
-    if p.shape[0] == n and np.all(np.abs(seg - total / (n - 1)) <= 1e-3 * total / (n - 1)):
-        return p.copy()  # already uniform (e.g. a file written by softshape): unchanged
-    keep = np.concatenate([[True], seg > 0.0])
-    c, p = c[keep], p[keep]
-    s = np.linspace(0.0, total, n)
-    return np.column_stack([np.interp(s, c, p[:, j]) for j in range(3)])
-
-
 def bezier_points(control_points_m: np.ndarray, n_per_section: int = 33) -> np.ndarray:
     """Points of a chain of quintic Bézier curves (one per section), base to tip.
 
@@ -645,7 +615,6 @@ def demo_trajectory(
     hd = as_finite_float(hold_s, "hold_s", unit="s", nonnegative=True)
     P = demo_pressures(robot, level=level)
     P = np.vstack([P, P[:1]])
-    from ..models.forward import resolve_loads
 
     ld = resolve_loads(robot, loads)
     times: list[float] = []
