@@ -24,14 +24,14 @@ import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from .._validation import SoftshapeError, as_array, as_finite_float
-
-if TYPE_CHECKING:  # pragma: no cover
-    from ..models.robot import Robot
+from .._validation import SoftshapeError, as_array, as_finite_float, readonly
+from ..io._csv import read_csv_table
+from ..io.motive import Y_UP_TO_Z_UP, read_motive_csv, rotation_matrix
+from ..models.robot import Robot
 
 __all__ = [
     "CalibrationWarning",
@@ -49,12 +49,6 @@ _FRAME_REDUCTIONS = ("mean", "median", "first", "last")
 
 class CalibrationWarning(UserWarning):
     """Data were skipped (occluded markers, rejected experiments) or a fit is doubtful."""
-
-
-def _ro(a: np.ndarray) -> np.ndarray:
-    out = np.array(a, dtype=np.float64)
-    out.setflags(write=False)
-    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -102,7 +96,7 @@ class Experiment:
         set_(self, "id", eid)
         what = f"experiment {eid!r}"
         p = as_array(self.pressures_pa, f"{what}: pressures_pa", unit="Pa").reshape(-1)
-        set_(self, "pressures_pa", _ro(p))
+        set_(self, "pressures_pa", readonly(p))
         s = as_array(self.marker_s_m, f"{what}: marker_s_m", unit="m")
         if s.ndim != 1 or s.size == 0:
             raise SoftshapeError(
@@ -114,7 +108,7 @@ class Experiment:
                 f"{what}: marker_s_m [m] = {s.tolist()}: arc lengths are measured from the "
                 "clamped base and cannot be negative"
             )
-        set_(self, "marker_s_m", _ro(s))
+        set_(self, "marker_s_m", readonly(s))
         try:
             x = np.array(self.marker_positions_m, dtype=np.float64)
         except (TypeError, ValueError):
@@ -132,7 +126,7 @@ class Experiment:
                 "occluded marker)"
             )
         x[~np.all(np.isfinite(x), axis=1)] = np.nan
-        set_(self, "marker_positions_m", _ro(x))
+        set_(self, "marker_positions_m", readonly(x))
         set_(
             self,
             "payload_kg",
@@ -282,25 +276,8 @@ def check_experiments(
 def _read_csv(path: Path) -> tuple[list[str], list[tuple[int, list[str]]]]:
     """Header (stripped, lower case) and data rows with their line numbers; skips blank and
     ``#`` comment lines."""
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SoftshapeError(f"{path}: cannot read: {exc}") from None
-    rows: list[tuple[int, list[str]]] = []
-    header: list[str] | None = None
-    for line_no, row in enumerate(csv.reader(text.splitlines()), start=1):
-        if not row or all(c.strip() == "" for c in row) or row[0].lstrip().startswith("#"):
-            continue
-        if header is None:
-            header = [c.strip().lower() for c in row]
-            continue
-        rows.append((line_no, [c.strip() for c in row]))
-    if header is None:
-        raise SoftshapeError(f"{path}: empty file (expected a header row)")
-    dup = sorted({h for h in header if header.count(h) > 1})
-    if dup:
-        raise SoftshapeError(f"{path}: column(s) {dup} appear more than once")
-    return header, rows
+    t = read_csv_table(path, unique_columns=True)
+    return list(t.header), [(k, list(r)) for k, r in zip(t.lines, t.rows, strict=True)]
 
 
 def _number(text: str, *, where: str, column: str, unit: str) -> float:
@@ -459,8 +436,6 @@ class _MotiveSetup:
 
 
 def _parse_markers_toml(path: Path) -> _MotiveSetup:
-    from ..io.motive import Y_UP_TO_Z_UP, rotation_matrix
-
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError) as exc:
@@ -610,8 +585,6 @@ def load_experiments(
         Missing files or columns, bad numbers (the message names the file, line and column),
         unknown experiment ids or markers; an invalid experiment unless ``skip_invalid``.
     """
-    from ..models.robot import Robot
-
     if not isinstance(robot, Robot):
         raise SoftshapeError(f"robot = {type(robot).__name__}: expected a softshape Robot")
     root = Path(folder)
@@ -647,8 +620,6 @@ def load_experiments(
                 f"{mk_csv}: give one"
             )
         if r["markers_file"]:
-            from ..io.motive import read_motive_csv
-
             assert motive is not None
             take_path = root / r["markers_file"]
             if not take_path.is_file():

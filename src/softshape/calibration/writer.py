@@ -16,7 +16,7 @@ from ..robots.files import dumps_toml, robot_data, write_robot_file
 from ..robots.files import scaled_robot_data as apply_scales
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .fit import CalibrationResult
+    from .result import CalibrationResult
 
 __all__ = ["apply_scales", "dumps_toml", "robot_data", "write_calibrated_robot"]
 

@@ -7,6 +7,9 @@ import math
 
 import numpy as np
 
+from .._validation import SoftshapeError
+from ..models.robot import load_robot
+from ..robots import builtin_robot_names
 from ._output import console, dump_json, fmt, table
 
 
@@ -27,9 +30,6 @@ def key_figures(robot) -> list[dict]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..models.robot import load_robot
-    from ..robots import builtin_robot_names
-
     if args.action == "list" and args.name is None:
         robots = [load_robot(n) for n in builtin_robot_names()]
         if args.json:
@@ -61,8 +61,6 @@ def run(args: argparse.Namespace) -> int:
         return 0
     name = args.name if args.name is not None else None
     if name is None:
-        from .._validation import SoftshapeError
-
         raise SoftshapeError(
             "robots show needs a robot name or file, e.g. 'softshape robots show cbha'"
         )
