@@ -49,7 +49,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .. import load_robot
 from .._geometry import quaternion_from_matrix
 from .._validation import SoftshapeError
 from . import _require
@@ -453,6 +452,8 @@ def evaluate_chunk(
     """
     pa = _pa()
     if isinstance(robot, str):
+        from ..models.robot import load_robot  # the models load numba: on first use
+
         robot = load_robot(robot)
     models = tuple(models)
     ev = ForwardEvaluator() if evaluator is None else evaluator

@@ -31,9 +31,8 @@ from typing import Any
 import numpy as np
 import tomli_w
 
-from ..models.robot import Robot, robot_from_dict
-from ..robots import RobotFileError
-from ..robots.files import robot_data
+from ..robots import RobotFileError, builtin_robot_names, read_robot_text, robot_data
+from ..robots.robot import RobotDescription as Robot  # the models load numba: on first use
 from .design import (
     GridAxis,
     PressureRange,
@@ -128,8 +127,6 @@ def robot_toml_text(robot: str | Path) -> tuple[str, str]:
     -------
     (toml_text, name) : (str, str)
     """
-    from ..robots.files import builtin_robot_names, read_robot_text
-
     if not isinstance(robot, str | Path):
         raise SweepSpecError(
             f"robot = {type(robot).__name__}: expected a built-in robot name "
@@ -147,6 +144,8 @@ def robot_from_toml(text: str, name: str = "<sweep>"):
     key = (text, name)
     robot = _ROBOT_CACHE.get(key)
     if robot is None:
+        from ..models.robot import robot_from_dict
+
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
