@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 from scipy.integrate import simpson
 
-from softshape._validation import SoftshapeError
-from softshape.io.sorosim import SOROSIM_RODS, load_sorosim_statics, sorosim_loads, sorosim_rod_spec
-from softshape.mechanics.bvp_reference import solve_statics_bvp
-from softshape.mechanics.elastica import (
+from _support.elastica import (
     circular_arc_tip,
     elastica_dead_tip_force,
     elastica_dead_tip_force_shape,
 )
+from softshape._validation import SoftshapeError
+from softshape.io.sorosim import SOROSIM_RODS, load_sorosim_statics, sorosim_loads, sorosim_rod_spec
+from softshape.mechanics.bvp_reference import solve_statics_bvp
 from softshape.mechanics.loads import Loads, PointLoad
 from softshape.mechanics.rod import RodChamber, RodSection, RodSpec, solve_statics
 

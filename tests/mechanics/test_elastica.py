@@ -7,12 +7,12 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 from scipy.optimize import brentq
 
-from softshape._validation import SoftshapeError
-from softshape.mechanics.elastica import (
+from _support.elastica import (
     circular_arc_tip,
     elastica_dead_tip_force,
     elastica_dead_tip_force_shape,
 )
+from softshape._validation import SoftshapeError
 
 # Mattiasson, IJNME 17 (1981), Table 1, as quoted in shared/notes/robots.md:
 # alpha = P L^2 / EI -> (v / L, (L - x) / L)

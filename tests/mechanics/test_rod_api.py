@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_rod_cases import FEA_G, cbha, fea1, fea2
 
 import softshape.mechanics as mech
+from _support.rod_cases import FEA_G, cbha, fea1, fea2
 from softshape._validation import SoftshapeError
 from softshape.mechanics import (
     Loads,
@@ -218,3 +218,35 @@ def test_solution_object():
         sol.at([0.5])
     with pytest.raises(SoftshapeError, match="n = "):
         sol.points(1)
+
+
+def test_intrinsic_curvature_is_batched_and_matches_the_closed_form():
+    spec = cbha()
+    rng = np.random.default_rng(7)
+    P = rng.uniform(0.0, 200e3, size=(2, 3, 6))
+    u = mech.intrinsic_curvature(spec, P)
+    assert u.shape == (2, 3, 2, 3)
+    for idx in np.ndindex(2, 3):
+        _, ustar = spec.section_stiffness(P[idx])
+        np.testing.assert_allclose(u[idx], ustar, rtol=1e-14)
+    np.testing.assert_allclose(spec.intrinsic_curvature(P), u, rtol=0)
+    K, ustar = spec.section_stiffness(P)
+    assert K.shape == ustar.shape == (2, 3, 2, 3)
+    # one chamber of section 0 at 90 deg: u = Psi P / ((E + P) I) about d1 (stiffening on)
+    one = np.zeros(6)
+    one[0] = 150e3
+    sec = spec.sections[0]
+    kappa = 3.6e-5 * 150e3 / ((sec.youngs_modulus_pa + 150e3) * sec.second_moment_m4[0])
+    np.testing.assert_allclose(
+        mech.intrinsic_curvature(spec, one), [[kappa, 0.0, 0.0], [0.0, 0.0, 0.0]], atol=1e-15
+    )
+    with pytest.raises(SoftshapeError, match=r"expected \(\.\.\., 6\)"):
+        mech.intrinsic_curvature(spec, np.zeros((4, 5)))
+    with pytest.raises(SoftshapeError, match="non-finite"):
+        mech.intrinsic_curvature(spec, np.full((2, 6), np.nan))
+    with pytest.raises(SoftshapeError, match="RodSpec"):
+        mech.intrinsic_curvature("cbha", one)
+    soft = fea1()
+    bad = np.array([[0.0], [-0.5e6]])
+    with pytest.raises(SoftshapeError, match=r"E \+ P.*batch index \(1,\)"):
+        mech.intrinsic_curvature(soft, bad)

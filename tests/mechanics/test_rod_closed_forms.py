@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
-from test_rod_cases import CBHA_G, FEA_BASE, FEA_G, cbha, fea1, fea2
 
+from _support.elastica import circular_arc_tip
+from _support.rod_cases import CBHA_G, FEA_BASE, FEA_G, cbha, fea1, fea2
 from softshape.mechanics import Loads, RodChamber, RodSection, RodSpec, solve_statics
-from softshape.mechanics.elastica import circular_arc_tip
 
 NO_LOADS = Loads(gravity=(0.0, 0.0, 0.0))
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_rod_cases import unit_rod
 
+from _support.elastica import elastica_dead_tip_force, elastica_dead_tip_force_shape
+from _support.rod_cases import unit_rod
 from softshape.mechanics import Loads, RodSection, RodSpec, solve_statics
-from softshape.mechanics.elastica import elastica_dead_tip_force, elastica_dead_tip_force_shape
 
 # Mattiasson (IJNME 17, 1981, Table 1), quoted in robots.md: alpha -> (v/L, (L - x)/L)
 MATTIASSON = {

@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
-from test_rod_cases import CBHA_G, FEA_G, cbha, cbha_payload_loads, fea1, fea2
 
+from _support.rod_cases import CBHA_G, FEA_G, cbha, cbha_payload_loads, fea1, fea2
+from _support.rod_kernels_np import NUMPY_KERNELS
 from softshape.mechanics import Loads, PointLoad, solve_statics
 
 
@@ -149,7 +150,7 @@ def test_numba_kernels_agree_with_the_numpy_reference(segments):
     spec, P, loads = _loaded_cbha()
     kw = dict(steps=12, jacobian=True, segments=segments)
     a = solve_statics(spec, P, loads, backend="numba", **kw)
-    b = solve_statics(spec, P, loads, backend="numpy", **kw)
+    b = solve_statics(spec, P, loads, backend=NUMPY_KERNELS, **kw)
     assert a.success and b.success
     assert a.nit == b.nit and a.nfev == b.nfev
     for name in ("s_m", "p", "R", "n", "m", "u"):

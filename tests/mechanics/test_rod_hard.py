@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_rod_cases import CBHA_G, FEA_G, cbha, fea1, unit_rod
 
+from _support.elastica import elastica_dead_tip_force
+from _support.rod_cases import CBHA_G, FEA_G, cbha, fea1, unit_rod
 from softshape.mechanics import Loads, PointLoad, RodChamber, RodSection, RodSpec, solve_statics
-from softshape.mechanics.elastica import elastica_dead_tip_force
+from softshape.mechanics.bvp_reference import solve_statics_bvp
 
 
 def _equilibrium_error(sol, gravity):
@@ -106,7 +107,6 @@ def _steel_and_soft(order):
 
 @pytest.mark.parametrize("order", ["steel-soft", "soft-steel"])
 def test_stiff_steel_next_to_soft_elastomer_against_solve_bvp(order):
-    bvp = pytest.importorskip("softshape.mechanics.bvp_reference")
     spec = _steel_and_soft(order)
     loads = Loads(
         gravity=(0, 0, -9.81),
@@ -115,14 +115,13 @@ def test_stiff_steel_next_to_soft_elastomer_against_solve_bvp(order):
     )
     sol = solve_statics(spec, [20e3], loads, tol_m=1e-9)
     assert sol.success, sol.message
-    ref = bvp.solve_statics_bvp(spec, [20e3], loads, tol=1e-8)
+    ref = solve_statics_bvp(spec, [20e3], loads, tol=1e-8)
     assert ref.success, ref.message
     s = np.linspace(0, spec.length_m, 81)
     assert np.abs(sol.at(s) - ref.at(s)).max() <= 1e-6 * spec.length_m
 
 
 def test_3d_cbha_against_solve_bvp():
-    bvp = pytest.importorskip("softshape.mechanics.bvp_reference")
     spec = cbha()
     P = [150e3, 20e3, 0.0, 10e3, 0.0, 60e3]
     loads = Loads(
@@ -132,7 +131,7 @@ def test_3d_cbha_against_solve_bvp():
         point_loads=[PointLoad(0.1, force=(0.5, 0.3, 0.0), moment=(0.0, 0.05, 0.0))],
     )
     sol = solve_statics(spec, P, loads, tol_m=1e-10)
-    ref = bvp.solve_statics_bvp(spec, P, loads, tol=1e-8)
+    ref = solve_statics_bvp(spec, P, loads, tol=1e-8)
     assert sol.success and ref.success
     s = np.linspace(0, spec.length_m, 61)
     assert np.abs(sol.at(s) - ref.at(s)).max() <= 1e-7 * spec.length_m

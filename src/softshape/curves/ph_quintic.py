@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from .._geometry_nb import qmul_into as _nb_qmul
+from .._geometry_nb import quaternion_from_matrix as _nb_quat_from_matrix
 from .._validation import SoftshapeError, as_array, as_finite_float
 from .angles import (
     GRID,
@@ -42,8 +44,6 @@ from .angles import (
 from .quaternion import (
     _nb_arc_bezier,
     _nb_control_points,
-    _nb_qmul,
-    _nb_quat_from_matrix,
     hodograph_from_coefficients,
     i_product,
     multiply,

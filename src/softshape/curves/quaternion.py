@@ -1,7 +1,8 @@
 """Quaternion helpers for Pythagorean-hodograph curves.
 
-Conventions (see ``shared/notes/ph-method.md``): a quaternion ``q = w + x i + y j + z k`` is stored
-scalar first as ``(w, x, y, z)``; ``ij = k``, ``jk = i``, ``ki = j``; ``q*`` is the conjugate.
+Conventions (those of :mod:`softshape._geometry`): a quaternion ``q = w + x i + y j + z k``
+is stored scalar first as ``(w, x, y, z)``; ``ij = k``, ``jk = i``, ``ki = j``; ``q*`` is the
+conjugate.
 Every function takes float64 arrays with batch axes leading (``(..., 4)`` quaternions,
 ``(..., 3)`` vectors, ``(..., 3, 3)`` matrices) and broadcasts over them.
 
@@ -9,16 +10,18 @@ A spatial PH curve has the hodograph ``r'(t) = A(t) i A*(t)`` for a quaternion p
 ``A(t)``; for a PH quintic ``A`` is quadratic, ``A(t) = A0 (1-t)^2 + 2 A1 (1-t) t + A2 t^2``, and
 the parametric speed is ``|r'(t)| = |A(t)|^2``.
 
-The private ``_nb_*`` functions are numba kernels used by the other modules of
-:mod:`softshape.curves`; they are compiled on first use (``cache=True``).
+The public functions validate their input and delegate the rotation algebra to
+:mod:`softshape._geometry`. The private ``_nb_*`` functions are the PH-specific numba kernels
+used by the other modules of :mod:`softshape.curves` (compiled on first use, ``cache=True``);
+the generic quaternion kernels are in :mod:`softshape._geometry_nb`.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
+
+from .. import _geometry
 
 __all__ = [
     "conjugate",
@@ -64,24 +67,12 @@ def multiply(p: object, q: object) -> np.ndarray:
     -------
     ndarray, shape (..., 4)
     """
-    p = _q(p)
-    q = _q(q)
-    pw, px, py, pz = np.moveaxis(p, -1, 0)
-    qw, qx, qy, qz = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ],
-        axis=-1,
-    )
+    return _geometry.quaternion_multiply(_q(p), _q(q))
 
 
 def conjugate(q: object) -> np.ndarray:
     """Conjugate ``q* = (w, -x, -y, -z)``, shape (..., 4)."""
-    return _q(q) * np.array([1.0, -1.0, -1.0, -1.0])
+    return _geometry.quaternion_conjugate(_q(q))
 
 
 def norm2(q: object) -> np.ndarray:
@@ -160,19 +151,11 @@ def matrix_from_quaternion(q: object) -> np.ndarray:
     n = np.sqrt(norm2(q))
     if np.any(n == 0):
         raise ValueError("zero quaternion has no rotation matrix")
-    w, x, y, z = np.moveaxis(q / n[..., None], -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        axis=-2,
-    )
+    return _geometry.matrix_from_quaternion(q)
 
 
 def quaternion_from_matrix(R: object) -> np.ndarray:
-    """Unit quaternion (``w >= 0``) of a rotation matrix (Shepperd's method).
+    """Unit quaternion (``w >= 0``) of a rotation matrix.
 
     Parameters
     ----------
@@ -187,12 +170,7 @@ def quaternion_from_matrix(R: object) -> np.ndarray:
     R = np.asarray(R, dtype=np.float64)
     if R.shape[-2:] != (3, 3):
         raise ValueError(f"matrix array has shape {R.shape}: expected (..., 3, 3)")
-    batch = R.shape[:-2]
-    Rf = R.reshape(-1, 3, 3)
-    out = np.empty((Rf.shape[0], 4))
-    for k in range(Rf.shape[0]):
-        out[k] = _nb_quat_from_matrix(np.ascontiguousarray(Rf[k]))
-    return out.reshape(*batch, 4)
+    return _geometry.quaternion_from_matrix(R)
 
 
 def unit_quaternion_to(d: object) -> np.ndarray:
@@ -290,42 +268,6 @@ def from_hopf(alpha: object, beta: object) -> np.ndarray:
 
 
 @njit(cache=True)
-def _nb_quat_from_matrix(R):  # pragma: no cover - compiled
-    """Unit quaternion (w >= 0) of the 3x3 rotation matrix R."""
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
-    q = np.empty(4)
-    if tr >= R[0, 0] and tr >= R[1, 1] and tr >= R[2, 2]:
-        s = math.sqrt(1.0 + tr) * 2.0
-        q[0] = 0.25 * s
-        q[1] = (R[2, 1] - R[1, 2]) / s
-        q[2] = (R[0, 2] - R[2, 0]) / s
-        q[3] = (R[1, 0] - R[0, 1]) / s
-    elif R[0, 0] >= R[1, 1] and R[0, 0] >= R[2, 2]:
-        s = math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2]) * 2.0
-        q[0] = (R[2, 1] - R[1, 2]) / s
-        q[1] = 0.25 * s
-        q[2] = (R[0, 1] + R[1, 0]) / s
-        q[3] = (R[0, 2] + R[2, 0]) / s
-    elif R[1, 1] >= R[2, 2]:
-        s = math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2]) * 2.0
-        q[0] = (R[0, 2] - R[2, 0]) / s
-        q[1] = (R[0, 1] + R[1, 0]) / s
-        q[2] = 0.25 * s
-        q[3] = (R[1, 2] + R[2, 1]) / s
-    else:
-        s = math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2.0
-        q[0] = (R[1, 0] - R[0, 1]) / s
-        q[1] = (R[0, 2] + R[2, 0]) / s
-        q[2] = (R[1, 2] + R[2, 1]) / s
-        q[3] = 0.25 * s
-    if q[0] < 0.0:
-        q *= -1.0
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    q /= n
-    return q
-
-
-@njit(cache=True)
 def _nb_aib(a, b):  # pragma: no cover - compiled
     """Vector part of a i b* + b i a* for quaternions a, b (arrays of 4)."""
     a0, a1, a2, a3 = a[0], a[1], a[2], a[3]
@@ -390,12 +332,3 @@ def _nb_arc_bezier(A, sb):  # pragma: no cover - compiled
     sb[3] = sb[2] + s2 / 5.0
     sb[4] = sb[3] + s3 / 5.0
     sb[5] = sb[4] + s4 / 5.0
-
-
-@njit(cache=True)
-def _nb_qmul(a, b, out):  # pragma: no cover - compiled
-    """out = a b (arrays of 4; out must not alias a or b)."""
-    out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
-    out[1] = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
-    out[2] = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1]
-    out[3] = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]

@@ -7,6 +7,7 @@ from .rod import (
     RodSolution,
     RodSpec,
     StationJacobians,
+    intrinsic_curvature,
     solve_statics,
 )
 
@@ -18,5 +19,6 @@ __all__ = [
     "RodSolution",
     "RodSpec",
     "StationJacobians",
+    "intrinsic_curvature",
     "solve_statics",
 ]

@@ -1,4 +1,4 @@
-"""Compiled kernels of the rod solver (numba) and their pure-numpy reference twins.
+"""Compiled kernels of the rod solver (numba).
 
 The state integrated from the clamped base is ``y = (p, q, m)`` (10 numbers): the centreline
 position ``p`` [m], the unit quaternion ``q`` (scalar first) of the material frame
@@ -30,65 +30,37 @@ projection of the quaternion tangents).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
+from .._geometry_nb import (
+    matrix_from_quaternion,
+    matrix_from_quaternion_derivative,
+    pure_qmul,
+    qmul_conj,
+    qmul_pure,
+)
+
 __all__ = [
+    "NUMBA_KERNELS",
+    "RodKernels",
     "assemble_nb",
-    "assemble_np",
     "integrate_nb",
-    "integrate_np",
     "postprocess_nb",
-    "postprocess_np",
     "shoot_eval_nb",
-    "shoot_eval_np",
     "station_jacobians_nb",
-    "station_jacobians_np",
+    "step_measures_nb",
     "unstable_node_nb",
-    "unstable_node_np",
 ]
-
-
-# ----------------------------------------------------------------------------------------------
-# numba kernels
-# ----------------------------------------------------------------------------------------------
-@njit(cache=True, error_model="numpy")
-def _rot(q, R):
-    """Rotation matrix of ``q / |q|`` (homogeneous form: a rotation for any non-zero q)."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    iq = 1.0 / (w * w + x * x + y * y + z * z)
-    R[0, 0] = (w * w + x * x - y * y - z * z) * iq
-    R[0, 1] = 2.0 * (x * y - w * z) * iq
-    R[0, 2] = 2.0 * (x * z + w * y) * iq
-    R[1, 0] = 2.0 * (x * y + w * z) * iq
-    R[1, 1] = (w * w - x * x + y * y - z * z) * iq
-    R[1, 2] = 2.0 * (y * z - w * x) * iq
-    R[2, 0] = 2.0 * (x * z - w * y) * iq
-    R[2, 1] = 2.0 * (y * z + w * x) * iq
-    R[2, 2] = (w * w - x * x - y * y + z * z) * iq
-
-
-@njit(cache=True, error_model="numpy")
-def _drot(q, R, a, b, c, d, dR):
-    """Derivative of :func:`_rot` along ``(a, b, c, d)``; ``R`` = ``_rot(q)``."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    iq = 1.0 / (w * w + x * x + y * y + z * z)
-    g = 2.0 * (w * a + x * b + y * c + z * d)
-    dR[0, 0] = (2.0 * (w * a + x * b - y * c - z * d) - g * R[0, 0]) * iq
-    dR[0, 1] = (2.0 * (b * y + x * c - a * z - w * d) - g * R[0, 1]) * iq
-    dR[0, 2] = (2.0 * (b * z + x * d + a * y + w * c) - g * R[0, 2]) * iq
-    dR[1, 0] = (2.0 * (b * y + x * c + a * z + w * d) - g * R[1, 0]) * iq
-    dR[1, 1] = (2.0 * (w * a - x * b + y * c - z * d) - g * R[1, 1]) * iq
-    dR[1, 2] = (2.0 * (c * z + y * d - a * x - w * b) - g * R[1, 2]) * iq
-    dR[2, 0] = (2.0 * (b * z + x * d - a * y - w * c) - g * R[2, 0]) * iq
-    dR[2, 1] = (2.0 * (c * z + y * d + a * x + w * b) - g * R[2, 1]) * iq
-    dR[2, 2] = (2.0 * (w * a - x * b - y * c + z * d) - g * R[2, 2]) * iq
 
 
 @njit(cache=True, error_model="numpy")
 def _rhs(y, dy, nloc, ncol, n0, n1, n2, ustar, kinv, sec, ch_sec, ch_a, ch_b, f, df, R, dR):
-    _rot(y[3:7], R)
     w, x, yy, z = y[3], y[4], y[5], y[6]
+    matrix_from_quaternion(w, x, yy, z, R)
     m0, m1, m2 = y[7], y[8], y[9]
     v0 = R[0, 0] * m0 + R[1, 0] * m1 + R[2, 0] * m2
     v1 = R[0, 1] * m0 + R[1, 1] * m1 + R[2, 1] * m2
@@ -100,10 +72,11 @@ def _rhs(y, dy, nloc, ncol, n0, n1, n2, ustar, kinv, sec, ch_sec, ch_a, ch_b, f,
     f[0] = t0
     f[1] = t1
     f[2] = t2
-    f[3] = 0.5 * (-x * u0 - yy * u1 - z * u2)
-    f[4] = 0.5 * (w * u0 + yy * u2 - z * u1)
-    f[5] = 0.5 * (w * u1 + z * u0 - x * u2)
-    f[6] = 0.5 * (w * u2 + x * u1 - yy * u0)
+    qw, qx, qy, qz = qmul_pure(w, x, yy, z, u0, u1, u2)
+    f[3] = 0.5 * qw
+    f[4] = 0.5 * qx
+    f[5] = 0.5 * qy
+    f[6] = 0.5 * qz
     # m' = -t x n = n x t
     f[7] = n1 * t2 - n2 * t1
     f[8] = n2 * t0 - n0 * t2
@@ -113,7 +86,7 @@ def _rhs(y, dy, nloc, ncol, n0, n1, n2, ustar, kinv, sec, ch_sec, ch_a, ch_b, f,
         b = dy[4, c]
         cc = dy[5, c]
         d = dy[6, c]
-        _drot(y[3:7], R, a, b, cc, d, dR)
+        matrix_from_quaternion_derivative(w, x, yy, z, a, b, cc, d, R, dR)
         e0 = dy[7, c]
         e1 = dy[8, c]
         e2 = dy[9, c]
@@ -154,10 +127,13 @@ def _rhs(y, dy, nloc, ncol, n0, n1, n2, ustar, kinv, sec, ch_sec, ch_a, ch_b, f,
         df[0, c] = dt0
         df[1, c] = dt1
         df[2, c] = dt2
-        df[3, c] = 0.5 * (-b * u0 - cc * u1 - d * u2 - x * du0 - yy * du1 - z * du2)
-        df[4, c] = 0.5 * (a * u0 + cc * u2 - d * u1 + w * du0 + yy * du2 - z * du1)
-        df[5, c] = 0.5 * (a * u1 + d * u0 - b * u2 + w * du1 + z * du0 - x * du2)
-        df[6, c] = 0.5 * (a * u2 + b * u1 - cc * u0 + w * du2 + x * du1 - yy * du0)
+        # d/dc of q (0, u) / 2: dq (0, u) / 2 + q (0, du) / 2
+        pw, px, py, pz = qmul_pure(a, b, cc, d, u0, u1, u2)
+        qw, qx, qy, qz = qmul_pure(w, x, yy, z, du0, du1, du2)
+        df[3, c] = 0.5 * (pw + qw)
+        df[4, c] = 0.5 * (px + qx)
+        df[5, c] = 0.5 * (py + qy)
+        df[6, c] = 0.5 * (pz + qz)
         df[7, c] = n1 * dt2 - n2 * dt1
         df[8, c] = n2 * dt0 - n0 * dt2
         df[9, c] = n0 * dt1 - n1 * dt0
@@ -171,20 +147,11 @@ def _seed(dy, q, nloc, ncol):
         for c in range(ncol):
             dy[r, c] = 0.0
     if nloc == 6 and ncol >= 6:
-        w, x, y, z = q[0], q[1], q[2], q[3]
-        # 0.5 * (0, e_i) (x) q
-        dy[3, 0] = -0.5 * x
-        dy[4, 0] = 0.5 * w
-        dy[5, 0] = -0.5 * z
-        dy[6, 0] = 0.5 * y
-        dy[3, 1] = -0.5 * y
-        dy[4, 1] = 0.5 * z
-        dy[5, 1] = 0.5 * w
-        dy[6, 1] = -0.5 * x
-        dy[3, 2] = -0.5 * z
-        dy[4, 2] = -0.5 * y
-        dy[5, 2] = 0.5 * x
-        dy[6, 2] = 0.5 * w
+        for i in range(3):  # 0.5 (0, e_i) q
+            e0 = 0.5 if i == 0 else 0.0
+            e1 = 0.5 if i == 1 else 0.0
+            e2 = 0.5 if i == 2 else 0.0
+            dy[3, i], dy[4, i], dy[5, i], dy[6, i] = pure_qmul(e0, e1, e2, q[0], q[1], q[2], q[3])
     if ncol >= nloc:
         for i in range(3):
             dy[7 + i, nloc - 3 + i] = 1.0
@@ -400,17 +367,6 @@ def integrate_nb(
 
 
 @njit(cache=True, error_model="numpy")
-def _qvec_mul_conj(a0, a1, a2, a3, q):
-    """Vector part and scalar of ``a (x) conj(q)``."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    cw = a0 * w + a1 * x + a2 * y + a3 * z
-    cx = -a0 * x + a1 * w - a2 * z + a3 * y
-    cy = -a0 * y + a1 * z + a2 * w - a3 * x
-    cz = -a0 * z - a1 * y + a2 * x + a3 * w
-    return cw, cx, cy, cz
-
-
-@njit(cache=True, error_model="numpy")
 def assemble_nb(seg_q, seg_m, nloc, ncol, m_tip, end_y, end_dy, F, Jz, Jp):
     """Residual ``F`` (nz,), its Jacobian ``Jz`` (nz, nz) in the unknowns and ``Jp`` (nz, nc)
     in the pressures, from the segment ends.
@@ -440,7 +396,9 @@ def assemble_nb(seg_q, seg_m, nloc, ncol, m_tip, end_y, end_dy, F, Jz, Jp):
             nl = 6
         if k < K - 1:
             qn = seg_q[k + 1]
-            cw, cx, cy, cz = _qvec_mul_conj(end_y[k, 3], end_y[k, 4], end_y[k, 5], end_y[k, 6], qn)
+            cw, cx, cy, cz = qmul_conj(
+                end_y[k, 3], end_y[k, 4], end_y[k, 5], end_y[k, 6], qn[0], qn[1], qn[2], qn[3]
+            )
             sg = 1.0
             if cw < 0.0:
                 sg = -1.0
@@ -450,16 +408,30 @@ def assemble_nb(seg_q, seg_m, nloc, ncol, m_tip, end_y, end_dy, F, Jz, Jp):
             F[row + 2] = 2.0 * cz
             for j in range(nl):
                 c = l0 + j
-                _, dx, dyy, dz = _qvec_mul_conj(
-                    end_dy[k, 3, c], end_dy[k, 4, c], end_dy[k, 5, c], end_dy[k, 6, c], qn
+                _, dx, dyy, dz = qmul_conj(
+                    end_dy[k, 3, c],
+                    end_dy[k, 4, c],
+                    end_dy[k, 5, c],
+                    end_dy[k, 6, c],
+                    qn[0],
+                    qn[1],
+                    qn[2],
+                    qn[3],
                 )
                 Jz[row, z0 + j] = 2.0 * sg * dx
                 Jz[row + 1, z0 + j] = 2.0 * sg * dyy
                 Jz[row + 2, z0 + j] = 2.0 * sg * dz
             for j in range(npc):
                 c = nloc + j
-                _, dx, dyy, dz = _qvec_mul_conj(
-                    end_dy[k, 3, c], end_dy[k, 4, c], end_dy[k, 5, c], end_dy[k, 6, c], qn
+                _, dx, dyy, dz = qmul_conj(
+                    end_dy[k, 3, c],
+                    end_dy[k, 4, c],
+                    end_dy[k, 5, c],
+                    end_dy[k, 6, c],
+                    qn[0],
+                    qn[1],
+                    qn[2],
+                    qn[3],
                 )
                 Jp[row, j] = 2.0 * sg * dx
                 Jp[row + 1, j] = 2.0 * sg * dyy
@@ -494,13 +466,9 @@ def assemble_nb(seg_q, seg_m, nloc, ncol, m_tip, end_y, end_dy, F, Jz, Jp):
 
 @njit(cache=True, error_model="numpy")
 def _omega(q, a, b, c, d):
-    """World rotation vector ``2 vec(dq (x) conj(q))`` of a quaternion change ``dq``."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    return (
-        2.0 * (-a * x + b * w - c * z + d * y),
-        2.0 * (-a * y + c * w - d * x + b * z),
-        2.0 * (-a * z + d * w - b * y + c * x),
-    )
+    """World rotation vector ``2 vec(dq conj(q))`` of a change ``dq = (a, b, c, d)`` of ``q``."""
+    _, ox, oy, oz = qmul_conj(a, b, c, d, q[0], q[1], q[2], q[3])
+    return 2.0 * ox, 2.0 * oy, 2.0 * oz
 
 
 @njit(cache=True, error_model="numpy")
@@ -684,7 +652,7 @@ def postprocess_nb(
     for k in range(node_s.shape[0]):
         i = node_iv[k]
         sec = iv_sec[i]
-        _rot(node_y[k, 3:7], R)
+        matrix_from_quaternion(node_y[k, 3], node_y[k, 4], node_y[k, 5], node_y[k, 6], R)
         lv = iv_b[i] - node_s[k]
         for r in range(3):
             n_out[k, r] = iv_nb[i, r] + iv_f[i, r] * lv
@@ -828,7 +796,7 @@ def station_jacobians_nb(
         u0, u1, u2 = un[n, 0], un[n, 1], un[n, 2]
         for c in range(nc):
             a, b, cq, d = T[3, c], T[4, c], T[5, c], T[6, c]
-            _drot(q, R, a, b, cq, d, dR)
+            matrix_from_quaternion_derivative(q[0], q[1], q[2], q[3], a, b, cq, d, R, dR)
             e0, e1, e2 = T[7, c], T[8, c], T[9, c]
             dv0 = (
                 dR[0, 0] * m0
@@ -862,474 +830,25 @@ def station_jacobians_nb(
         _ = u2
 
 
-# ----------------------------------------------------------------------------------------------
-# pure-numpy reference twins (same discrete scheme, vectorised over tangent columns)
-# ----------------------------------------------------------------------------------------------
-def _rot_np(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix of ``q / |q|``, q (4, ...) -> (..., 3, 3)."""
-    w, x, y, z = q
-    iq = 1.0 / (w * w + x * x + y * y + z * z)
-    Q = np.stack(
-        [
-            np.stack(
-                [w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1
-            ),
-            np.stack(
-                [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)], axis=-1
-            ),
-            np.stack(
-                [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z], axis=-1
-            ),
-        ],
-        axis=-2,
-    )
-    return Q * np.asarray(iq)[..., None, None]
+class RodKernels(NamedTuple):
+    """A kernel set of the rod solver: the functions :func:`solve_statics` calls.
+
+    Each takes and fills the arrays of its numba implementation here (``shoot_eval_nb``,
+    ``integrate_nb``, ``postprocess_nb``, ``unstable_node_nb``, ``station_jacobians_nb``).
+    """
+
+    shoot_eval: Callable
+    integrate: Callable
+    postprocess: Callable
+    unstable_node: Callable
+    station_jacobians: Callable
 
 
-def _drot_np(q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-    """Derivative of :func:`_rot_np` (q (4,)) along ``dq`` (4, ncol) -> (ncol, 3, 3)."""
-    w, x, y, z = q
-    a, b, c, d = dq
-    iq = 1.0 / (w * w + x * x + y * y + z * z)
-    R = _rot_np(q)
-    g = 2.0 * (w * a + x * b + y * c + z * d)
-    dQ = 2.0 * np.stack(
-        [
-            np.stack(
-                [
-                    w * a + x * b - y * c - z * d,
-                    b * y + x * c - a * z - w * d,
-                    b * z + x * d + a * y + w * c,
-                ],
-                axis=-1,
-            ),
-            np.stack(
-                [
-                    b * y + x * c + a * z + w * d,
-                    w * a - x * b + y * c - z * d,
-                    c * z + y * d - a * x - w * b,
-                ],
-                axis=-1,
-            ),
-            np.stack(
-                [
-                    b * z + x * d - a * y - w * c,
-                    c * z + y * d + a * x + w * b,
-                    w * a - x * b - y * c + z * d,
-                ],
-                axis=-1,
-            ),
-        ],
-        axis=-2,
-    )
-    return (dQ - g[:, None, None] * R[None]) * iq
-
-
-def _qmul_pure_np(q: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """``q (x) (0, u)`` for q (4, ...) and u (3, ...)."""
-    w, x, y, z = q
-    return np.stack(
-        [
-            -x * u[0] - y * u[1] - z * u[2],
-            w * u[0] + y * u[2] - z * u[1],
-            w * u[1] + z * u[0] - x * u[2],
-            w * u[2] + x * u[1] - y * u[0],
-        ]
-    )
-
-
-def _rhs_np(y, dy, nloc, ncol, nvec, ustar, kinv, sec, ch_sec, ch_a, ch_b):
-    q = y[3:7]
-    m = y[7:10]
-    R = _rot_np(q)
-    u = ustar + kinv * (R.T @ m)
-    t = R[:, 2]
-    f = np.concatenate([t, 0.5 * _qmul_pure_np(q, u), np.cross(nvec, t)])
-    if ncol == 0:
-        return f, np.zeros((10, 0))
-    dR = _drot_np(q, dy[3:7])  # (ncol, 3, 3)
-    dv = np.einsum("cji,j->ic", dR, m) + R.T @ dy[7:10]  # (3, ncol)
-    du = kinv[:, None] * dv
-    for c in range(nloc, ncol):
-        j = c - nloc
-        if ch_sec[j] == sec:
-            du[:, c] += ch_a[j] - ch_b[j] * u
-    dt = dR[:, :, 2].T  # (3, ncol)
-    dq_dot = 0.5 * (
-        _qmul_pure_np(dy[3:7], np.broadcast_to(u[:, None], (3, ncol)))
-        + _qmul_pure_np(np.broadcast_to(q[:, None], (4, ncol)), du)
-    )
-    dm_dot = np.cross(nvec[None, :], dt.T).T
-    return f, np.concatenate([dt, dq_dot, dm_dot], axis=0)
-
-
-def _seed_np(q: np.ndarray, nloc: int, ncol: int) -> np.ndarray:
-    dy = np.zeros((10, ncol))
-    if ncol == 0:
-        return dy
-    if nloc == 6:
-        w, x, y, z = q
-        dy[3:7, 0] = 0.5 * np.array([-x, w, -z, y])
-        dy[3:7, 1] = 0.5 * np.array([-y, z, w, -x])
-        dy[3:7, 2] = 0.5 * np.array([-z, -y, x, w])
-    dy[7:10, nloc - 3 : nloc] = np.eye(3)
-    return dy
-
-
-def integrate_np(
-    p0,
-    seg_node,
-    seg_q,
-    seg_m,
-    nloc,
-    ncol,
-    iv_a,
-    iv_b,
-    iv_steps,
-    iv_sec,
-    iv_nb,
-    iv_f,
-    iv_jump,
-    sec_ustar,
-    sec_kinv,
-    ch_sec,
-    ch_a,
-    ch_b,
-    node_s,
-    node_y,
-    node_dy,
-    end_y,
-    end_dy,
-):
-    """Pure-numpy twin of :func:`integrate_nb` (same arguments and outputs)."""
-    K = len(seg_node)
-    y = np.concatenate([p0, seg_q[0], seg_m[0]]).astype(float)
-    dy = _seed_np(seg_q[0], nloc, ncol)
-    kseg = 0
-    starts = {int(seg_node[k]): k for k in range(1, K)}
-    node = 0
-    n_iv = len(iv_a)
-    for i in range(n_iv):
-        a, b, nsteps, sec = iv_a[i], iv_b[i], int(iv_steps[i]), int(iv_sec[i])
-        h = (b - a) / nsteps
-        tail = (ust := sec_ustar[sec], sec_kinv[sec], sec, ch_sec, ch_a, ch_b)
-        del ust
-
-        def nvec(s, i=i, b=b):
-            return iv_nb[i] + iv_f[i] * (b - s)
-
-        node_s[node] = a
-        node_y[node] = y
-        node_dy[node] = dy
-        node += 1
-        for st in range(nsteps):
-            s = a + st * h
-            k1, d1 = _rhs_np(y, dy, nloc, ncol, nvec(s), *tail)
-            k2, d2 = _rhs_np(
-                y + 0.5 * h * k1, dy + 0.5 * h * d1, nloc, ncol, nvec(s + 0.5 * h), *tail
-            )
-            k3, d3 = _rhs_np(
-                y + 0.5 * h * k2, dy + 0.5 * h * d2, nloc, ncol, nvec(s + 0.5 * h), *tail
-            )
-            s_end = b if st == nsteps - 1 else s + h
-            k4, d4 = _rhs_np(y + h * k3, dy + h * d3, nloc, ncol, nvec(s_end), *tail)
-            y = y + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-            dy = dy + h / 6.0 * (d1 + 2 * d2 + 2 * d3 + d4)
-            qn = np.linalg.norm(y[3:7])
-            y[3:7] /= qn
-            dot = y[3:7] @ dy[3:7]
-            dy[3:7] = (dy[3:7] - np.outer(y[3:7], dot)) / qn
-            if node in starts:
-                end_y[kseg] = y
-                end_dy[kseg] = dy
-                kseg = starts[node]
-                y[3:7] = seg_q[kseg]
-                y[7:10] = seg_m[kseg]
-                dy = _seed_np(seg_q[kseg], nloc, ncol)
-            node_s[node] = s_end
-            node_y[node] = y
-            node_dy[node] = dy
-            node += 1
-        if i < n_iv - 1:
-            y[7:10] -= iv_jump[i]
-    end_y[K - 1] = y
-    end_dy[K - 1] = dy
-
-
-def _qmul_conj_np(a: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """``a (x) conj(q)`` for a (4, ...) and q (4,)."""
-    return _qmul_np(a, np.array([q[0], -q[1], -q[2], -q[3]]).reshape(4, *([1] * (a.ndim - 1))))
-
-
-def assemble_np(seg_q, seg_m, nloc, ncol, m_tip, end_y, end_dy, F, Jz, Jp):
-    """Pure-numpy twin of :func:`assemble_nb`."""
-    K = len(seg_q)
-    F[:] = 0.0
-    Jz[:] = 0.0
-    Jp[:] = 0.0
-    row = 0
-    for k in range(K):
-        z0, lsl = (0, slice(nloc - 3, nloc)) if k == 0 else (3 + 6 * (k - 1), slice(0, 6))
-        nl = 3 if k == 0 else 6
-        if k < K - 1:
-            qn = seg_q[k + 1]
-            c = _qmul_conj_np(end_y[k, 3:7], qn)
-            sg = 1.0
-            if c[0] < 0:
-                sg, c = -1.0, -c
-            F[row : row + 3] = 2 * c[1:]
-            Jz[row : row + 3, z0 : z0 + nl] = 2 * sg * _qmul_conj_np(end_dy[k, 3:7, lsl], qn)[1:]
-            Jp[row : row + 3] = 2 * sg * _qmul_conj_np(end_dy[k, 3:7, nloc:], qn)[1:]
-            zt = 3 + 6 * k
-            cx, cy, cz = c[1:]
-            Jz[row : row + 3, zt : zt + 3] = -(
-                c[0] * np.eye(3) + np.array([[0, -cz, cy], [cz, 0, -cx], [-cy, cx, 0]])
-            )
-            F[row + 3 : row + 6] = end_y[k, 7:10] - seg_m[k + 1]
-            Jz[row + 3 : row + 6, z0 : z0 + nl] = end_dy[k, 7:10, lsl]
-            Jp[row + 3 : row + 6] = end_dy[k, 7:10, nloc:]
-            Jz[row + 3 : row + 6, zt + 3 : zt + 6] = -np.eye(3)
-            row += 6
-        else:
-            F[row : row + 3] = end_y[k, 7:10] - m_tip
-            Jz[row : row + 3, z0 : z0 + nl] = end_dy[k, 7:10, lsl]
-            Jp[row : row + 3] = end_dy[k, 7:10, nloc:]
-
-
-def step_measures_np(step, nloc, length, end_y, end_dy):
-    """Pure-numpy twin of :func:`step_measures_nb`."""
-    K = len(end_y)
-    pred = 0.0
-    rots = []
-    rotsum = 0.0
-    for k in range(K):
-        if k == 0:
-            z, lsl = step[0:3], slice(nloc - 3, nloc)
-        else:
-            z, lsl = step[3 + 6 * (k - 1) : 3 + 6 * k], slice(0, 6)
-            th = np.linalg.norm(z[0:3])
-            rots.append(th)
-            rotsum += th
-        pred += np.linalg.norm(end_dy[k, 0:3, lsl] @ z)
-        dq = end_dy[k, 3:7, lsl] @ z
-        om = np.linalg.norm(2.0 * _qmul_conj_np(dq, end_y[k, 3:7])[1:])
-        rots.append(om)
-        if k == K - 1:
-            rotsum += om
-    return pred + length * rotsum, max(rots)
-
-
-def shoot_eval_np(
-    p0,
-    seg_node,
-    seg_q,
-    seg_m,
-    nloc,
-    ncol,
-    iv_a,
-    iv_b,
-    iv_steps,
-    iv_sec,
-    iv_nb,
-    iv_f,
-    iv_jump,
-    sec_ustar,
-    sec_kinv,
-    ch_sec,
-    ch_a,
-    ch_b,
-    m_tip,
-    length,
-    node_s,
-    node_y,
-    node_dy,
-    end_y,
-    end_dy,
-    F,
-    Jz,
-    Jp,
-    step,
-):
-    """Pure-numpy twin of :func:`shoot_eval_nb`."""
-    integrate_np(
-        p0,
-        seg_node,
-        seg_q,
-        seg_m,
-        nloc,
-        ncol,
-        iv_a,
-        iv_b,
-        iv_steps,
-        iv_sec,
-        iv_nb,
-        iv_f,
-        iv_jump,
-        sec_ustar,
-        sec_kinv,
-        ch_sec,
-        ch_a,
-        ch_b,
-        node_s,
-        node_y,
-        node_dy,
-        end_y,
-        end_dy,
-    )
-    assemble_np(seg_q, seg_m, nloc, ncol, m_tip, end_y, end_dy, F, Jz, Jp)
-    out = np.zeros(6)
-    out[0] = np.linalg.norm(F)
-    out[4] = np.linalg.norm(F[-3:])
-    if not np.isfinite(out[0]) or not np.all(np.isfinite(Jz)):
-        return out
-    try:
-        step[:] = np.linalg.solve(Jz, -F)
-    except np.linalg.LinAlgError:
-        return out
-    if np.linalg.cond(Jz) > 1e14:
-        return out
-    pred, rotmax = step_measures_np(step, nloc, length, end_y, end_dy)
-    out[1] = pred
-    out[3] = rotmax
-    out[2] = 1.0 if np.isfinite(pred) else 0.0
-    return out
-
-
-def _qmul_np(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of quaternions (4, ...) x (4, ...), scalar first."""
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.stack(
-        [
-            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-        ]
-    )
-
-
-def postprocess_np(
-    node_s, node_y, node_iv, iv_b, iv_nb, iv_f, iv_sec, sec_ustar, sec_kinv, R_out, n_out, u_out
-):
-    """Pure-numpy twin of :func:`postprocess_nb`."""
-    R = _rot_np(node_y[:, 3:7].T)
-    R_out[:] = R
-    n_out[:] = iv_nb[node_iv] + iv_f[node_iv] * (iv_b[node_iv] - node_s)[:, None]
-    sec = iv_sec[node_iv]
-    v = np.einsum("kji,kj->ki", R, node_y[:, 7:10])
-    u_out[:] = sec_ustar[sec] + sec_kinv[sec] * v
-
-
-def _focal_np(A: np.ndarray) -> np.ndarray:
-    det = np.linalg.det(A)
-    tr = np.trace(A, axis1=-2, axis2=-1)
-    c2 = 0.5 * (tr**2 - np.trace(A @ A, axis1=-2, axis2=-1))
-    disc = tr * tr - 3.0 * c2
-    lc = (tr - np.sqrt(np.maximum(disc, 0.0))) / 3.0
-    two_neg = (disc >= 0) & (lc < 0) & (((lc - tr) * lc + c2) * lc - det >= 0)
-    return ~(det > 0) | two_neg
-
-
-def unstable_node_np(node_dy, seg_node, nloc, end_y, end_dy):
-    """Pure-numpy twin of :func:`unstable_node_nb`."""
-    K = len(seg_node)
-    N = node_dy.shape[0]
-    off = 6 - nloc
-    T = np.zeros((6, 3))
-    T[3:6] = np.eye(3)
-    bounds = [*(int(b) for b in seg_node[1:]), N]
-    start = 1
-    for k in range(K):
-        if k > 0:
-            dq = end_dy[k - 1, 3:7, :nloc]
-            om = 2.0 * _qmul_conj_np(dq, end_y[k - 1, 3:7])[1:]
-            Phi = np.zeros((6, 6))
-            Phi[:, off:] = np.concatenate([om, end_dy[k - 1, 7:10, :nloc]], axis=0)
-            T = Phi @ T
-        stop = bounds[k]
-        A = node_dy[start:stop, 7:10, :nloc] @ T[off:]
-        bad = _focal_np(A)
-        if np.any(bad):
-            return start + int(np.argmax(bad))
-        start = stop
-    return -1
-
-
-def _drot_batch_np(q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-    """Derivative of R(q) for unit q (N, 4) along dq (N, 4, k) with q . dq = 0 -> (N, 3, 3, k)."""
-    w, x, y, z = (q[:, i, None] for i in range(4))
-    a, b, c, d = (dq[:, i, :] for i in range(4))
-    rows = [
-        [
-            -4 * (y * c + z * d),
-            2 * (b * y + x * c - a * z - w * d),
-            2 * (b * z + x * d + a * y + w * c),
-        ],
-        [
-            2 * (b * y + x * c + a * z + w * d),
-            -4 * (x * b + z * d),
-            2 * (c * z + y * d - a * x - w * b),
-        ],
-        [
-            2 * (b * z + x * d - a * y - w * c),
-            2 * (c * z + y * d + a * x + w * b),
-            -4 * (x * b + y * c),
-        ],
-    ]
-    return np.stack([np.stack(r, axis=1) for r in rows], axis=1)
-
-
-def station_jacobians_np(
-    node_y,
-    node_dy,
-    seg_node,
-    nloc,
-    D,
-    end_dy,
-    Rn,
-    un,
-    node_sec,
-    kinv,
-    ch_sec,
-    ch_a,
-    ch_b,
-    dpos,
-    dtan,
-    dpp,
-    rot,
-):
-    """Pure-numpy twin of :func:`station_jacobians_nb`."""
-    N = node_y.shape[0]
-    seg_of = np.searchsorted(seg_node, np.arange(N), side="right") - 1
-    T = np.einsum("nrl,nlc->nrc", node_dy[:, :, :nloc], D[seg_of]) + node_dy[:, :, nloc:]
-    if len(seg_node) > 1:
-        ends = np.einsum("krl,klc->krc", end_dy[:, 0:3, :nloc], D) + end_dy[:, 0:3, nloc:]
-        offs = np.concatenate([np.zeros((1, *ends.shape[1:])), np.cumsum(ends[:-1], axis=0)])
-        T[:, 0:3, :] += offs[seg_of]
-    q = node_y[:, 3:7]
-    m = node_y[:, 7:10]
-    dR = _drot_batch_np(q, T[:, 3:7, :])
-    dpos[:] = T[:, 0:3, :]
-    dtan[:] = dR[:, :, 2, :]
-    dv = np.einsum("kjic,kj->kic", dR, m) + np.einsum("kji,kjc->kic", Rn, T[:, 7:10, :])
-    du = kinv[node_sec][:, :, None] * dv
-    on_sec = (ch_sec[None, :] == node_sec[:, None]).astype(float)
-    du += (ch_a.T[None] - ch_b.T[None] * un[:, :, None]) * on_sec[:, None, :]
-    d1, d2 = Rn[:, :, 0], Rn[:, :, 1]
-    dpp[:] = (
-        du[:, None, 1, :] * d1[:, :, None]
-        + un[:, None, 1, None] * dR[:, :, 0, :]
-        - du[:, None, 0, :] * d2[:, :, None]
-        - un[:, None, 0, None] * dR[:, :, 1, :]
-    )
-    w, x, y, z = (q[:, i, None] for i in range(4))
-    a, b, c, d = (T[:, 3 + i, :] for i in range(4))
-    rot[:] = 2.0 * np.stack(
-        [
-            -a * x + b * w - c * z + d * y,
-            -a * y + c * w - d * x + b * z,
-            -a * z + d * w - b * y + c * x,
-        ],
-        axis=1,
-    )
+#: The compiled kernels (the default ``backend="numba"``).
+NUMBA_KERNELS = RodKernels(
+    shoot_eval=shoot_eval_nb,
+    integrate=integrate_nb,
+    postprocess=postprocess_nb,
+    unstable_node=unstable_node_nb,
+    station_jacobians=station_jacobians_nb,
+)

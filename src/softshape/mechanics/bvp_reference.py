@@ -1,7 +1,7 @@
 """Reference rod statics with :func:`scipy.integrate.solve_bvp`: an independent implementation.
 
-The same Kirchhoff rod as :mod:`softshape.mechanics.rod` (``shared/notes/robots.md``, "Rod
-physics"), written independently and solved by collocation, as the reference of the benchmarks
+The same Kirchhoff rod as :mod:`softshape.mechanics.rod` (``docs/rod.md``, "Model"), written
+independently and solved by collocation, as the reference of the benchmarks
 ("ratio to ``solve_bvp`` at the same accuracy") and a cross-check of the main solver:
 
 - ``p' = d3``, ``R' = R [u]x``, ``u = u*_k + K_k^-1 R^T m``,
@@ -10,19 +10,7 @@ physics"), written independently and solved by collocation, as the reference of 
 - across a point wrench ``(F, M)`` at ``s_j``: ``n(s_j-) = n(s_j+) + F``,
   ``m(s_j-) = m(s_j+) + M``.
 
-Design. ``solve_bvp`` integrates over one interval, so the rod is cut at every section boundary
-and every point-load arc length into ``J`` pieces ``[a_j, b_j]``; each piece is mapped onto
-``tau in [0, 1]`` (``s = a_j + (b_j - a_j) tau``) and the ``J`` pieces are *stacked* into one
-state of dimension ``18 J`` (per piece ``p`` (3), ``R`` (9, row-major), ``n`` (3), ``m`` (3),
-all unknown fields: the force is not integrated in closed form). The boundary conditions are
-the clamp at ``tau = 0`` of piece 0, continuity of ``p, R`` and the force/moment jumps between
-piece ``j`` at ``tau = 1`` and piece ``j + 1`` at ``tau = 0``, and the tip wrench at ``tau = 1``
-of the last piece. The problem is made dimensionless (lengths by ``L``, moments by ``B / L``,
-forces by ``B / L^2`` with ``B`` the bending stiffness of the first section), so that
-``solve_bvp``'s relative tolerance means the same for a steel wire and an elastomer finger. The
-Jacobians of the ODE and of the boundary conditions are analytic. Hard cases (large loads,
-large pre-curvature) that do not converge from the straight-rod initial guess are solved by
-continuation in a load factor (the intrinsic curvatures and all loads scaled together).
+The discretisation is described in ``docs/rod.md`` ("Reference solver").
 """
 
 from __future__ import annotations
@@ -33,7 +21,10 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_bvp
 
-from softshape._validation import SoftshapeError, as_array, as_finite_float
+from .._geometry import skew
+from .._validation import SoftshapeError, as_array, as_finite_float
+from ._spec import RodSpec
+from .loads import Loads
 
 __all__ = ["BvpStaticsResult", "solve_statics_bvp"]
 
@@ -379,16 +370,7 @@ class _Model:
 
 def _skew(v: np.ndarray) -> np.ndarray:
     """``(..., 3, K)`` vectors -> ``(..., 3, 3, K)`` cross-product matrices."""
-    x, y, z = v[..., 0, :], v[..., 1, :], v[..., 2, :]
-    zero = np.zeros_like(x)
-    return np.stack(
-        [
-            np.stack([zero, -z, y], axis=-2),
-            np.stack([z, zero, -x], axis=-2),
-            np.stack([-y, x, zero], axis=-2),
-        ],
-        axis=-3,
-    )
+    return np.moveaxis(skew(np.moveaxis(v, -1, -2)), -3, -1)
 
 
 def solve_statics_bvp(
@@ -428,9 +410,6 @@ def solve_statics_bvp(
         Nodes, positions, frames, internal force and moment, and the solver report. A failed
         solve returns ``success=False`` with a message (and the last iterate).
     """
-    from softshape.mechanics.loads import Loads
-    from softshape.mechanics.rod import RodSpec
-
     if not isinstance(spec, RodSpec):
         raise SoftshapeError(f"spec = {spec!r}: expected a softshape RodSpec")
     if not isinstance(loads, Loads):

@@ -1,0 +1,303 @@
+"""The loaded rod on its integration grid: intervals, explicit internal force, step counts.
+
+Everything here depends on the rod and the loads (and, for the step counts, on the pressures),
+not on the unknowns of the shooting problem.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validation import SoftshapeError
+from ._spec import RodSpec
+from .loads import Loads
+
+# Auto step rule: steps of an interval = ceil(length * curvature bound / h_theta) with
+# h_theta = _STEP_COEF * (tol_m / L) ** 0.25 (RK4: error ~ L (h kappa)^4), clipped below.
+_STEP_COEF = 3.0
+_STEP_ANGLE_MAX = 0.25  # [rad] never coarser than this
+_MIN_STEPS = 2
+_LOAD_SCALE_CURV = 1.0
+# multiple shooting: one segment while k L <= _KL_SINGLE (k^2 = |n| / EI), else k L / _KL_SEGMENT
+_KL_SINGLE = 2.0
+_KL_SEGMENT = 0.75
+_MAX_STEPS_TOTAL = 200_000
+
+
+def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+@dataclass
+class _LoadSetup:
+    """Everything of a (spec, loads) pair that does not depend on the pressures."""
+
+    iv_a: np.ndarray  # (nI,) interval starts [m]
+    iv_b: np.ndarray  # (nI,) interval ends [m]
+    iv_len: np.ndarray
+    iv_sec: np.ndarray  # (nI,) section of each interval
+    iv_nb: np.ndarray  # (nI, 3) n(b^-) [N]
+    iv_f: np.ndarray  # (nI, 3) mu g [N/m]
+    iv_jump: np.ndarray  # (nI, 3) concentrated moment at b (interior) [N m]
+    m_tip: np.ndarray  # (3,) tip moment incl. point moments at L
+    m_bound: np.ndarray  # (nI,) bound of |m| on each interval [N m]
+    pt_iv: np.ndarray  # (k,) interval whose start holds point force k (nI for the tip)
+    pt_force: np.ndarray  # (k, 3) point forces incl. the tip force
+    pt_s: np.ndarray  # (k,) their arc lengths [m]
+    moment_sum: np.ndarray  # (3,) all concentrated moments incl. the tip moment
+    has_weight: bool
+    n_bound0: float  # bound of |n| at the base [N]
+
+
+def _load_setup(spec: RodSpec, loads: Loads) -> _LoadSetup:
+    cache = loads._cache
+    hit = cache.get("rod_setup")
+    if hit is not None and hit[0] is spec:
+        return hit[1]
+    L = spec.length_m
+    eps = 1e-12 * L
+    g = loads.gravity
+    F_tip = loads.tip_force.copy()
+    M_tip = loads.tip_moment.copy()
+    moment_sum = M_tip.copy()
+    pts: dict[float, list[np.ndarray]] = {}
+    for i, pl in enumerate(loads.point_loads):
+        if pl.s_m > L + eps:
+            raise SoftshapeError(
+                f"loads.point_loads[{i}].s_m = {pl.s_m:.6g} m: beyond the rod's length "
+                f"L = {L:.6g} m"
+            )
+        if pl.s_m <= eps:
+            continue  # acts on the clamp
+        moment_sum = moment_sum + pl.moment
+        if pl.s_m >= L - eps:
+            F_tip = F_tip + pl.force
+            M_tip = M_tip + pl.moment
+            continue
+        s = float(pl.s_m)
+        for bk in spec._breaks[1:-1]:
+            if abs(bk - s) <= eps:
+                s = float(bk)
+        for s_old in pts:
+            if abs(s_old - s) <= eps:
+                s = s_old
+        acc = pts.setdefault(s, [np.zeros(3), np.zeros(3)])
+        acc[0] = acc[0] + pl.force
+        acc[1] = acc[1] + pl.moment
+    if pts:
+        bps = np.unique(np.concatenate([spec._breaks, np.fromiter(pts.keys(), dtype=float)]))
+    else:
+        bps = spec._breaks
+    n_iv = len(bps) - 1
+    iv_a = bps[:-1].copy()
+    iv_b = bps[1:].copy()
+    lens = iv_b - iv_a
+    mid = 0.5 * (iv_a + iv_b)
+    iv_sec = np.clip(
+        np.searchsorted(spec._breaks, mid, side="right") - 1, 0, spec.n_sections - 1
+    ).astype(np.int64)
+    mu = spec._sec_mu[iv_sec]
+    iv_f = mu[:, None] * g[None, :]
+    iv_nb = np.empty((n_iv, 3))
+    iv_jump = np.zeros((n_iv, 3))
+    m_bound = np.empty(n_iv)
+    gn = float(np.linalg.norm(g))
+    n_here = F_tip.copy()
+    nbound = float(np.linalg.norm(F_tip))
+    mbound = float(np.linalg.norm(M_tip))
+    pt_iv = [n_iv]
+    pt_force = [F_tip]
+    for i in range(n_iv - 1, -1, -1):
+        iv_nb[i] = n_here
+        h = float(lens[i])
+        n_a = nbound + gn * float(mu[i]) * h
+        mbound += 0.5 * (nbound + n_a) * h
+        m_bound[i] = mbound
+        n_here = n_here + iv_f[i] * h
+        nbound = n_a
+        a = float(iv_a[i])
+        if i > 0 and a in pts:
+            F, M = pts[a]
+            n_here = n_here + F
+            nbound += float(np.linalg.norm(F))
+            mbound += float(np.linalg.norm(M))
+            iv_jump[i - 1] = M
+            pt_iv.append(i)
+            pt_force.append(F)
+    setup = _LoadSetup(
+        iv_a=iv_a,
+        iv_b=iv_b,
+        iv_len=lens,
+        iv_sec=iv_sec,
+        iv_nb=iv_nb,
+        iv_f=iv_f,
+        iv_jump=iv_jump,
+        m_tip=M_tip,
+        m_bound=m_bound,
+        pt_iv=np.array(pt_iv, dtype=np.int64),
+        pt_force=np.array(pt_force).reshape(-1, 3),
+        pt_s=np.array([L if k == n_iv else float(iv_a[k]) for k in pt_iv]),
+        moment_sum=moment_sum,
+        has_weight=bool(gn > 0 and np.any(mu > 0)),
+        n_bound0=float(nbound),
+    )
+    cache["rod_setup"] = (spec, setup)
+    return setup
+
+
+@dataclass
+class _Grid:
+    ls: _LoadSetup
+    iv_steps: np.ndarray
+    iv_first: np.ndarray  # (nI + 1,) node index of each interval start; last = N - 1 (tip)
+    node_iv: np.ndarray
+    n_nodes: int
+
+
+def _build_grid(
+    spec: RodSpec,
+    ls: _LoadSetup,
+    ustar: np.ndarray,
+    kinv: np.ndarray,
+    tol_m: float,
+    steps: int | None,
+) -> _Grid:
+    L = spec.length_m
+    sec = ls.iv_sec
+    if steps is None:
+        us = ustar[sec]
+        ub = np.sqrt((us * us).sum(axis=-1)) + ls.m_bound * kinv[sec].max(axis=-1)
+        ub += _LOAD_SCALE_CURV / L  # the loads vary on the scale of L
+        h_theta = min(_STEP_ANGLE_MAX, _STEP_COEF * (tol_m / L) ** 0.25)
+        iv_steps = np.maximum(_MIN_STEPS, np.ceil(ls.iv_len * ub / h_theta)).astype(np.int64)
+    else:
+        frac = ls.iv_len / spec._sec_len[sec]
+        iv_steps = np.maximum(1, np.round(frac * steps)).astype(np.int64)
+    total = int(iv_steps.sum())
+    if total > _MAX_STEPS_TOTAL:
+        raise SoftshapeError(
+            f"tol_m = {tol_m:.3g} m asks for {total} integration steps "
+            f"(more than {_MAX_STEPS_TOTAL}); use a looser tolerance or give steps"
+        )
+    first = np.zeros(len(iv_steps) + 1, dtype=np.int64)
+    np.cumsum(iv_steps + 1, out=first[1:])
+    n_nodes = int(first[-1])
+    first[-1] = n_nodes - 1
+    node_iv = np.repeat(np.arange(len(iv_steps), dtype=np.int64), iv_steps + 1)
+    return _Grid(ls=ls, iv_steps=iv_steps, iv_first=first, node_iv=node_iv, n_nodes=n_nodes)
+
+
+def _grid_node_s(grid: _Grid) -> np.ndarray:
+    """Arc lengths of the grid nodes [m]."""
+    ls = grid.ls
+    parts = [ls.iv_a[i] + ls.iv_len[i] * np.arange(n + 1) / n for i, n in enumerate(grid.iv_steps)]
+    return np.concatenate(parts)
+
+
+def _segment_nodes(grid: _Grid, spec: RodSpec, K: int) -> np.ndarray:
+    """Node indices of the segment starts: node 0, then nodes inside intervals near j L / K."""
+    if K <= 1:
+        return np.zeros(1, dtype=np.int64)
+    ls = grid.ls
+    steps = grid.iv_steps
+    first = grid.iv_first[:-1]
+    frac = np.concatenate([np.arange(1, n) / n for n in steps]) if steps.size else np.zeros(0)
+    idx = np.concatenate([f + np.arange(1, n) for f, n in zip(first, steps, strict=True)])
+    iv = np.repeat(np.arange(len(steps)), steps - 1)
+    s = ls.iv_a[iv] + frac * ls.iv_len[iv]
+    chosen = [0]
+    L = spec.length_m
+    for j in range(1, K):
+        ok = idx > chosen[-1] + 1
+        if not np.any(ok):
+            break
+        cand = np.flatnonzero(ok)
+        c = cand[np.argmin(np.abs(s[cand] - j * L / K))]
+        if idx[c] >= grid.n_nodes - 2:
+            break
+        chosen.append(int(idx[c]))
+    return np.array(chosen, dtype=np.int64)
+
+
+def _distal_moments(
+    ls: _LoadSetup,
+    spec: RodSpec,
+    gravity: np.ndarray,
+    s_nodes: np.ndarray,
+    p_nodes: np.ndarray,
+    p_points: np.ndarray,
+    idx: np.ndarray,
+) -> np.ndarray:
+    """Moments ``m(s_j)`` at nodes ``idx`` from the balance of the distal loads on a shape.
+
+    ``m(s) = M_tip + sum_{s_i > s} M_i + sum_{s_i > s} (p_i - p(s)) x F_i
+    + int_s^L (p - p(s)) x mu g``; ``p_points`` are the positions of ``ls.pt_force``
+    (weight integrated with the trapezoid rule on the nodes). Returns ``(len(idx), 3)``.
+    """
+    if len(idx) == 1 and idx[0] == 0:  # the base moment: every load counts
+        p0 = p_nodes[0]
+        r = p_points - p0
+        F = ls.pt_force
+        M = ls.moment_sum + np.stack(
+            [
+                r[:, 1] * F[:, 2] - r[:, 2] * F[:, 1],
+                r[:, 2] * F[:, 0] - r[:, 0] * F[:, 2],
+                r[:, 0] * F[:, 1] - r[:, 1] * F[:, 0],
+            ],
+            axis=-1,
+        ).sum(axis=0)
+        if ls.has_weight:
+            ds = s_nodes[1:] - s_nodes[:-1]
+            sec = (
+                np.searchsorted(spec._breaks, 0.5 * (s_nodes[1:] + s_nodes[:-1]), side="right") - 1
+            )
+            np.clip(sec, 0, spec.n_sections - 1, out=sec)
+            w = spec._sec_mu[sec] * ds
+            rc = w @ (0.5 * (p_nodes[1:] + p_nodes[:-1])) - w.sum() * p0
+            M = M + _cross3(rc, gravity)
+        return M[None, :]
+    out = np.empty((len(idx), 3))
+    has_w = ls.has_weight
+    if has_w:
+        ds = s_nodes[1:] - s_nodes[:-1]
+        mid = 0.5 * (s_nodes[1:] + s_nodes[:-1])
+        sec = np.searchsorted(spec._breaks, mid, side="right") - 1
+        np.clip(sec, 0, spec.n_sections - 1, out=sec)
+        w = spec._sec_mu[sec] * ds
+        wp = w[:, None] * (0.5 * (p_nodes[1:] + p_nodes[:-1]))
+        # suffix sums over node intervals
+        W = np.concatenate([np.cumsum(w[::-1])[::-1], [0.0]])
+        WP = np.concatenate([np.cumsum(wp[::-1], axis=0)[::-1], np.zeros((1, 3))])
+    for r, j in enumerate(idx):
+        sj = s_nodes[j]
+        pj = p_nodes[j]
+        sel = ls.pt_s > sj + 1e-15 * spec.length_m
+        rr = p_points[sel] - pj
+        F = ls.pt_force[sel]
+        M = ls.m_tip + ls.iv_jump[ls.iv_b > sj].sum(axis=0) if j > 0 else ls.moment_sum.copy()
+        M = M + np.stack(
+            [
+                rr[:, 1] * F[:, 2] - rr[:, 2] * F[:, 1],
+                rr[:, 2] * F[:, 0] - rr[:, 0] * F[:, 2],
+                rr[:, 0] * F[:, 1] - rr[:, 1] * F[:, 0],
+            ],
+            axis=-1,
+        ).sum(axis=0)
+        if has_w:
+            M = M + _cross3(WP[j] - W[j] * pj, gravity)
+        out[r] = M
+    return out
+
+
+def _n_segments(spec: RodSpec, ls: _LoadSetup, kinv: np.ndarray) -> int:
+    """Segments for multiple shooting: perturbations grow like ``exp(k s)``, ``k^2 = |n|/EI``."""
+    bend = 1.0 / kinv[:, 0:2].max()
+    kL = spec.length_m * math.sqrt(ls.n_bound0 / bend)
+    if kL <= _KL_SINGLE:
+        return 1
+    return math.ceil(kL / _KL_SEGMENT)

@@ -1,0 +1,715 @@
+"""The rod statics solver: Newton shooting on the base moment, load continuation.
+
+The method is described in ``docs/rod.md`` ("Method"). Stages of :func:`solve_statics`:
+argument checks, the problem on its grid (:class:`_Shooter`), an initial guess, damped
+Newton, load continuation when Newton fails or finds an unstable equilibrium, the outcome
+message, and the stations (with the pressure Jacobians on request).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._geometry import quaternion_from_matrix
+from .._geometry_nb import qmul, quaternion_exp
+from .._status import RodStatus
+from .._validation import SoftshapeError, as_finite_float
+from ._grid import (
+    _build_grid,
+    _distal_moments,
+    _Grid,
+    _grid_node_s,
+    _load_setup,
+    _LoadSetup,
+    _n_segments,
+    _segment_nodes,
+)
+from ._rod_kernels import NUMBA_KERNELS, RodKernels
+from ._spec import RodSpec, _section_params
+from ._stations import StationCurveMixin, StationJacobians
+from .loads import Loads
+
+__all__ = ["RodSolution", "solve_statics"]
+
+_MAX_STEP_ROT = 1.0  # [rad] largest frame rotation of one Newton step
+
+
+@dataclass(frozen=True, eq=False)
+class RodSolution(StationCurveMixin):
+    """Result of :func:`solve_statics` (scipy-style).
+
+    Attributes
+    ----------
+    s_m : ndarray, shape (N,)
+        Arc lengths of the stations [m], non-decreasing from 0 to ``L``; at a section boundary
+        or a point load the station appears twice (proximal then distal limit).
+    p : ndarray, shape (N, 3)
+        Centreline positions [m] (world frame).
+    R : ndarray, shape (N, 3, 3)
+        Material frames ``[d1 d2 d3]`` (columns, world frame).
+    n : ndarray, shape (N, 3)
+        Internal force [N] (world frame).
+    m : ndarray, shape (N, 3)
+        Internal moment [N m] (world frame).
+    u : ndarray, shape (N, 3)
+        Curvature/twist in the material frame [1/m].
+    success : bool
+        Whether the tip boundary condition was met to the tolerance.
+    status : RodStatus
+        ``CONVERGED`` (0) to a stable equilibrium; ``ITERATION_LIMIT`` (1); ``STALLED`` (2,
+        Newton or continuation); ``NUMERICAL_FAILURE`` (3, non-finite values or a singular
+        Jacobian); ``UNSTABLE`` (4, only an unstable equilibrium was found).
+    message : str
+        Human-readable outcome.
+    residual : float
+        Norm of the shooting residual: the tip condition ``|m(L) - M_tip|`` [N m] (with
+        multiple shooting also the frame [rad] and moment [N m] matching at segment starts).
+    nit : int
+        Newton iterations (all continuation stages included).
+    nfev : int
+        Number of shooting integrations.
+    pressures_pa : ndarray, shape (n_chambers,)
+        The pressures of the solve [Pa].
+    loads : Loads
+        The (resolved) loads of the solve.
+    spec : RodSpec
+        The rod.
+    jacobians : StationJacobians or None
+        Pressure derivatives (``jacobian=True``).
+    error_estimate_m : float
+        Predicted position change of the next Newton correction (solver error estimate) [m].
+    segments : int
+        Number of shooting segments used (1: simple shooting).
+    """
+
+    s_m: np.ndarray
+    p: np.ndarray
+    R: np.ndarray
+    n: np.ndarray
+    m: np.ndarray
+    u: np.ndarray
+    success: bool
+    status: RodStatus
+    message: str
+    residual: float
+    nit: int
+    nfev: int
+    pressures_pa: np.ndarray
+    loads: Loads = field(repr=False)
+    spec: RodSpec = field(repr=False)
+    jacobians: StationJacobians | None = field(default=None, repr=False)
+    error_estimate_m: float = 0.0
+    segments: int = 1
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def base_moment(self) -> np.ndarray:
+        """Reaction moment ``m(0)`` at the clamp [N m] (world frame)."""
+        return self.m[0].copy()
+
+
+class _Shooter:
+    """(Multiple) shooting evaluations for one rod, pressure set and load set.
+
+    The unknowns are the frames ``seg_q`` (K, 4) and moments ``seg_m`` (K, 3) at the segment
+    starts (``seg_q[0]`` is the clamp frame, fixed). Buffers hold the last evaluation.
+    """
+
+    def __init__(self, spec, grid, kinv, ustar, ch_a, ch_b, n_pcols, seg_node, kernels):
+        self.spec = spec
+        self.grid = grid
+        self.ls = grid.ls
+        self.kinv = kinv
+        self.ustar = ustar
+        self.ch_a = ch_a
+        self.ch_b = ch_b
+        self.seg_node = seg_node
+        self.K = K = len(seg_node)
+        self.nloc = 3 if K == 1 else 6
+        self.ncol = self.nloc + n_pcols
+        self.nz = 3 + 6 * (K - 1)
+        self.eval = kernels.shoot_eval
+        self.integrate = kernels.integrate
+        self.post = kernels.postprocess
+        self._unstable = kernels.unstable_node
+        self.station_jac = kernels.station_jacobians
+        N = grid.n_nodes
+        self.node_s = np.empty(N)
+        self.node_y = np.empty((N, 10))
+        self.node_dy = np.empty((N, 10, self.ncol))
+        self.end_y = np.empty((K, 10))
+        self.end_dy = np.empty((K, 10, self.ncol))
+        self.F = np.empty(self.nz)
+        self.Jz = np.empty((self.nz, self.nz))
+        self.Jp = np.empty((self.nz, n_pcols))
+        self.step = np.zeros(self.nz)
+        self.nfev = 0
+        self.lam = None
+        self.set_lambda(1.0)
+        self.L = spec.length_m
+        self.p0 = np.ascontiguousarray(spec.base_position_m, dtype=float)
+        self.q0 = np.ascontiguousarray(spec._q0, dtype=float)
+
+    def set_lambda(self, lam: float) -> None:
+        if lam == self.lam:
+            return
+        ls = self.ls
+        self.lam = lam
+        if lam == 1.0:
+            self.nb, self.f, self.jump, self.mtip = ls.iv_nb, ls.iv_f, ls.iv_jump, ls.m_tip
+        else:
+            self.nb = ls.iv_nb * lam
+            self.f = ls.iv_f * lam
+            self.jump = ls.iv_jump * lam
+            self.mtip = ls.m_tip * lam
+
+    def __call__(self, seg_q: np.ndarray, seg_m: np.ndarray):
+        self.nfev += 1
+        ls = self.ls
+        out = self.eval(
+            self.p0,
+            self.seg_node,
+            seg_q,
+            seg_m,
+            self.nloc,
+            self.ncol,
+            ls.iv_a,
+            ls.iv_b,
+            self.grid.iv_steps,
+            ls.iv_sec,
+            self.nb,
+            self.f,
+            self.jump,
+            self.ustar,
+            self.kinv,
+            self.spec._ch_sec,
+            self.ch_a,
+            self.ch_b,
+            self.mtip,
+            self.L,
+            self.node_s,
+            self.node_y,
+            self.node_dy,
+            self.end_y,
+            self.end_dy,
+            self.F,
+            self.Jz,
+            self.Jp,
+            self.step,
+        )
+        return out, self.step.copy()
+
+    def update(self, seg_q: np.ndarray, seg_m: np.ndarray, dz: np.ndarray):
+        q = seg_q.copy()
+        m = seg_m.copy()
+        m[0] += dz[0:3]
+        for k in range(1, self.K):
+            o = 3 + 6 * (k - 1)
+            turn = quaternion_exp(dz[o], dz[o + 1], dz[o + 2])
+            q[k] = qmul(*turn, q[k, 0], q[k, 1], q[k, 2], q[k, 3])
+            m[k] += dz[o + 3 : o + 6]
+        return q, m
+
+    def unstable_at(self) -> float | None:
+        """Arc length of the first focal point of the last evaluation, or None if stable."""
+        k = self._unstable(self.node_dy, self.seg_node, self.nloc, self.end_y, self.end_dy)
+        return None if k < 0 else float(self.node_s[k])
+
+    def unloaded(self) -> tuple[np.ndarray, np.ndarray]:
+        """Node arc lengths, positions and quaternions of the unloaded rod (``m = 0``)."""
+        ls = self.ls
+        N = self.grid.n_nodes
+        node_s = np.empty(N)
+        node_y = np.empty((N, 10))
+        one = np.zeros(1, dtype=np.int64)
+        z = np.zeros((ls.iv_a.shape[0], 3))
+        self.integrate(
+            self.p0,
+            one,
+            self.q0[None, :],
+            np.zeros((1, 3)),
+            3,
+            0,
+            ls.iv_a,
+            ls.iv_b,
+            self.grid.iv_steps,
+            ls.iv_sec,
+            z,
+            z,
+            z,
+            self.ustar,
+            self.kinv,
+            self.spec._ch_sec,
+            self.ch_a,
+            self.ch_b,
+            node_s,
+            node_y,
+            np.empty((N, 10, 0)),
+            np.empty((1, 10)),
+            np.empty((1, 10, 0)),
+        )
+        return node_s, node_y[:, 0:3], node_y[:, 3:7]
+
+
+def _newton(shoot: _Shooter, seg_q, seg_m, tol: float, max_iter: int, rfloor: float):
+    """Damped Newton (natural-level test, rotation trust region).
+
+    Returns ``(status, seg_q, seg_m, out, nit)`` (status a :class:`RodStatus` other than
+    ``UNSTABLE``); the shooter's buffers hold the returned iterate.
+    """
+    out, step = shoot(seg_q, seg_m)
+    nit = 0
+    while True:
+        if out[2] == 0.0:
+            return RodStatus.NUMERICAL_FAILURE, seg_q, seg_m, out, nit
+        if out[1] <= tol or out[0] <= rfloor:
+            return RodStatus.CONVERGED, seg_q, seg_m, out, nit
+        if nit >= max_iter:
+            return RodStatus.ITERATION_LIMIT, seg_q, seg_m, out, nit
+        # trust region: one step may turn a frame by at most _MAX_STEP_ROT (keeps Newton on the
+        # branch it starts on instead of jumping to a looped one)
+        alpha = min(1.0, _MAX_STEP_ROT / out[3]) if out[3] > 0 else 1.0
+        accepted = False
+        for _ in range(8):
+            q_try, m_try = shoot.update(seg_q, seg_m, alpha * step)
+            o2, s2 = shoot(q_try, m_try)
+            # natural monotonicity test: the next Newton correction must shrink
+            if o2[2] != 0.0 and o2[1] <= (1.0 - 0.25 * alpha) * out[1]:
+                accepted = True
+                break
+            alpha *= 0.5
+        nit += 1
+        if not accepted:
+            out, step = shoot(seg_q, seg_m)  # restore the buffers of the last iterate
+            return RodStatus.STALLED, seg_q, seg_m, out, nit
+        seg_q, seg_m, out, step = q_try, m_try, o2, s2
+
+
+def _kernel_set(backend: object) -> RodKernels:
+    if isinstance(backend, RodKernels):
+        return backend
+    if backend == "numba":
+        return NUMBA_KERNELS
+    raise SoftshapeError(
+        f"backend = {backend!r}: expected 'numba' or a RodKernels kernel set "
+        "(the pure-numpy reference kernels are part of the test suite)"
+    )
+
+
+def _check_arguments(spec, loads, tol_m, max_iter, steps, segments, initial) -> float:
+    """Validate the arguments of :func:`solve_statics`; return ``tol_m`` as a float."""
+    if not isinstance(spec, RodSpec):
+        raise SoftshapeError(f"spec = {spec!r}: expected a RodSpec")
+    if not isinstance(loads, Loads):
+        raise SoftshapeError(f"loads = {loads!r}: expected a softshape.Loads")
+    if loads.gravity is None:
+        raise SoftshapeError(
+            "loads.gravity is None ('the robot's default'): the rod solver needs an explicit "
+            "gravity [m/s^2]; call loads.resolved(default_gravity) first, or pass "
+            "gravity=(0, 0, 0) for none"
+        )
+    tol = as_finite_float(tol_m, "tol_m", unit="m", positive=True)
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int | np.integer) or max_iter < 0:
+        raise SoftshapeError(f"max_iter = {max_iter!r}: expected a non-negative integer")
+    for name, v in (("steps", steps), ("segments", segments)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1):
+            raise SoftshapeError(f"{name} = {v!r}: expected a positive integer or None")
+    if initial is not None and not isinstance(initial, RodSolution):
+        raise SoftshapeError(f"initial = {type(initial).__name__}: expected a RodSolution")
+    return tol
+
+
+def _residual_floor(spec: RodSpec, loads: Loads, ls: _LoadSetup, kinv, ustar) -> float:
+    """Round-off floor of the shooting residual [N m], from a moment scale of the problem."""
+    L = spec.length_m
+    mscale = float(
+        np.abs(ls.moment_sum).sum()
+        + np.abs(ls.pt_force).sum() * L
+        + np.abs(loads.gravity).sum() * float(spec._sec_mu @ spec._sec_len) * L
+        + np.abs(ustar / kinv).sum()
+    )
+    return 1e-13 * max(mscale, 1e-300)
+
+
+class _Unloaded:
+    """The unloaded rod (``m = 0``) of a shooter, integrated on first use."""
+
+    def __init__(self, shoot: _Shooter):
+        self._shoot = shoot
+        self._value = None
+
+    def __call__(self):
+        if self._value is None:
+            self._value = self._shoot.unloaded()
+        return self._value
+
+    def distal_moments(self, loads: Loads) -> np.ndarray:
+        """Moments at the segment starts balancing the loads on the unloaded shape."""
+        s_un, p_un, _ = self()
+        shoot = self._shoot
+        ls, grid = shoot.ls, shoot.grid
+        return _distal_moments(
+            ls, shoot.spec, loads.gravity, s_un, p_un, p_un[grid.iv_first[ls.pt_iv]], shoot.seg_node
+        )
+
+
+def _warm_guess(shoot: _Shooter, loads: Loads, P: np.ndarray, initial: RodSolution):
+    """Segment frames and moments from a previous solution (of this rod or another one)."""
+    spec, grid, ls, seg_node, K = shoot.spec, shoot.grid, shoot.ls, shoot.seg_node, shoot.K
+    L = spec.length_m
+    nc = spec.n_chambers
+    # a previous solution is only a guess: another rod (e.g. a calibration step with other
+    # parameters) is fine, its arc lengths are scaled to this rod
+    same_rod = abs(initial.length_m - L) <= 1e-9 * L and len(initial.pressures_pa) == nc
+    if K == 1:
+        seg_q = shoot.q0[None, :].copy()
+        seg_m = initial.m[0:1].copy()
+    else:
+        s_k = _grid_node_s(grid)[seg_node] * (initial.length_m / L)
+        seg_q = quaternion_from_matrix(initial.frames(s_k))
+        seg_q[0] = shoot.q0
+        seg_m = initial.internal_moment(s_k)
+        seg_m[0] = initial.m[0]
+    if same_rod and initial.loads != loads:
+        # moment balance of the changed loads on the previous shape
+        ls_old = _load_setup(spec, initial.loads)
+        idx = (
+            np.searchsorted(initial.s_m, _grid_node_s(grid)[seg_node])
+            if K > 1
+            else np.zeros(1, dtype=np.int64)
+        )
+        idx = np.minimum(idx, len(initial.s_m) - 1)
+        seg_m = seg_m + (
+            _distal_moments(
+                ls, spec, loads.gravity, initial.s_m, initial.p, initial.at(ls.pt_s), idx
+            )
+            - _distal_moments(
+                ls_old,
+                spec,
+                initial.loads.gravity,
+                initial.s_m,
+                initial.p,
+                initial.at(ls_old.pt_s),
+                idx,
+            )
+        )
+    jb = initial.jacobians
+    if (
+        same_rod
+        and K == 1
+        and jb is not None
+        and jb.base_moment is not None
+        and jb.base_moment.shape[1] == nc
+    ):
+        seg_m[0] += jb.base_moment @ (P - initial.pressures_pa)
+    return seg_q, seg_m
+
+
+def _continuation(shoot: _Shooter, unloaded: _Unloaded, m_guess, tol, rfloor, budget, total_it):
+    """Load continuation from the unloaded state (``m = 0`` exactly at load factor 0), keeping
+    to the stable branch.
+
+    Returns ``(reached, seg_q, seg_m, out, total_it, lam_ok, fail_kind)``; when not reached,
+    ``seg_q, seg_m`` are ``None`` and the caller re-evaluates its own last iterate.
+    """
+    K = shoot.K
+    _, _, q_un = unloaded()
+    q_ok, m_ok, lam_ok = q_un[shoot.seg_node].copy(), np.zeros((K, 3)), 0.0
+    prev = None
+    dlam = 0.25
+    fail_kind = ""
+    out = None
+    while total_it < budget:
+        lam = min(1.0, lam_ok + dlam)
+        if prev is None:
+            gq, gm = q_ok, m_guess * lam
+        else:  # secant predictor
+            lam_p, q_p, m_p = prev
+            t = (lam - lam_ok) / (lam_ok - lam_p)
+            sgn = np.where(np.sum(q_p * q_ok, axis=1) < 0, -1.0, 1.0)[:, None]
+            gq = q_ok + t * (q_ok - sgn * q_p)
+            gq /= np.linalg.norm(gq, axis=1, keepdims=True)
+            gm = m_ok + t * (m_ok - m_p)
+        gq[0] = shoot.q0
+        shoot.set_lambda(lam)
+        st, q_new, m_new, out, it = _newton(
+            shoot, gq, gm, tol, min(12, budget - total_it), rfloor * max(lam, 1e-3)
+        )
+        total_it += it
+        if st == RodStatus.CONVERGED and shoot.unstable_at() is None:
+            prev = (lam_ok, q_ok, m_ok)
+            lam_ok, q_ok, m_ok = lam, q_new, m_new
+            if lam_ok >= 1.0:
+                return True, q_new, m_new, out, total_it, lam_ok, fail_kind
+            if it <= 4:
+                dlam = min(2.0 * dlam, 1.0)
+        else:
+            fail_kind = "unstable" if st == RodStatus.CONVERGED else "newton"
+            dlam *= 0.5
+            if dlam < 1e-4:
+                break
+    return False, None, None, out, total_it, lam_ok, fail_kind
+
+
+def _solve(shoot: _Shooter, loads, seg_q, seg_m, m_guess, unloaded, tol, rfloor, max_iter):
+    """Newton from the guess, then load continuation if needed.
+
+    Returns ``(status, seg_q, seg_m, out, total_it, message, focal)``; ``message`` is empty
+    unless the continuation wrote one.
+    """
+    budget = int(max_iter)
+    status, seg_q, seg_m, out, nit = _newton(shoot, seg_q, seg_m, tol, min(budget, 25), rfloor)
+    total_it = nit
+    message = ""
+    focal = shoot.unstable_at() if status == RodStatus.CONVERGED else None
+    if focal is not None:
+        status = RodStatus.UNSTABLE  # an equilibrium, but an unstable one
+    if status == RodStatus.CONVERGED or total_it >= budget:
+        return status, seg_q, seg_m, out, total_it, message, focal
+    if m_guess is None:
+        m_guess = unloaded.distal_moments(loads)
+    reached, q_new, m_new, out, total_it, lam_ok, fail_kind = _continuation(
+        shoot, unloaded, m_guess, tol, rfloor, budget, total_it
+    )
+    if reached:
+        message = f"converged with load continuation ({total_it} Newton iterations)"
+        return RodStatus.CONVERGED, q_new, m_new, out, total_it, message, focal
+    shoot.set_lambda(1.0)
+    out, _ = shoot(seg_q, seg_m)
+    stop = (
+        f"load continuation stopped at load factor {lam_ok:.4g} after {total_it} Newton iterations"
+    )
+    if fail_kind == "unstable" and total_it < budget:
+        stop += " (the stable branch ends there: buckling or a limit point)"
+    if status == RodStatus.UNSTABLE:
+        message = (
+            f"only an unstable equilibrium was found (focal point at s = {focal:.4g} m); {stop}"
+        )
+    else:
+        status = RodStatus.ITERATION_LIMIT if total_it >= budget else RodStatus.STALLED
+        message = stop
+    return status, seg_q, seg_m, out, total_it, message, focal
+
+
+def _outcome_message(status, message, total_it, max_iter, focal, out) -> str:
+    """The human-readable outcome of a solve."""
+    if status == RodStatus.CONVERGED and not message:
+        message = f"converged in {total_it} Newton iterations"
+    elif status == RodStatus.ITERATION_LIMIT and not message:
+        message = f"iteration limit max_iter = {max_iter} reached"
+    elif status == RodStatus.STALLED and not message:
+        message = "Newton's method stalled (no decrease of its corrections)"
+    elif status == RodStatus.NUMERICAL_FAILURE:
+        message = "non-finite values or singular shooting Jacobian"
+    elif status == RodStatus.UNSTABLE and not message:
+        message = f"only an unstable equilibrium was found (focal point at s = {focal:.4g} m)"
+    if status != RodStatus.CONVERGED:
+        message = (
+            "not converged: "
+            + message
+            + f"; residual {out[0]:.3g}, predicted error {out[1]:.3g} m "
+            "(fields hold the last iterate, not a stable equilibrium)"
+        )
+    return message
+
+
+def _station_fields(shoot: _Shooter):
+    """Frames, internal forces and curvatures at the stations of the last evaluation."""
+    grid, ls = shoot.grid, shoot.ls
+    N = grid.n_nodes
+    Rn = np.empty((N, 3, 3))
+    nn = np.empty((N, 3))
+    un = np.empty((N, 3))
+    shoot.post(
+        shoot.node_s,
+        shoot.node_y,
+        grid.node_iv,
+        ls.iv_b,
+        shoot.nb,
+        shoot.f,
+        ls.iv_sec,
+        shoot.ustar,
+        shoot.kinv,
+        Rn,
+        nn,
+        un,
+    )
+    return Rn, nn, un
+
+
+def _no_chamber_jacobians(n_nodes: int) -> StationJacobians:
+    N0 = np.zeros((n_nodes, 3, 0))
+    return StationJacobians(
+        tip=np.zeros((6, 0)),
+        position=N0,
+        tangent=N0,
+        tangent_rate=N0,
+        rotation=N0,
+        base_moment=np.zeros((3, 0)),
+    )
+
+
+def solve_statics(
+    spec: RodSpec,
+    pressures_pa: object,
+    loads: Loads,
+    *,
+    tol_m: float = 1e-7,
+    initial: RodSolution | None = None,
+    max_iter: int = 100,
+    jacobian: bool = False,
+    steps: int | None = None,
+    segments: int | None = None,
+    backend: str | RodKernels = "numba",
+) -> RodSolution:
+    """Static equilibrium of a pressurised, loaded, clamped Kirchhoff rod.
+
+    Parameters
+    ----------
+    spec : RodSpec
+        The rod (sections, chambers, clamp pose).
+    pressures_pa : array_like, shape (n_chambers,)
+        Chamber gauge pressures [Pa] (``[]`` for a rod without chambers).
+    loads : Loads
+        External dead loads with an explicit gravity (use ``loads.resolved(g)``).
+    tol_m : float, optional
+        Target accuracy of the station positions [m]: Newton stops when its next correction
+        would move the rod by less than this, and (unless ``steps`` is given) the integration
+        steps are chosen for a discretisation error below it. Default 1e-7 m.
+    initial : RodSolution, optional
+        A previous solution to warm-start from (other pressures or loads; a solution of
+        another rod is used as a rough guess only).
+    max_iter : int, optional
+        Budget of Newton iterations, continuation stages included. Default 100.
+    jacobian : bool, optional
+        Also compute the derivatives with respect to the pressures (``tip_jacobian``,
+        ``shape_jacobian``). Default False.
+    steps : int, optional
+        Fixed number of RK4 steps per section instead of the automatic rule.
+    segments : int, optional
+        Number of multiple-shooting segments; default automatic (one unless large tension
+        loads make simple shooting ill-conditioned).
+    backend : "numba" or RodKernels
+        The compiled kernels (default) or another implementation of the same kernel set
+        (:class:`softshape.mechanics.rod.RodKernels`).
+
+    Returns
+    -------
+    RodSolution
+        With ``success=False`` and a message when no stable equilibrium was found (the fields
+        then hold the last iterate).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from softshape.mechanics import Loads, RodChamber, RodSection, RodSpec, solve_statics
+    >>> sec = RodSection(length_m=0.087, youngs_modulus_pa=4e5, shear_modulus_pa=4e5 / 2.9,
+    ...                  second_moment_m4=1.6e-8, linear_density_kg_m=0.23)
+    >>> spec = RodSpec(sections=[sec], chambers=[RodChamber(section=0, angle_rad=np.pi / 2,
+    ...                psi_m3=4.8e-6)])
+    >>> sol = solve_statics(spec, [30e3], Loads(gravity=(0, 0, 0)))
+    >>> bool(sol.success)
+    True
+    """
+    tol = _check_arguments(spec, loads, tol_m, max_iter, steps, segments, initial)
+    kernels = _kernel_set(backend)
+    # ---- the problem on its grid
+    P = spec.check_pressures(pressures_pa)
+    kinv, ustar, ch_a, ch_b = _section_params(spec, P)
+    ls = _load_setup(spec, loads)
+    grid = _build_grid(spec, ls, ustar, kinv, tol, steps)
+    nc = spec.n_chambers
+    K = segments if segments is not None else _n_segments(spec, ls, kinv)
+    seg_node = _segment_nodes(grid, spec, int(K))
+    shoot = _Shooter(spec, grid, kinv, ustar, ch_a, ch_b, nc if jacobian else 0, seg_node, kernels)
+    rfloor = _residual_floor(spec, loads, ls, kinv, ustar)
+    # ---- initial guess: moment balance of the distal loads on a nearby shape
+    unloaded = _Unloaded(shoot)
+    if initial is not None:
+        seg_q, seg_m = _warm_guess(shoot, loads, P, initial)
+        m_guess = None
+    else:
+        seg_q = unloaded()[2][seg_node].copy()
+        seg_m = unloaded.distal_moments(loads)
+        m_guess = seg_m.copy()
+    # ---- Newton, then load continuation
+    status, seg_q, seg_m, out, total_it, message, focal = _solve(
+        shoot, loads, seg_q, seg_m, m_guess, unloaded, tol, rfloor, max_iter
+    )
+    message = _outcome_message(status, message, total_it, max_iter, focal, out)
+    success = status == RodStatus.CONVERGED
+    # ---- stations
+    Rn, nn, un = _station_fields(shoot)
+    jac = None
+    if jacobian and success:
+        jac = (
+            _jacobians(shoot, grid, Rn, un, kinv, ch_a, ch_b, spec, nc)
+            if nc
+            else _no_chamber_jacobians(grid.n_nodes)
+        )
+    return RodSolution(
+        s_m=shoot.node_s.copy(),
+        p=shoot.node_y[:, 0:3].copy(),
+        R=Rn,
+        n=nn,
+        m=shoot.node_y[:, 7:10].copy(),
+        u=un,
+        success=success,
+        status=RodStatus(status),
+        message=message,
+        residual=float(out[0]),
+        nit=int(total_it),
+        nfev=int(shoot.nfev),
+        pressures_pa=P.copy(),
+        loads=loads,
+        spec=spec,
+        jacobians=jac,
+        error_estimate_m=float(out[1]),
+        segments=shoot.K,
+        _cache={"quat": shoot.node_y[:, 3:7].copy()},  # continuous along the rod
+    )
+
+
+def _jacobians(
+    shoot: _Shooter, grid: _Grid, Rn, un, kinv, ch_a, ch_b, spec, nc
+) -> StationJacobians:
+    """Total pressure derivatives by the implicit function theorem on the shooting residual."""
+    K, nloc = shoot.K, shoot.nloc
+    dz = -np.linalg.solve(shoot.Jz, shoot.Jp)  # (nz, nc)
+    D = np.zeros((K, nloc, nc))  # per segment: derivatives of its local unknowns
+    D[0, nloc - 3 :] = dz[0:3]
+    for k in range(1, K):
+        D[k] = dz[3 + 6 * (k - 1) : 3 + 6 * k]
+    N = grid.n_nodes
+    dpos, dtan, dpp, rot = (np.empty((N, 3, nc)) for _ in range(4))
+    node_sec = grid.ls.iv_sec[grid.node_iv]
+    shoot.station_jac(
+        shoot.node_y,
+        shoot.node_dy,
+        shoot.seg_node,
+        nloc,
+        D,
+        shoot.end_dy,
+        Rn,
+        un,
+        node_sec,
+        kinv,
+        spec._ch_sec,
+        ch_a,
+        ch_b,
+        dpos,
+        dtan,
+        dpp,
+        rot,
+    )
+    tip = np.concatenate([dpos[-1], rot[-1]], axis=0)
+    return StationJacobians(
+        tip=tip,
+        position=dpos,
+        tangent=dtan,
+        tangent_rate=dpp,
+        rotation=rot,
+        base_moment=dz[0:3] if K == 1 else None,
+    )
