@@ -1,4 +1,4 @@
-"""Speed of the rod solver (issue 4 targets, medians on the 2-core CI machine, 1e-6 L accuracy).
+"""Speed of the rod solver (targets of docs/rod.md, medians on the 2-core CI machine, 1e-6 L).
 
 - cbha, default gravity and the 200 g tip payload, chamber 1 at 150 kPa: cold solve
   (target <= 1 ms), warm start from a nearby solution (<= 0.3 ms), with the pressure Jacobian;
@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 import softshape
+from softshape.io.sorosim import SOROSIM_RODS, load_sorosim_statics, sorosim_data_dir
 from softshape.mechanics import Loads, PointLoad, RodSection, RodSpec, solve_statics
 
 ACCURACY = 1e-6  # fraction of L
@@ -94,8 +95,6 @@ def test_bench_fea2_warm(benchmark):
 
 @pytest.mark.parametrize("rod_name", ["TPURod", "SpringSteelRod"])
 def test_bench_sorosim_case(benchmark, rod_name):
-    from softshape.io.sorosim import SOROSIM_RODS, load_sorosim_statics, sorosim_data_dir
-
     rod = SOROSIM_RODS[rod_name]
     case = load_sorosim_statics(sorosim_data_dir() / rod.file)[0]
     sec = RodSection.solid_circle(

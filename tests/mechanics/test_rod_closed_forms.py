@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 
 from _support.elastica import circular_arc_tip
 from _support.rod_cases import CBHA_G, FEA_BASE, FEA_G, cbha, fea1, fea2
-from softshape.mechanics import Loads, RodChamber, RodSection, RodSpec, solve_statics
+from softshape.mechanics import Loads, PointLoad, RodChamber, RodSection, RodSpec, solve_statics
 
 NO_LOADS = Loads(gravity=(0.0, 0.0, 0.0))
 
@@ -231,8 +231,6 @@ def test_rotating_the_whole_problem_rotates_the_solution():
         base_position_m=Q @ spec.base_position_m,
         base_rotation=Q @ spec.base_rotation,
     )
-    from softshape.mechanics import PointLoad
-
     g, F, M = np.array([0.0, -9.81, 0.0]), np.array([0.1, 0.05, -0.2]), np.array([0.0, 0.01, 0.0])
     pl = PointLoad(0.09, force=(0.0, 0.2, 0.1), moment=(0.005, 0.0, 0.0))
     P = [40e3, 25e3, 60e3, 80e3]

@@ -1,5 +1,5 @@
 """Reproduce the SoRoSim reference statics (an independent Cosserat code), every shape, every
-station, within 0.1 % of the rod length (issue 4)."""
+station, within 0.1 % of the rod length."""
 
 from __future__ import annotations
 

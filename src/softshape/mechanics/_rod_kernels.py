@@ -1,5 +1,10 @@
 """Compiled kernels of the rod solver (numba).
 
+This kernel file is longer than 800 lines on purpose: the kernels (integration with its
+tangent columns, the shooting residual and its Newton step, the stability test, the station
+Jacobians) are one compiled unit written out component by component, so that numba emits
+straight-line code without temporary arrays; splitting it would scatter one scheme.
+
 The state integrated from the clamped base is ``y = (p, q, m)`` (10 numbers): the centreline
 position ``p`` [m], the unit quaternion ``q`` (scalar first) of the material frame
 ``R = [d1 d2 d3]`` and the internal moment ``m`` [N m] in the world frame. The internal force
