@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._geometry import quaternion_from_matrix
+from .._geometry_nb import quaternion_from_matrix
 from .._validation import SoftshapeError, as_array, as_finite_float
 
 __all__ = ["RodChamber", "RodSection", "RodSpec", "intrinsic_curvature"]
@@ -227,7 +227,8 @@ class RodSpec:
         set_(self, "_sec_stiff", np.array([float(s.pressure_stiffening) for s in secs]))
         set_(self, "_ch_sec", np.array([c.section for c in chs], dtype=np.int64))
         set_(self, "_ch_dir", np.array([c.moment_per_pa for c in chs]).reshape(-1, 3))
-        set_(self, "_q0", quaternion_from_matrix(R0))
+        # the kernels' own conversion (Shepperd), so the initial state is that of the kernels
+        set_(self, "_q0", quaternion_from_matrix(np.ascontiguousarray(R0)))
         I2 = self._sec_I
         nsec = len(secs)
         set_(self, "_sec_I3", np.stack([I2[:, 0], I2[:, 1], np.zeros(nsec)], axis=-1))
