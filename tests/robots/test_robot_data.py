@@ -1,5 +1,5 @@
 """Robots as data: file <-> dict <-> description both ways, the one resolution rule, the rod
-spec built once, and the batched section stiffness."""
+spec built once, the sections' reach."""
 
 from __future__ import annotations
 
@@ -190,29 +190,8 @@ def test_rod_spec_from_many_threads_is_one_object():
 
 
 # ---------------------------------------------------------------------------------------------
-# batched closed form
+# reach
 # ---------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("name", ["fea-1", "fea-2", "cbha"])
-def test_section_stiffness_batched_matches_the_rod_spec(name):
-    r = load_robot_description(name)
-    rng = np.random.default_rng(4)
-    lo, hi = r.pressure_bounds_pa.T
-    P = rng.uniform(lo, hi, size=(4, 5, r.n_chambers))
-    K, u = r.section_stiffness(P)
-    assert K.shape == u.shape == (4, 5, r.n_sections, 3)
-    for idx in np.ndindex(4, 5):
-        K1, u1 = r.rod_spec().section_stiffness(P[idx])
-        np.testing.assert_allclose(K[idx], K1, rtol=1e-14)
-        # the description's moment directions are exact zeros at multiples of 90 degrees
-        np.testing.assert_allclose(u[idx], u1, rtol=1e-13, atol=1e-13 * np.abs(u1).max())
-
-
-def test_section_stiffness_rejects_vacuum_beyond_E():
-    r = load_robot_description("fea-2")
-    with pytest.raises(SoftshapeError, match="section 1 has E \\+ P <= 0"):
-        r.section_stiffness([[0.0, 0.0], [-2 * r.sections[0].youngs_modulus_pa, 0.0]])
-
-
 @pytest.mark.parametrize("name", ["fea-1", "fea-2", "cbha"])
 def test_max_curvatures_are_the_one_chamber_closed_form(name):
     """|u*| of the strongest chamber at its maximum pressure: Psi P / ((E + P) I) for chambers

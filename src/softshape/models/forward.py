@@ -222,7 +222,7 @@ def forward(
     angles: str = "planar" if planar else "optimal"
     normal = robot.bending_plane_normal if planar else None
     if _is_unloaded(robot, ld):
-        _, ustar = robot.section_stiffness(p)
+        _, ustar = spec.section_stiffness(p)
         pos, rots = section_end_poses(
             ustar,
             lengths,

@@ -17,7 +17,7 @@ import numpy as np
 
 from .._validation import SoftshapeError, as_array, as_finite_float
 from ..mechanics.loads import Loads
-from ..mechanics.rod import RodChamber, RodSection, RodSpec
+from ..mechanics.rod import RodChamber, RodSection, RodSpec, intrinsic_curvature
 
 __all__ = ["Chamber", "RobotDescription", "RobotFileError", "Scenario", "Section"]
 
@@ -271,72 +271,17 @@ class RobotDescription:
     def max_curvatures_1_m(self) -> np.ndarray:
         """Largest unloaded curvature of each section [1/m], shape ``(n_sections,)``.
 
-        The curvature ``|u*|`` (:meth:`section_stiffness`) that the section's strongest single
-        chamber makes at its maximum pressure (one-sided bending), the reach of the section
-        without loads.
+        The curvature ``|u*|`` (:func:`softshape.mechanics.rod.intrinsic_curvature`) that the
+        section's strongest single chamber makes at its maximum pressure (one-sided bending),
+        the reach of the section without loads.
         """
         out = np.zeros(self.n_sections)
         if not self.chambers:
             return _ro(out)
-        _, ustar = self.section_stiffness(np.diag(self.pressure_bounds_pa[:, 1]))
+        ustar = intrinsic_curvature(self.rod_spec(), np.diag(self.pressure_bounds_pa[:, 1]))
         for i, c in enumerate(self.chambers):
             out[c.section] = max(out[c.section], float(np.linalg.norm(ustar[i, c.section])))
         return _ro(out)
-
-    @_cached_once
-    def _stiffness_terms(self) -> tuple[np.ndarray, ...]:
-        """Arrays of :meth:`section_stiffness`: chamber incidence ``(n, nc)``, moment per
-        pascal ``(nc, 3)`` [m^3], ``E`` ``(n,)``, stiffening flags ``(n,)``, ``(Ix, Iy, 0)`` and
-        ``(0, 0, G J)`` ``(n, 3)``."""
-        n, nc = self.n_sections, self.n_chambers
-        incidence = np.zeros((n, nc))
-        for j, c in enumerate(self.chambers):
-            incidence[c.section, j] = 1.0
-        moment = np.array([c.psi_m3 * c.moment_direction for c in self.chambers]).reshape(nc, 3)
-        e = np.array([s.youngs_modulus_pa for s in self.sections])
-        stiff = np.array([float(s.pressure_stiffening) for s in self.sections])
-        i3 = np.array([[*s.second_moment_m4, 0.0] for s in self.sections])
-        gj3 = np.array([[0.0, 0.0, s.torsional_stiffness_nm2] for s in self.sections])
-        return incidence, moment, e, stiff, i3, gj3
-
-    def section_stiffness(self, pressures_pa: object) -> tuple[np.ndarray, np.ndarray]:
-        """Stiffness and intrinsic curvature of every section under chamber pressures.
-
-        Each section is a uniform rod: bending stiffnesses ``(E + s P) Ix``, ``(E + s P) Iy``
-        (``P`` the sum of the section's chamber pressures, ``s`` 1 with pressure stiffening,
-        else 0) and torsional stiffness ``G J``; its chambers' moment ``sum Psi_i P_i d_i``
-        bends it with the intrinsic curvature ``u* = M / K`` (material frame).
-
-        Parameters
-        ----------
-        pressures_pa : array_like, shape (..., n_chambers)
-            Gauge pressures [Pa], leading batch axes allowed (not checked against the bounds:
-            see :meth:`check_pressures`).
-
-        Returns
-        -------
-        K : ndarray, shape (..., n_sections, 3)
-            Diagonal stiffness ``(K1, K2, K3)`` [N m^2].
-        ustar : ndarray, shape (..., n_sections, 3)
-            Intrinsic curvature [1/m].
-
-        Raises
-        ------
-        SoftshapeError
-            A section whose ``E + P`` is not positive (a vacuum beyond Young's modulus).
-        """
-        incidence, moment, e, stiff, i3, gj3 = self._stiffness_terms
-        P = np.asarray(pressures_pa, dtype=np.float64)
-        e_eff = e + (P @ incidence.T) * stiff  # (..., n)
-        if not np.all(e_eff > 0):
-            k = int(np.argmax(~(e_eff > 0)) % self.n_sections)
-            raise SoftshapeError(
-                f"pressures_pa: section {k + 1} has E + P <= 0 Pa "
-                "(pressure stiffening with a vacuum larger than Young's modulus)"
-            )
-        K = e_eff[..., None] * i3 + gj3
-        M = np.einsum("kc,...c,ci->...ki", incidence, P, moment)
-        return K, M / K
 
     @_cached_once
     def _section_chambers(self) -> tuple[tuple[int, ...], ...]:

@@ -27,7 +27,7 @@ import numpy as np
 from .._geometry import smallest_rotations
 from ..curves import PHSpline
 from ..curves.ph_spline import _nb_spline_points_batch
-from ..mechanics.rod import solve_statics
+from ..mechanics.rod import intrinsic_curvature, solve_statics
 from ..models.arcs import section_end_poses
 from ..models.forward import _is_unloaded, arc_plane_normals
 from ..models.robot import Robot, load_robot
@@ -45,7 +45,7 @@ __all__ = ["BatchEvaluator"]
 def _arc_poses(robot: Robot, P: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Section end positions (m, n + 1, 3), frames (m, n + 1, 3, 3) and arc-plane normals
     (m, n, 3) of the unloaded robot under pressures ``P`` (m, n_chambers)."""
-    _, u = robot.section_stiffness(P)
+    u = intrinsic_curvature(robot.rod_spec(), P)
     pos, rot = section_end_poses(
         u,
         robot.section_lengths_m,

@@ -26,13 +26,13 @@ import tomllib
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import tomli_w
 
-from ..robots import RobotFileError, builtin_robot_names, read_robot_text, robot_data
-from ..robots.robot import RobotDescription as Robot  # the models load numba: on first use
+if TYPE_CHECKING:  # pragma: no cover
+    from ..models.robot import Robot
 from .design import (
     GridAxis,
     PressureRange,
@@ -127,6 +127,10 @@ def robot_toml_text(robot: str | Path) -> tuple[str, str]:
     -------
     (toml_text, name) : (str, str)
     """
+    # robots and models import the mechanics (numba): loaded on first use, so that importing
+    # the sweep machinery stays light
+    from ..robots import builtin_robot_names, read_robot_text
+
     if not isinstance(robot, str | Path):
         raise SweepSpecError(
             f"robot = {type(robot).__name__}: expected a built-in robot name "
@@ -145,6 +149,7 @@ def robot_from_toml(text: str, name: str = "<sweep>"):
     robot = _ROBOT_CACHE.get(key)
     if robot is None:
         from ..models.robot import robot_from_dict
+        from ..robots import RobotFileError
 
         try:
             data = tomllib.loads(text)
@@ -482,7 +487,9 @@ class SweepSpec:
 # ----------------------------------------------------------------------------------------------
 def _robot_description(robot: str | Path | Robot) -> tuple[str, str]:
     """``(toml_text, name)`` of a robot given by name, file or object."""
-    if isinstance(robot, Robot):
+    from ..robots import RobotDescription, robot_data
+
+    if isinstance(robot, RobotDescription):
         return tomli_w.dumps(robot_data(robot)), robot.name
     return robot_toml_text(robot)
 
