@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from enum import IntEnum
 
-__all__ = ["InverseStatus", "RodStatus", "SweepStatus"]
+__all__ = ["FitStatus", "InverseStatus", "RodStatus", "SweepStatus"]
 
 
 class RodStatus(IntEnum):
@@ -51,3 +51,14 @@ class SweepStatus(IntEnum):
     INTERRUPTED = 1
     #: some chunks are missing from the store
     INCOMPLETE = 2
+
+
+class FitStatus(IntEnum):
+    """Outcome of a PH-spline fit (:func:`softshape.curves.fit_ph`)."""
+
+    #: every least-squares stage converged (ftol, xtol or gtol met), or the data are straight
+    CONVERGED = 0
+    #: a least-squares stage spent its residual evaluations (``max_nfev``) before converging
+    EVALUATION_LIMIT = 1
+    #: the least-squares solver failed (improper input or a linear-algebra error)
+    SOLVER_FAILED = 2

@@ -7,7 +7,7 @@ import pytest
 from curves_testlib import bezier_derivative, unit
 from scipy.optimize import minimize_scalar
 
-from softshape.curves import FitResult, PHSpline, fit_ph
+from softshape.curves import FitResult, FitStatus, PHSpline, fit_ph
 
 pytestmark = pytest.mark.filterwarnings("ignore::softshape.curves.CurveWarning")
 
@@ -70,6 +70,7 @@ def test_recovers_planar_spline_exactly():
     np.testing.assert_allclose(r.curve.start, 0, atol=1e-15)
     np.testing.assert_allclose(r.curve.tangent(0.0), [0, 0, 1], atol=1e-15)
     assert r.nit > 0 and r.nfev >= r.nit and isinstance(r.message, str)
+    assert r.status is FitStatus.CONVERGED and r.status == 0
     # the fit stays in the data plane
     np.testing.assert_allclose(r.curve.control_points[..., 0], 0, atol=1e-12)
     np.testing.assert_allclose(r.arc_lengths_m, np.linspace(0, 120, 400), atol=1e-6)
@@ -220,3 +221,16 @@ def test_two_circular_arcs_in_different_planes(deg):
     # a warm start from that member gives the same optimum
     r2 = fit_ph(q, lens, base_position=[0, 0, 0], base_tangent=t0, initial=member)
     assert r2.rms_m == pytest.approx(r.rms_m, rel=1e-3, abs=1e-12)
+
+
+def test_status_when_the_evaluation_budget_is_spent():
+    truth = _spatial_truth()
+    q = truth.points(400) + np.random.default_rng(3).normal(scale=0.2, size=(400, 3))
+    r = fit_ph(q, LENS, base_position=[0, 0, 0], base_tangent=[0, 0, 1], max_nfev=3)
+    assert not r.success
+    assert r.status is FitStatus.EVALUATION_LIMIT
+    assert "maximum number of function evaluations" in r.message
+    # the straight spline of exactly straight data is a success
+    q = np.outer(np.linspace(1, 120, 50), [0, 0, 1.0])
+    s = fit_ph(q, LENS, base_position=[0, 0, 0], base_tangent=[0, 0, 1])
+    assert s.success and s.status is FitStatus.CONVERGED

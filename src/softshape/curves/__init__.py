@@ -9,7 +9,7 @@ from .angles import (
     optimal_angles,
     planar_candidates,
 )
-from .fit import FitResult, fit_ph
+from .fit import FitResult, FitStatus, fit_ph
 from .ph_quintic import CurveWarning, PHQuintic
 from .ph_spline import PHSpline
 from .quaternion import (
@@ -30,6 +30,7 @@ __all__ = [
     "PLANAR_CANDIDATES",
     "CurveWarning",
     "FitResult",
+    "FitStatus",
     "PHQuintic",
     "PHSpline",
     "canonical_frame",
