@@ -6,8 +6,9 @@ import warnings
 
 import numpy as np
 import pytest
-from curves_testlib import random_g1, unit
 
+from _support import curves_reference as ref
+from _support.curves_testlib import random_g1, unit
 from softshape.curves import (
     CurveWarning,
     PHQuintic,
@@ -15,8 +16,7 @@ from softshape.curves import (
     family_energy,
     optimal_angles,
 )
-from softshape.curves.angles import _np_energy_accurate, _np_family_coefficients
-from softshape.curves.ph_quintic import _np_g1_reference
+from softshape.curves.angles import _np_family_coefficients
 
 pytestmark = pytest.mark.filterwarnings("ignore::softshape.curves.CurveWarning")
 
@@ -89,7 +89,7 @@ def test_fixed_angle_kernel_matches_numpy_reference():
         psi = rng.uniform(0, 2 * np.pi, 2)
         normal = None if k % 2 else unit(rng.normal(size=3))
         c = PHQuintic.g1(p0, t0, p1, t1, L, angles=tuple(psi), normal=normal)
-        A, cp = _np_g1_reference(p0, t0, p1, t1, L, psi[0], psi[1], normal=normal)
+        A, cp = ref.g1_reference(p0, t0, p1, t1, L, psi[0], psi[1], normal=normal)
         scale = max(1.0, float(np.max(np.abs(cp))))
         np.testing.assert_allclose(c.control_points, cp, rtol=0, atol=1e-12 * scale)
         np.testing.assert_allclose(c.coefficients, A, rtol=0, atol=1e-12 * np.sqrt(scale))
@@ -100,7 +100,7 @@ def test_energy_landscape_numba_matches_numpy():
     for p0, t0, p1, t1, L in _data(20, seed=8, lam=(1.01, 4.0)):
         a = rng.uniform(0, 2 * np.pi, (2, 30))
         e_nb = family_energy(p0, t0, p1, t1, L, a[0], a[1])
-        e_np = family_energy(p0, t0, p1, t1, L, a[0], a[1], backend="numpy")
+        e_np = ref.family_energy(p0, t0, p1, t1, L, a[0], a[1])
         np.testing.assert_allclose(e_nb, e_np, rtol=1e-10)
         # and the world-frame curves have those energies
         with warnings.catch_warnings():
@@ -112,7 +112,7 @@ def test_energy_landscape_numba_matches_numpy():
 def test_optimal_angles_numba_matches_numpy():
     for p0, t0, p1, t1, L in _data(12, seed=9):
         x, y, e = optimal_angles(p0, t0, p1, t1, L)
-        xn, yn, en = optimal_angles(p0, t0, p1, t1, L, backend="numpy")
+        xn, yn, en = ref.optimal_angles(p0, t0, p1, t1, L)
         assert e == pytest.approx(en, rel=1e-10)
         assert abs(np.cos(x - xn) - 1) < 1e-9 and abs(np.cos(y - yn) - 1) < 1e-9
         c = PHQuintic.g1(p0, t0, p1, t1, L)
@@ -150,4 +150,4 @@ def test_numpy_family_coefficients_length():
         + np.sum(a2 * a2, 1)
     ) / 5
     np.testing.assert_allclose(L, 1.7, rtol=1e-13)
-    assert np.all(_np_energy_accurate(A) > 0)
+    assert np.all(ref.energy_accurate(A) > 0)

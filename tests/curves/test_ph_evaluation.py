@@ -6,9 +6,15 @@ import itertools
 
 import numpy as np
 import pytest
-from curves_testlib import arc_length_at, bezier_derivative, darboux_integral, random_g1, unit
 from scipy.optimize import brentq
 
+from _support.curves_testlib import (
+    arc_length_at,
+    bezier_derivative,
+    darboux_integral,
+    random_g1,
+    unit,
+)
 from softshape.curves import (
     PHQuintic,
     hodograph_from_coefficients,
@@ -17,7 +23,7 @@ from softshape.curves import (
     quaternion_from_matrix,
     rotate,
 )
-from softshape.curves.ph_quintic import _nb_points, _np_parameter_at
+from softshape.curves._ph_eval import _nb_points, _np_parameter_at
 
 pytestmark = pytest.mark.filterwarnings("ignore::softshape.curves.CurveWarning")
 

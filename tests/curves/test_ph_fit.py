@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from curves_testlib import bezier_derivative, unit
 from scipy.optimize import minimize_scalar
 
+from _support.curves_testlib import bezier_derivative, unit
 from softshape.curves import FitResult, FitStatus, PHSpline, fit_ph
 
 pytestmark = pytest.mark.filterwarnings("ignore::softshape.curves.CurveWarning")

@@ -7,7 +7,9 @@ import warnings
 
 import numpy as np
 import pytest
-from curves_testlib import (
+from scipy.optimize import minimize
+
+from _support.curves_testlib import (
     bezier_derivative,
     energy_from_control_points,
     length_from_control_points,
@@ -15,8 +17,6 @@ from curves_testlib import (
     random_rotation,
     unit,
 )
-from scipy.optimize import minimize
-
 from softshape.curves import CurveWarning, PHQuintic, planar_candidates
 
 N_CASES = 1000

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from curves_testlib import arc_length_at, darboux_integral, unit
 
+from _support.curves_testlib import arc_length_at, darboux_integral, unit
 from softshape.curves import PHQuintic, PHSpline
 
 pytestmark = pytest.mark.filterwarnings("ignore::softshape.curves.CurveWarning")

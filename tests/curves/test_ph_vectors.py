@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from curves_testlib import energy_from_control_points
 from scipy.integrate import quad
 from scipy.optimize import minimize_scalar
 
+from _support.curves_testlib import energy_from_control_points
 from softshape._validation import SoftshapeError
 from softshape.curves import PLANAR_CANDIDATES, CurveWarning, PHQuintic, planar_candidates
 

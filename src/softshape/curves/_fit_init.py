@@ -11,8 +11,8 @@ import numpy as np
 
 from .._geometry import polyline_arc_lengths, resample_at
 from .._validation import SoftshapeError, as_array
+from ._angle_kernels import _nb_canonical, _nb_minimise, _nb_prep
 from ._fit_kernels import _nb_angle_search
-from .angles import _nb_canonical, _nb_minimise, _nb_prep
 from .ph_spline import PHSpline
 
 _ZMAX = 1.0 - 1e-6  # largest initial chord / length

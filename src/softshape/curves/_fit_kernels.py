@@ -15,8 +15,9 @@ import math
 import numpy as np
 from numba import njit
 
-from .angles import _nb_canonical, _nb_coeffs, _nb_prep
-from .ph_quintic import _nb_g1, _nb_params_uniform, _nb_power5
+from ._angle_kernels import _nb_canonical, _nb_coeffs, _nb_prep
+from ._ph_eval import _nb_params_uniform
+from ._ph_kernels import _nb_g1, _nb_power5
 from .quaternion import _nb_arc_bezier, _nb_control_points
 
 _FD = 1e-7  # relative forward-difference step of the pose parameters

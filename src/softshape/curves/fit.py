@@ -34,6 +34,7 @@ import numpy as np
 
 from .._status import FitStatus
 from .._validation import SoftshapeError, as_array, as_unit_vector
+from ._angle_kernels import _nb_canonical
 from ._fit_init import (
     FitPoints,
     data_arc_lengths,
@@ -44,7 +45,6 @@ from ._fit_init import (
 )
 from ._fit_kernels import _nb_project
 from ._fit_solve import Chain, Solve, arc_length_stage, distance_stage, foot_points
-from .angles import _nb_canonical
 from .ph_spline import PHSpline
 
 __all__ = ["FitResult", "FitStatus", "fit_ph"]

@@ -1,0 +1,1 @@
+"""Test support: reference implementations, oracles and helpers shared by the tests."""
