@@ -46,6 +46,15 @@ _REFREEZE = 1e-3  # after an accepted step longer than this [rad] the quadrature
 
 
 @njit(cache=True)
+def _nb_cross_e1(ex, ey, ez, t):  # pragma: no cover - compiled
+    """``e1 x t`` and its norm."""
+    cx = ey * t[2] - ez * t[1]
+    cy = ez * t[0] - ex * t[2]
+    cz = ex * t[1] - ey * t[0]
+    return cx, cy, cz, math.sqrt(cx * cx + cy * cy + cz * cz)
+
+
+@njit(cache=True)
 def _nb_canonical(p0, t0, p1, t1, nref, R):  # pragma: no cover - compiled
     """Canonical frame rows (e1, e2, e3) into R; returns (D, rule).
 
@@ -73,16 +82,10 @@ def _nb_canonical(p0, t0, p1, t1, nref, R):  # pragma: no cover - compiled
             return D, -2
         rule = 3
     else:
-        cx = ey * t0[2] - ez * t0[1]
-        cy = ez * t0[0] - ex * t0[2]
-        cz = ex * t0[1] - ey * t0[0]
-        nc = math.sqrt(cx * cx + cy * cy + cz * cz)
+        cx, cy, cz, nc = _nb_cross_e1(ex, ey, ez, t0)
         if not nc > _ROLL_TOL:
             rule = 1
-            cx = ey * t1[2] - ez * t1[1]
-            cy = ez * t1[0] - ex * t1[2]
-            cz = ex * t1[1] - ey * t1[0]
-            nc = math.sqrt(cx * cx + cy * cy + cz * cz)
+            cx, cy, cz, nc = _nb_cross_e1(ex, ey, ez, t1)
             if not nc > _ROLL_TOL:
                 rule = 2
                 ax = abs(ex)
@@ -249,6 +252,16 @@ def _nb_hopf_power(A, P):  # pragma: no cover - compiled
     P[5] = be0 - 2.0 * be1 + be2
 
 
+@njit(cache=True)
+def _nb_hopf_cross(P):  # pragma: no cover - compiled
+    """Power coefficients (w0, w1, w2) of ``alpha beta' - alpha' beta`` from the Hopf
+    power coefficients P (alpha P[0:3], beta P[3:6])."""
+    w0 = P[0] * P[4] - P[1] * P[3]
+    w1 = 2.0 * (P[0] * P[5] - P[2] * P[3])
+    w2 = P[1] * P[5] - P[2] * P[4]
+    return w0, w1, w2
+
+
 # --------------------------------------------------------------------------------------------
 # energies (numba)
 # --------------------------------------------------------------------------------------------
@@ -257,15 +270,8 @@ def _nb_hopf_power(A, P):  # pragma: no cover - compiled
 @njit(cache=True)
 def _nb_energy_rule(P, a, b, X, W):  # pragma: no cover - compiled
     """int_a^b 4 |w|^2 / sigma^3 dt with the Gauss rule (X, W) on [0, 1] mapped to [a, b]."""
-    p0 = P[0]
-    p1 = P[1]
-    p2 = P[2]
-    q0 = P[3]
-    q1 = P[4]
-    q2 = P[5]
-    w0 = p0 * q1 - p1 * q0
-    w1 = 2.0 * (p0 * q2 - p2 * q0)
-    w2 = p1 * q2 - p2 * q1
+    p0, p1, p2, q0, q1, q2 = P[0], P[1], P[2], P[3], P[4], P[5]
+    w0, w1, w2 = _nb_hopf_cross(P)
     h = b - a
     e = 0.0
     for k in range(X.shape[0]):
@@ -279,47 +285,14 @@ def _nb_energy_rule(P, a, b, X, W):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _nb_energy_adaptive(P, rtol, cutoff):  # pragma: no cover - compiled
-    """Adaptive (bisection, 10-point Gauss) energy; stops early once it exceeds cutoff."""
-    sa = np.empty(256)
-    sb = np.empty(256)
-    sv = np.empty(256)
-    sa[0] = 0.0
-    sb[0] = 1.0
-    sv[0] = _nb_energy_rule(P, 0.0, 1.0, _X10, _W10)
-    n = 1
-    total = 0.0
-    est = sv[0]
-    while n > 0:
-        n -= 1
-        a = sa[n]
-        b = sb[n]
-        v = sv[n]
-        m = 0.5 * (a + b)
-        vl = _nb_energy_rule(P, a, m, _X10, _W10)
-        vr = _nb_energy_rule(P, m, b, _X10, _W10)
-        if abs(vl + vr - v) <= rtol * max(est, total) or b - a < 1e-12 or n >= 252:
-            total += vl + vr
-            if total > cutoff:
-                return total
-        else:
-            if vl + vr > est:
-                est = vl + vr
-            sa[n] = a
-            sb[n] = m
-            sv[n] = vl
-            n += 1
-            sa[n] = m
-            sb[n] = b
-            sv[n] = vr
-            n += 1
-    return total
+def _nb_energy_adaptive(P, rtol, cutoff, edges):  # pragma: no cover - compiled
+    """Adaptive energy (bisection, 10-point Gauss rule); returns (energy, edge count).
 
-
-@njit(cache=True)
-def _nb_energy_mesh(P, edges):  # pragma: no cover - compiled
-    """Adaptive energy like _nb_energy_adaptive (no cutoff); writes the accepted intervals'
-    edges (sorted) into edges (>= 257,) and returns their number + 1."""
+    Without edges (an empty array) it stops early once the energy exceeds cutoff and returns
+    an edge count of 0. With edges (>= 257,) it accepts at most 63 intervals and writes their
+    edges (sorted, closed with 1) into edges, for a frozen quadrature (:func:`_nb_energy_mesh`).
+    """
+    record = edges.shape[0] > 0
     sa = np.empty(256)
     sb = np.empty(256)
     sv = np.empty(256)
@@ -340,15 +313,18 @@ def _nb_energy_mesh(P, edges):  # pragma: no cover - compiled
         vl = _nb_energy_rule(P, a, m, _X10, _W10)
         vr = _nb_energy_rule(P, m, b, _X10, _W10)
         if (
-            abs(vl + vr - v) <= _ADAPT_RTOL * max(est, total)
+            abs(vl + vr - v) <= rtol * max(est, total)
             or b - a < 1e-12
             or n >= 252
-            or nl >= 126
+            or (record and nl >= 126)
         ):
             total += vl + vr
-            la[nl] = a
-            la[nl + 1] = m
-            nl += 2
+            if record:
+                la[nl] = a
+                la[nl + 1] = m
+                nl += 2
+            elif total > cutoff:
+                return total, 0
         else:
             if vl + vr > est:
                 est = vl + vr
@@ -360,12 +336,20 @@ def _nb_energy_mesh(P, edges):  # pragma: no cover - compiled
             sb[n] = b
             sv[n] = vr
             n += 1
+    if not record:
+        return total, 0
     # accepted intervals [la[k], next] tile [0, 1]: sort the left ends, close with 1
     srt = np.sort(la[:nl])
     for k in range(nl):
         edges[k] = srt[k]
     edges[nl] = 1.0
-    return nl + 1
+    return total, nl + 1
+
+
+@njit(cache=True)
+def _nb_energy_mesh(P, edges):  # pragma: no cover - compiled
+    """The adaptive mesh of the energy: its edges into edges (>= 257,); returns their number."""
+    return _nb_energy_adaptive(P, _ADAPT_RTOL, np.inf, edges)[1]
 
 
 @njit(cache=True)
@@ -387,7 +371,7 @@ def _nb_energy_accurate(P, cutoff):  # pragma: no cover - compiled
     e32 = _nb_energy_rule(P, 0.0, 1.0, _X32, _W32)
     if abs(e32 - e24) <= _AGREE * e32:
         return e32
-    return _nb_energy_adaptive(P, _ADAPT_RTOL, cutoff)
+    return _nb_energy_adaptive(P, _ADAPT_RTOL, cutoff, np.empty(0))[0]
 
 
 @njit(cache=True)

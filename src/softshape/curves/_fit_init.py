@@ -21,6 +21,46 @@ _PLANAR_RTOL = 1e-9  # data within this fraction of their extent of a plane coun
 
 
 @dataclass(frozen=True)
+class FitSetup:
+    """The fixed data of a fit.
+
+    Attributes
+    ----------
+    pb, tb : ndarray, shape (3,)
+        Base position [m] and unit base tangent.
+    lens : ndarray, shape (nsec,)
+        Section lengths [m].
+    planar : bool
+        Planar fit (3 parameters a section) or spatial (7).
+    nplane : ndarray, shape (3,)
+        Unit normal of the plane through the base containing ``tb``.
+    E : ndarray, shape (3, 3)
+        Rows ``e_a = tb``, ``e_b = nplane x tb``, ``n = nplane``.
+    """
+
+    pb: np.ndarray
+    tb: np.ndarray
+    lens: np.ndarray
+    planar: bool
+    nplane: np.ndarray
+    E: np.ndarray
+
+    @property
+    def nsec(self) -> int:
+        return self.lens.shape[0]
+
+    @property
+    def breaks(self) -> np.ndarray:
+        """Arc lengths of the section ends, 0 first, shape (nsec + 1,) [m]."""
+        return np.concatenate([[0.0], np.cumsum(self.lens)])
+
+    @property
+    def total(self) -> float:
+        """Length of the spline [m]."""
+        return float(np.sum(self.lens))
+
+
+@dataclass(frozen=True)
 class FitPoints:
     """Data points sorted by arc length, so that each section's points are contiguous.
 
@@ -110,21 +150,18 @@ def _best_plane(q: np.ndarray, pb: np.ndarray, tb: np.ndarray) -> tuple[np.ndarr
     return n, float(np.max(np.abs(d @ n))) if len(d) else 0.0
 
 
-def fit_plane(
-    q: np.ndarray, pb: np.ndarray, tb: np.ndarray, normal: object, planar: bool | None
-) -> tuple[bool, np.ndarray, np.ndarray]:
-    """The plane through the base containing the base tangent: the given normal or the best fit.
-
-    Returns
-    -------
-    planar : bool
-        Whether the fit is planar (``planar``, or by default whether the data lie in the plane
-        to ``_PLANAR_RTOL`` of their extent).
-    nplane : ndarray, shape (3,)
-        Unit plane normal, orthogonal to ``tb``.
-    E : ndarray, shape (3, 3)
-        Rows ``e_a = tb``, ``e_b = nplane x tb``, ``n = nplane``.
-    """
+def fit_setup(
+    q: np.ndarray,
+    *,
+    pb: np.ndarray,
+    tb: np.ndarray,
+    lens: np.ndarray,
+    normal: object,
+    planar: bool | None,
+) -> FitSetup:
+    """The plane through the base containing the base tangent (the given normal or the best
+    fit), and whether the fit is planar (``planar``, or by default whether the data lie in that
+    plane to ``_PLANAR_RTOL`` of their extent)."""
     extent = max(float(np.max(np.linalg.norm(q - pb, axis=1))), 1e-300)
     if normal is not None:
         nv = as_array(normal, "normal", shape=(3,))
@@ -138,19 +175,11 @@ def fit_plane(
     if planar is None:
         planar = dev <= _PLANAR_RTOL * extent
     E = np.stack([tb, np.cross(nplane, tb), nplane])
-    return bool(planar), nplane, E
+    return FitSetup(pb=pb, tb=tb, lens=lens, planar=bool(planar), nplane=nplane, E=E)
 
 
 def initial_poses(
-    q: np.ndarray,
-    sd: np.ndarray,
-    *,
-    pb: np.ndarray,
-    tb: np.ndarray,
-    lens: np.ndarray,
-    E: np.ndarray,
-    planar: bool,
-    initial: PHSpline | None,
+    q: np.ndarray, sd: np.ndarray, setup: FitSetup, initial: PHSpline | None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Section end poses of the initial guess: from the data polyline (base prepended) at the
     section breaks, or from the ``initial`` spline (with its free angles).
@@ -162,16 +191,17 @@ def initial_poses(
     angles : ndarray, shape (nsec, 2) or None
         The initial spline's free angles [rad].
     """
-    nsec = lens.shape[0]
-    breaks = np.concatenate([[0.0], np.cumsum(lens)])
-    Ltot = float(np.sum(lens))
+    pb, tb, lens, E = setup.pb, setup.tb, setup.lens, setup.E
+    nsec = setup.nsec
+    breaks = setup.breaks
+    Ltot = setup.total
     spoly = np.concatenate([[0.0], sd])
     ppoly = np.vstack([pb, q])
     order = np.argsort(spoly, kind="stable")
     spoly, ppoly = spoly[order], ppoly[order]
     keep = np.concatenate([[True], np.diff(spoly) > 0])
     spoly, ppoly = spoly[keep], ppoly[keep]
-    if planar:
+    if setup.planar:
         ppoly = pb + ((ppoly - pb) @ E[:2].T) @ E[:2]
     P0 = resample_at(ppoly, breaks, arc_lengths=spoly)
     P0[0] = pb
@@ -248,12 +278,8 @@ def _searched_angles(
 def initial_parameters(
     q: np.ndarray,
     sd: np.ndarray,
+    setup: FitSetup,
     *,
-    pb: np.ndarray,
-    tb: np.ndarray,
-    lens: np.ndarray,
-    E: np.ndarray,
-    planar: bool,
     P0: np.ndarray,
     T0: np.ndarray,
     angles0: np.ndarray | None,
@@ -269,13 +295,14 @@ def initial_parameters(
     nref : ndarray, shape (nsec, 3)
         Roll references of the canonical frames (their ``e3`` at the initial poses).
     """
-    nsec = lens.shape[0]
-    breaks = np.concatenate([[0.0], np.cumsum(lens)])
+    lens, E, planar = setup.lens, setup.E, setup.planar
+    nsec = setup.nsec
+    breaks = setup.breaks
     x0 = np.zeros((3 if planar else 7) * nsec)
     refs = np.zeros((nsec, 3, 3))
     nref = np.zeros((nsec, 3))
-    pprev = pb.copy()
-    tprev = tb.copy()
+    pprev = setup.pb.copy()
+    tprev = setup.tb.copy()
     for k in range(nsec):
         z = (P0[k + 1] - pprev) / lens[k]
         y = _chord_parameters(E[:2] @ z if planar else z)
@@ -309,12 +336,11 @@ def initial_parameters(
     return x0, refs, nref
 
 
-def sort_points(
-    q: np.ndarray, sd: np.ndarray, lens: np.ndarray, planar: bool
-) -> tuple[np.ndarray, FitPoints]:
+def sort_points(q: np.ndarray, sd: np.ndarray, setup: FitSetup) -> tuple[np.ndarray, FitPoints]:
     """The data sorted by arc length (stable): the permutation and the sorted points."""
-    nsec = lens.shape[0]
-    breaks = np.concatenate([[0.0], np.cumsum(lens)])
+    lens = setup.lens
+    nsec = setup.nsec
+    breaks = setup.breaks
     perm = np.argsort(sd, kind="stable")
     ss = sd[perm]
     sec = np.minimum(np.searchsorted(breaks, ss, side="right") - 1, nsec - 1).astype(np.int64)
@@ -325,6 +351,6 @@ def sort_points(
         sloc=sloc,
         tloc=np.clip(sloc / lens[sec], 0.0, 1.0),
         starts=np.searchsorted(sec, np.arange(nsec + 1)).astype(np.int64),
-        m=(2 if planar else 3) * q.shape[0],
+        m=(2 if setup.planar else 3) * q.shape[0],
     )
     return perm, pts

@@ -16,8 +16,8 @@ import numpy as np
 from numba import njit
 
 from ._angle_kernels import _nb_canonical, _nb_coeffs, _nb_prep
-from ._ph_eval import _nb_params_uniform
-from ._ph_kernels import _nb_g1, _nb_power5
+from ._ph_eval import _nb_basis5, _nb_params_uniform, _nb_power5
+from ._ph_kernels import _nb_g1
 from .quaternion import _nb_arc_bezier, _nb_control_points
 
 _FD = 1e-7  # relative forward-difference step of the pose parameters
@@ -177,17 +177,6 @@ def _nb_angle_search(p, t, p1, t1, L, nref, q, s, G, extra):  # pragma: no cover
 
 
 @njit(cache=True)
-def _nb_basis5(t, B):  # pragma: no cover - compiled
-    s = 1.0 - t
-    B[0] = s * s * s * s * s
-    B[1] = 5.0 * t * s * s * s * s
-    B[2] = 10.0 * t * t * s * s * s
-    B[3] = 10.0 * t * t * t * s * s
-    B[4] = 5.0 * t * t * t * t * s
-    B[5] = t * t * t * t * t
-
-
-@njit(cache=True)
 def _nb_eval012(C, t, c, c1, c2):  # pragma: no cover - compiled
     """Point, first and second derivative at t from power coefficients C (6, 3)."""
     for d in range(3):
@@ -228,13 +217,20 @@ def _nb_res1(cp, arc, starts, sloc, q, planar, E, tloc, r):  # pragma: no cover 
 
 
 @njit(cache=True)
+def _nb_power5_sections(cp):  # pragma: no cover - compiled
+    """Power-basis coefficients (nsec, 6, 3) of every section's control points cp (nsec, 6, 3)."""
+    C = np.empty((cp.shape[0], 6, 3))
+    for k in range(cp.shape[0]):
+        _nb_power5(cp[k], C[k])
+    return C
+
+
+@njit(cache=True)
 def _nb_project(cp, q, tg):  # pragma: no cover - compiled
     """Closest points: Newton on (r(t) - q) . r'(t) = 0 over the global parameter tg (in/out);
     returns an array (N,) with 1 where the foot point is an end of the spline."""
     nsec = cp.shape[0]
-    C = np.empty((nsec, 6, 3))
-    for k in range(nsec):
-        _nb_power5(cp[k], C[k])
+    C = _nb_power5_sections(cp)
     c = np.empty(3)
     c1 = np.empty(3)
     c2 = np.empty(3)
@@ -293,9 +289,7 @@ def _nb_res2(cp, q, tg, end, planar, E, r, Pm, Aref):  # pragma: no cover - comp
     (spatial: 2 rows; planar: the in-plane normal, 1 row), or the unit vector along d where
     the foot point is an end of the curve."""
     nsec = cp.shape[0]
-    C = np.empty((nsec, 6, 3))
-    for k in range(nsec):
-        _nb_power5(cp[k], C[k])
+    C = _nb_power5_sections(cp)
     c = np.empty(3)
     c1 = np.empty(3)
     c2 = np.empty(3)

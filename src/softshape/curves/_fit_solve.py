@@ -18,7 +18,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .._status import FitStatus
-from ._fit_init import FitPoints
+from ._fit_init import FitPoints, FitSetup
 from ._fit_kernels import _nb_chain, _nb_jac, _nb_project, _nb_res1, _nb_res2
 
 _FOLD = 1e-2  # a section whose speed drops below this fraction of its mean has folded back
@@ -29,30 +29,24 @@ class Chain:
 
     Parameters
     ----------
-    planar : bool
-        Planar parameterisation (3 parameters a section) or spatial (7).
-    pb, tb : ndarray, shape (3,)
-        Base position [m] and unit tangent.
-    lens : ndarray, shape (nsec,)
-        Section lengths [m].
-    E : ndarray, shape (3, 3)
-        Plane frame (rows ``e_a, e_b, n``).
+    setup : FitSetup
+        Base pose, section lengths and plane.
     refs, nref : ndarray, shape (nsec, 3, 3) and (nsec, 3)
         Reference frames of the spatial end tangents and roll references of the sections.
     """
 
-    def __init__(self, *, planar, pb, tb, lens, E, refs, nref) -> None:
-        nsec = lens.shape[0]
-        self.planar = planar
-        self.lens = lens
-        self.args = (planar, pb, tb, lens, E, refs, nref)
-        self.E = E
+    def __init__(self, setup: FitSetup, refs: np.ndarray, nref: np.ndarray) -> None:
+        nsec = setup.nsec
+        self.planar = setup.planar
+        self.lens = setup.lens
+        self.args = (setup.planar, setup.pb, setup.tb, setup.lens, setup.E, refs, nref)
+        self.E = setup.E
         self.A = np.empty((nsec, 3, 4))
         self.cp = np.empty((nsec, 6, 3))
         self.arc = np.empty((nsec, 6))
         self.cout = np.empty(nsec, np.int64)
         self.poses = np.empty((nsec + 1, 2, 3))
-        self.big = 10.0 * float(np.sum(lens))
+        self.big = 10.0 * setup.total
         self.free = np.full(nsec, -1, np.int64)
         #: planar candidate of each section (-1: choose the lowest-energy one)
         self.cand = np.full(nsec, -1, np.int64)

@@ -130,14 +130,18 @@ def _parse_angles(angles: object, batch: tuple[int, ...]) -> tuple[int, np.ndarr
                 f"angles = {angles!r}: expected 'optimal', 'planar' or a pair (psi0, psi2) [rad]"
             )
         return _MODES[angles], np.zeros((*batch, 2))
-    a = as_array(angles, "angles", trailing=(2,), unit="rad")
+    return 0, _angle_pairs(angles, "angles", batch)
+
+
+def _angle_pairs(value: object, name: str, batch: tuple[int, ...]) -> np.ndarray:
+    """Angle pairs [rad] broadcast to (*batch, 2)."""
+    a = as_array(value, name, trailing=(2,), unit="rad")
     try:
-        a = np.broadcast_to(a, (*batch, 2))
+        return np.broadcast_to(a, (*batch, 2))
     except ValueError:
         raise SoftshapeError(
-            f"angles has shape {a.shape}: expected (2,) or broadcastable to {(*batch, 2)}"
+            f"{name} has shape {a.shape}: expected (2,) or broadcastable to {(*batch, 2)}"
         ) from None
-    return 0, a
 
 
 def _flat(a: np.ndarray, batch: tuple[int, ...], trailing: tuple[int, ...]) -> np.ndarray:
@@ -288,14 +292,7 @@ def c1_batch(p0, d0, p1, d1, phases) -> Parts:
             raise SoftshapeError(f"phases = {phases!r}: expected 'bv' or (phi0, phi2) [rad]")
         mode, phi = 1, np.zeros((*batch, 2))
     else:
-        mode = 0
-        phi = as_array(phases, "phases", trailing=(2,), unit="rad")
-        try:
-            phi = np.broadcast_to(phi, (*batch, 2))
-        except ValueError:
-            raise SoftshapeError(
-                f"phases has shape {phi.shape}: expected (2,) or (..., 2) matching {batch}"
-            ) from None
+        mode, phi = 0, _angle_pairs(phases, "phases", batch)
     P0, D0, P1, D1 = (_flat(a, batch, (3,)) for a in (p0, d0, p1, d1))
     F = _flat(phi, batch, (2,))
     A, cp, arc, info, status = _work(P0.shape[0])

@@ -11,7 +11,6 @@ import numpy as np
 from numba import njit
 
 from ._angle_kernels import _nb_energy_of_coefficients
-from ._ph_kernels import _nb_power5
 
 _X10, _W10 = (lambda x, w: (0.5 * (x + 1.0), 0.5 * w))(*np.polynomial.legendre.leggauss(10))
 
@@ -21,15 +20,49 @@ _X10, _W10 = (lambda x, w: (0.5 * (x + 1.0), 0.5 * w))(*np.polynomial.legendre.l
 
 
 @njit(cache=True)
+def _nb_power5(cp, C):  # pragma: no cover - compiled
+    """Power-basis coefficients C (6, 3) of the quintic Bezier curve with control points cp."""
+    for d in range(3):
+        b0 = cp[0, d]
+        b1 = cp[1, d]
+        b2 = cp[2, d]
+        b3 = cp[3, d]
+        b4 = cp[4, d]
+        b5 = cp[5, d]
+        C[0, d] = b0
+        C[1, d] = 5.0 * (b1 - b0)
+        C[2, d] = 10.0 * (b2 - 2.0 * b1 + b0)
+        C[3, d] = 10.0 * (b3 - 3.0 * b2 + 3.0 * b1 - b0)
+        C[4, d] = 5.0 * (b4 - 4.0 * b3 + 6.0 * b2 - 4.0 * b1 + b0)
+        C[5, d] = b5 - 5.0 * b4 + 10.0 * b3 - 10.0 * b2 + 5.0 * b1 - b0
+
+
+@njit(cache=True)
+def _nb_bernstein5(t):  # pragma: no cover - compiled
+    """The six degree-5 Bernstein basis functions at t."""
+    s = 1.0 - t
+    return (
+        s * s * s * s * s,
+        5.0 * t * s * s * s * s,
+        10.0 * t * t * s * s * s,
+        10.0 * t * t * t * s * s,
+        5.0 * t * t * t * t * s,
+        t * t * t * t * t,
+    )
+
+
+@njit(cache=True)
+def _nb_basis5(t, B):  # pragma: no cover - compiled
+    """The degree-5 Bernstein basis at t into B (6,)."""
+    b = _nb_bernstein5(t)
+    for m in range(6):
+        B[m] = b[m]
+
+
+@njit(cache=True)
 def _nb_bern5_scalar(c, t):  # pragma: no cover - compiled
     """Degree-5 Bernstein polynomial with scalar coefficients c (6,) at t."""
-    s = 1.0 - t
-    b0 = s * s * s * s * s
-    b1 = 5.0 * t * s * s * s * s
-    b2 = 10.0 * t * t * s * s * s
-    b3 = 10.0 * t * t * t * s * s
-    b4 = 5.0 * t * t * t * t * s
-    b5 = t * t * t * t * t
+    b0, b1, b2, b3, b4, b5 = _nb_bernstein5(t)
     return b0 * c[0] + b1 * c[1] + b2 * c[2] + b3 * c[3] + b4 * c[4] + b5 * c[5]
 
 
@@ -49,26 +82,6 @@ def _nb_speed_from_arc(c, t):  # pragma: no cover - compiled
         + b3 * (c[4] - c[3])
         + b4 * (c[5] - c[4])
     )
-
-
-@njit(cache=True)
-def _nb_bezier5(cp, t, out):  # pragma: no cover - compiled
-    s = 1.0 - t
-    b0 = s * s * s * s * s
-    b1 = 5.0 * t * s * s * s * s
-    b2 = 10.0 * t * t * s * s * s
-    b3 = 10.0 * t * t * t * s * s
-    b4 = 5.0 * t * t * t * t * s
-    b5 = t * t * t * t * t
-    for d in range(3):
-        out[d] = (
-            b0 * cp[0, d]
-            + b1 * cp[1, d]
-            + b2 * cp[2, d]
-            + b3 * cp[3, d]
-            + b4 * cp[4, d]
-            + b5 * cp[5, d]
-        )
 
 
 @njit(cache=True)
@@ -93,27 +106,6 @@ def _nb_invert(arc, s, t, lo, hi):  # pragma: no cover - compiled
             break
         t = tn
     return t
-
-
-@njit(cache=True)
-def _nb_params_sorted(arc, s, out):  # pragma: no cover - compiled
-    """Parameters of increasing arc lengths s (n,) into out (warm-started Newton)."""
-    L = arc[5]
-    t = 0.0
-    for k in range(s.shape[0]):
-        sk = s[k]
-        if sk <= 0.0:
-            out[k] = 0.0
-            continue
-        if sk >= L:
-            out[k] = 1.0
-            t = 1.0
-            continue
-        g = t + (sk - _nb_bern5_scalar(arc, t)) / max(_nb_speed_from_arc(arc, t), 1e-300)
-        if not (t < g < 1.0):
-            g = 0.5 * (t + 1.0)
-        t = _nb_invert(arc, sk, g, t, 1.0)
-        out[k] = t
 
 
 @njit(cache=True)

@@ -19,11 +19,13 @@ from ._angle_kernels import (
     _nb_c1_coeffs,
     _nb_canonical,
     _nb_coeffs,
+    _nb_hopf_cross,
     _nb_hopf_power,
     _nb_minimise,
     _nb_planar_best,
     _nb_prep,
 )
+from ._ph_eval import _nb_arc_power, _nb_power5
 from .quaternion import _nb_arc_bezier, _nb_control_points, _nb_qmul, _nb_quat_from_matrix
 
 #: Length equal to the chord within this relative tolerance is "L == D" (straight segment).
@@ -83,15 +85,8 @@ def _nb_checks(Ac, lam):  # pragma: no cover - compiled
     """Warning flags of a canonical member: slow (near-cusp) speed, loop."""
     P = np.empty(6, np.complex128)
     _nb_hopf_power(Ac, P)
-    p0 = P[0]
-    p1 = P[1]
-    p2 = P[2]
-    q0 = P[3]
-    q1 = P[4]
-    q2 = P[5]
-    w0 = p0 * q1 - p1 * q0
-    w1 = 2.0 * (p0 * q2 - p2 * q0)
-    w2 = p1 * q2 - p2 * q1
+    p0, p1, p2, q0, q1, q2 = P[0], P[1], P[2], P[3], P[4], P[5]
+    w0, w1, w2 = _nb_hopf_cross(P)
     smin = p0.real**2 + p0.imag**2 + q0.real**2 + q0.imag**2
     turn = 0.0
     for k in range(_X32.shape[0]):
@@ -129,14 +124,8 @@ def _nb_self_approach(Ac):  # pragma: no cover - compiled
     _nb_arc_bezier(Ac, arc)
     C = np.empty((6, 3))
     _nb_power5(cp, C)
-    a = np.empty(6)
-    # power coefficients of the arc-length quintic
-    a[0] = arc[0]
-    a[1] = 5.0 * (arc[1] - arc[0])
-    a[2] = 10.0 * (arc[2] - 2.0 * arc[1] + arc[0])
-    a[3] = 10.0 * (arc[3] - 3.0 * arc[2] + 3.0 * arc[1] - arc[0])
-    a[4] = 5.0 * (arc[4] - 4.0 * arc[3] + 6.0 * arc[2] - 4.0 * arc[1] + arc[0])
-    a[5] = arc[5] - 5.0 * arc[4] + 10.0 * arc[3] - 10.0 * arc[2] + 5.0 * arc[1] - arc[0]
+    a = np.empty(6)  # power coefficients of the arc-length quintic
+    _nb_arc_power(arc, a, np.empty(5))
     pts = np.empty((n, 3))
     ss = np.empty(n)
     for i in range(n):
@@ -169,24 +158,6 @@ def _nb_self_approach(Ac):  # pragma: no cover - compiled
             if j + 1 < n and target < ss[j + 1]:
                 target = ss[j + 1]
     return False
-
-
-@njit(cache=True)
-def _nb_power5(cp, C):  # pragma: no cover - compiled
-    """Power-basis coefficients C (6, 3) of the quintic Bezier curve with control points cp."""
-    for d in range(3):
-        b0 = cp[0, d]
-        b1 = cp[1, d]
-        b2 = cp[2, d]
-        b3 = cp[3, d]
-        b4 = cp[4, d]
-        b5 = cp[5, d]
-        C[0, d] = b0
-        C[1, d] = 5.0 * (b1 - b0)
-        C[2, d] = 10.0 * (b2 - 2.0 * b1 + b0)
-        C[3, d] = 10.0 * (b3 - 3.0 * b2 + 3.0 * b1 - b0)
-        C[4, d] = 5.0 * (b4 - 4.0 * b3 + 6.0 * b2 - 4.0 * b1 + b0)
-        C[5, d] = b5 - 5.0 * b4 + 10.0 * b3 - 10.0 * b2 + 5.0 * b1 - b0
 
 
 @njit(cache=True)

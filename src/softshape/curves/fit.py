@@ -38,7 +38,7 @@ from ._angle_kernels import _nb_canonical
 from ._fit_init import (
     FitPoints,
     data_arc_lengths,
-    fit_plane,
+    fit_setup,
     initial_parameters,
     initial_poses,
     sort_points,
@@ -172,19 +172,15 @@ def fit_ph(
     straight = _straight_fit(q, pb, tb, lens)
     if straight is not None:
         return straight
-    planar, nplane, E = fit_plane(q, pb, tb, normal, planar)
-    P0, T0, angles0 = initial_poses(
-        q, sd, pb=pb, tb=tb, lens=lens, E=E, planar=planar, initial=initial
-    )
-    x0, refs, nref = initial_parameters(
-        q, sd, pb=pb, tb=tb, lens=lens, E=E, planar=planar, P0=P0, T0=T0, angles0=angles0
-    )
-    perm, pts = sort_points(q, sd, lens, planar)
+    setup = fit_setup(q, pb=pb, tb=tb, lens=lens, normal=normal, planar=planar)
+    P0, T0, angles0 = initial_poses(q, sd, setup, initial)
+    x0, refs, nref = initial_parameters(q, sd, setup, P0=P0, T0=T0, angles0=angles0)
+    perm, pts = sort_points(q, sd, setup)
     if pts.m < x0.size:
         raise SoftshapeError(
             f"points has {N} rows: too few for {x0.size} fit parameters ({nsec} sections)"
         )
-    chain = Chain(planar=planar, pb=pb, tb=tb, lens=lens, E=E, refs=refs, nref=nref)
+    chain = Chain(setup, refs, nref)
     chain.choose(x0)
     opts = {"ftol": ftol, "xtol": xtol, "max_nfev": max_nfev}
     res = arc_length_stage(chain, pts, x0, refine=refine, **opts)
@@ -192,7 +188,7 @@ def fit_ph(
     if refine:
         res = distance_stage(chain, pts, res, tg, end, **opts)
         tg, _end = foot_points(chain, pts)
-    curve = _fitted_curve(chain, res.x, nref, nplane=nplane)
+    curve = _fitted_curve(chain, res.x, nref, nplane=setup.nplane)
     return _result(curve, pts, perm, tg, res, chain)
 
 

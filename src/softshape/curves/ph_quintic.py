@@ -271,14 +271,20 @@ class PHQuintic:
     # ---------------------------------------------------------------- evaluation
 
     @staticmethod
+    def _samples(v: object, name: str) -> tuple[np.ndarray, bool]:
+        """Finite samples as (n,) and whether the input was a scalar."""
+        a = np.asarray(v, dtype=np.float64)
+        scalar = a.ndim == 0
+        a = a.reshape(-1) if scalar else a
+        if a.ndim != 1:
+            raise SoftshapeError(f"{name} has shape {a.shape}: expected a scalar or (n,)")
+        if not np.all(np.isfinite(a)):
+            raise SoftshapeError(f"{name} = {a.tolist()[:6]}: contains non-finite values")
+        return a, scalar
+
+    @staticmethod
     def _t(t: object, name: str = "t") -> tuple[np.ndarray, bool]:
-        ta = np.asarray(t, dtype=np.float64)
-        scalar = ta.ndim == 0
-        ta = ta.reshape(-1) if scalar else ta
-        if ta.ndim != 1:
-            raise SoftshapeError(f"{name} has shape {ta.shape}: expected a scalar or (n,)")
-        if not np.all(np.isfinite(ta)):
-            raise SoftshapeError(f"{name} = {ta.tolist()[:6]}: contains non-finite values")
+        ta, scalar = PHQuintic._samples(t, name)
         if ta.size and (ta.min() < -1e-12 or ta.max() > 1 + 1e-12):
             raise SoftshapeError(
                 f"{name} in [{ta.min()}, {ta.max()}]: the curve parameter must lie in [0, 1]"
@@ -467,13 +473,7 @@ class PHQuintic:
         -------
         ndarray, shape (..., [n])
         """
-        sa = np.asarray(s, dtype=np.float64)
-        sc = sa.ndim == 0
-        sa = sa.reshape(-1) if sc else sa
-        if sa.ndim != 1:
-            raise SoftshapeError(f"s has shape {sa.shape}: expected a scalar or (n,)")
-        if not np.all(np.isfinite(sa)):
-            raise SoftshapeError("s contains non-finite values")
+        sa, sc = self._samples(s, "s")
         L = self._arc[..., 5]
         if sa.size and (sa.min() < -1e-12 * np.max(L) or np.any(sa.max() > L * (1 + 1e-12))):
             raise SoftshapeError(

@@ -16,8 +16,7 @@ import numpy as np
 from numba import njit
 
 from .._validation import SoftshapeError, as_array, as_finite_float
-from ._ph_eval import _bernstein, _nb_params_uniform, _np_parameter_at
-from ._ph_kernels import _nb_power5
+from ._ph_eval import _bernstein, _nb_params_uniform, _nb_power5, _np_parameter_at
 from .ph_quintic import PHQuintic
 
 __all__ = ["PHSpline"]
