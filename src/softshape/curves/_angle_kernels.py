@@ -288,20 +288,21 @@ def _nb_energy_rule(P, a, b, X, W):  # pragma: no cover - compiled
 def _nb_energy_adaptive(P, rtol, cutoff, edges):  # pragma: no cover - compiled
     """Adaptive energy (bisection, 10-point Gauss rule); returns (energy, edge count).
 
-    Without edges (an empty array) it stops early once the energy exceeds cutoff and returns
-    an edge count of 0. With edges (>= 257,) it accepts at most 63 intervals and writes their
-    edges (sorted, closed with 1) into edges, for a frozen quadrature (:func:`_nb_energy_mesh`).
+    With ``edges=None`` it stops early once the energy exceeds cutoff and returns an edge count
+    of 0. With edges (>= 257,) it accepts at most 63 intervals and writes their edges (sorted,
+    closed with 1) into edges, for a frozen quadrature (:func:`_nb_energy_mesh`). (numba
+    compiles the two cases separately, each without the other's branches.)
     """
-    record = edges.shape[0] > 0
     sa = np.empty(256)
     sb = np.empty(256)
     sv = np.empty(256)
-    la = np.empty(256)
+    nl = 0
+    if edges is not None:
+        la = np.empty(256)
     sa[0] = 0.0
     sb[0] = 1.0
     sv[0] = _nb_energy_rule(P, 0.0, 1.0, _X10, _W10)
     n = 1
-    nl = 0
     total = 0.0
     est = sv[0]
     while n > 0:
@@ -312,14 +313,12 @@ def _nb_energy_adaptive(P, rtol, cutoff, edges):  # pragma: no cover - compiled
         m = 0.5 * (a + b)
         vl = _nb_energy_rule(P, a, m, _X10, _W10)
         vr = _nb_energy_rule(P, m, b, _X10, _W10)
-        if (
-            abs(vl + vr - v) <= rtol * max(est, total)
-            or b - a < 1e-12
-            or n >= 252
-            or (record and nl >= 126)
-        ):
+        accept = abs(vl + vr - v) <= rtol * max(est, total) or b - a < 1e-12 or n >= 252
+        if edges is not None:
+            accept = accept or nl >= 126
+        if accept:
             total += vl + vr
-            if record:
+            if edges is not None:
                 la[nl] = a
                 la[nl + 1] = m
                 nl += 2
@@ -336,7 +335,7 @@ def _nb_energy_adaptive(P, rtol, cutoff, edges):  # pragma: no cover - compiled
             sb[n] = b
             sv[n] = vr
             n += 1
-    if not record:
+    if edges is None:
         return total, 0
     # accepted intervals [la[k], next] tile [0, 1]: sort the left ends, close with 1
     srt = np.sort(la[:nl])
@@ -371,7 +370,7 @@ def _nb_energy_accurate(P, cutoff):  # pragma: no cover - compiled
     e32 = _nb_energy_rule(P, 0.0, 1.0, _X32, _W32)
     if abs(e32 - e24) <= _AGREE * e32:
         return e32
-    return _nb_energy_adaptive(P, _ADAPT_RTOL, cutoff, np.empty(0))[0]
+    return _nb_energy_adaptive(P, _ADAPT_RTOL, cutoff, None)[0]
 
 
 @njit(cache=True)
