@@ -1,1 +1,4 @@
-"""Test support: reference implementations, oracles and helpers shared by the tests."""
+"""Test support of softshape (toy models, reference twins, recording drivers): not the product.
+
+``tests/conftest.py`` puts ``tests/`` on ``sys.path``, so tests import ``_support.<module>``.
+"""

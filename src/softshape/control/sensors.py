@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 import numpy as np
 
 from .._validation import SoftshapeError, as_array, as_finite_float
+from ..curves import fit_ph
+from ..io.motive import MotiveTake, motive_to_world, read_motive_csv, rotation_matrix
 from .simulated import RealClock, make_clock
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -120,7 +122,6 @@ class ShapeMeasurement:
                 f"ShapeMeasurement.reconstruct: {np.count_nonzero(vis)} visible marker(s) at "
                 f"t = {self.time_s:g} s: expected at least 2"
             )
-        from ..curves import fit_ph
 
         fit = fit_ph(
             self.points_m[vis],
@@ -383,7 +384,6 @@ class MotiveCsvSensor:
         clock: object = None,
         loop: bool = False,
     ) -> None:
-        from ..io.motive import MotiveTake, motive_to_world, read_motive_csv, rotation_matrix
 
         if isinstance(take, MotiveTake):
             tk = take.select(markers) if markers is not None else take

@@ -27,15 +27,12 @@ import csv
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from softshape._validation import SoftshapeError, as_finite_float
-
-if TYPE_CHECKING:  # pragma: no cover
-    from softshape.mechanics.loads import Loads
-    from softshape.mechanics.rod import RodSpec
+from softshape._validation import SoftshapeError, as_finite_float, readonly
+from softshape.mechanics.loads import Loads, PointLoad
+from softshape.mechanics.rod import RodSection, RodSpec
 
 __all__ = [
     "SOROSIM_RODS",
@@ -59,12 +56,6 @@ HEADER = (
     *(f"seg{g}_s{j:02d}" for g in range(1, N_SEGMENTS + 1) for j in range(1, 8)),
 )
 _LABEL = re.compile(r"^(EulX|EulY|EulZ|Px|Py|Pz)_s(\d+)$")
-
-
-def _frozen(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)
@@ -197,7 +188,7 @@ class SorosimCase:
             ("positions_m", (N_STATIONS, 3)),
             ("euler_rad", (N_STATIONS, 3)),
         ):
-            a = _frozen(getattr(self, name))
+            a = readonly(getattr(self, name))
             if a.shape != shape:
                 raise SoftshapeError(f"SorosimCase.{name} has shape {a.shape}: expected {shape}")
             object.__setattr__(self, name, a)
@@ -377,8 +368,6 @@ def sorosim_rod_spec(rod: SorosimRod) -> RodSpec:
     ``mu = rho pi r^2``, ``G = E / (2 (1 + nu))``), no chambers, base at the origin with
     ``d3 = +x``, ``d1 = +y``, ``d2 = +z``.
     """
-    from softshape.mechanics.rod import RodSection, RodSpec
-
     if not isinstance(rod, SorosimRod):
         raise SoftshapeError(f"rod = {rod!r}: expected a SorosimRod (see SOROSIM_RODS)")
     section = RodSection(
@@ -403,8 +392,6 @@ def sorosim_loads(case: SorosimCase) -> Loads:
 
     Gravity, the tip wrench, and the mid-span wrench as a :class:`PointLoad` at ``s = L/2``.
     """
-    from softshape.mechanics.loads import Loads, PointLoad
-
     if not isinstance(case, SorosimCase):
         raise SoftshapeError(f"case = {case!r}: expected a SorosimCase")
     return Loads(
