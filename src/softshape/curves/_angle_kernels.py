@@ -45,7 +45,7 @@ _REFREEZE = 1e-3  # after an accepted step longer than this [rad] the quadrature
 # --------------------------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _nb_cross_e1(ex, ey, ez, t):  # pragma: no cover - compiled
     """``e1 x t`` and its norm."""
     cx = ey * t[2] - ez * t[1]
@@ -252,7 +252,7 @@ def _nb_hopf_power(A, P):  # pragma: no cover - compiled
     P[5] = be0 - 2.0 * be1 + be2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _nb_hopf_cross(P):  # pragma: no cover - compiled
     """Power coefficients (w0, w1, w2) of ``alpha beta' - alpha' beta`` from the Hopf
     power coefficients P (alpha P[0:3], beta P[3:6])."""

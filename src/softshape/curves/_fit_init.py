@@ -5,7 +5,7 @@ plane, the initial guess (section end poses and free angles) and the data layout
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -36,6 +36,10 @@ class FitSetup:
         Unit normal of the plane through the base containing ``tb``.
     E : ndarray, shape (3, 3)
         Rows ``e_a = tb``, ``e_b = nplane x tb``, ``n = nplane``.
+    breaks : ndarray, shape (nsec + 1,)
+        Arc lengths of the section ends, 0 first [m].
+    total : float
+        Length of the spline [m].
     """
 
     pb: np.ndarray
@@ -44,20 +48,16 @@ class FitSetup:
     planar: bool
     nplane: np.ndarray
     E: np.ndarray
+    breaks: np.ndarray = field(init=False, repr=False)
+    total: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "breaks", np.concatenate([[0.0], np.cumsum(self.lens)]))
+        object.__setattr__(self, "total", float(np.sum(self.lens)))
 
     @property
     def nsec(self) -> int:
         return self.lens.shape[0]
-
-    @property
-    def breaks(self) -> np.ndarray:
-        """Arc lengths of the section ends, 0 first, shape (nsec + 1,) [m]."""
-        return np.concatenate([[0.0], np.cumsum(self.lens)])
-
-    @property
-    def total(self) -> float:
-        """Length of the spline [m]."""
-        return float(np.sum(self.lens))
 
 
 @dataclass(frozen=True)

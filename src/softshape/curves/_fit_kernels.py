@@ -216,7 +216,7 @@ def _nb_res1(cp, arc, starts, sloc, q, planar, E, tloc, r):  # pragma: no cover 
                     r[3 * j + d] = c[d] - q[j, d]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _nb_power5_sections(cp):  # pragma: no cover - compiled
     """Power-basis coefficients (nsec, 6, 3) of every section's control points cp (nsec, 6, 3)."""
     C = np.empty((cp.shape[0], 6, 3))

@@ -1,5 +1,6 @@
 """Building PH quintics for :class:`softshape.curves.PHQuintic`: input parsing, the calls of the
-construction kernels (single curve and batches), error messages and warnings.
+construction kernels for batches, error messages and warnings (the lean single-curve path of
+``PHQuintic.g1`` is in the class).
 
 Each builder returns ``(coefficients, control_points, angles, arc)``, the arrays of a
 :class:`~softshape.curves.PHQuintic`.
@@ -29,7 +30,6 @@ from ._ph_kernels import (
     PLANAR_TOL,
     SPEED_WARN,
     _nb_c1_batch,
-    _nb_g1,
     _nb_g1_batch,
 )
 from .quaternion import i_product
@@ -168,60 +168,6 @@ def _parts(batch, A, cp, arc, info) -> Parts:
         info[:, :2].reshape((*batch, 2)).copy(),
         arc.reshape((*batch, 6)),
     )
-
-
-def g1_single(p0, t0, p1, t1, length, angles, normal) -> Parts | None:
-    """The lean path of one G1 curve; None if the input is a batch (or needs its parsing)."""
-    if isinstance(angles, str):
-        mode = _MODES.get(angles, -1)
-        psi0 = psi2 = 0.0
-    else:
-        mode = -2
-    p0a = np.asarray(p0, dtype=np.float64)
-    t0a = np.asarray(t0, dtype=np.float64)
-    p1a = np.asarray(p1, dtype=np.float64)
-    t1a = np.asarray(t1, dtype=np.float64)
-    single = (
-        p0a.shape == (3,)
-        and t0a.shape == (3,)
-        and p1a.shape == (3,)
-        and t1a.shape == (3,)
-        and np.ndim(length) == 0
-        and (normal is None or np.shape(normal) == (3,))
-    )
-    if single and mode == -2:
-        a = np.asarray(angles, dtype=np.float64)
-        if a.shape == (2,):
-            mode = 0
-            psi0 = float(a[0])
-            psi2 = float(a[1])
-    if single and mode >= 0:
-        try:
-            L = float(length)  # type: ignore[arg-type]
-        except (TypeError, ValueError):
-            raise SoftshapeError(f"length = {length!r}: expected a number [m]") from None
-        nref = _ZERO3 if normal is None else np.asarray(normal, dtype=np.float64)
-        A = np.empty((3, 4))
-        cp = np.empty((6, 3))
-        arc = np.empty(6)
-        info = np.empty(8)
-        st = _nb_g1(p0a, t0a, p1a, t1a, L, mode, psi0, psi2, nref, A, cp, arc, info, True)
-        if st:
-            args = {
-                "p0": p0a,
-                "t0": t0a,
-                "p1": p1a,
-                "t1": t1a,
-                "length": L,
-                "angles": None if mode else np.array([psi0, psi2]),
-                "normal": None if normal is None else nref,
-            }
-            raise _g1_error(st, info, args, None)
-        fl = int(info[_I_FLAGS])
-        if fl & (_F_SLOW | _F_LOOP):
-            _warn_flags(np.array(fl), info)
-        return A, cp, info[:2].copy(), arc
-    return None
 
 
 def g1_batch(p0, t0, p1, t1, length, angles, normal) -> Parts:

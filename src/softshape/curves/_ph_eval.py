@@ -37,7 +37,7 @@ def _nb_power5(cp, C):  # pragma: no cover - compiled
         C[5, d] = b5 - 5.0 * b4 + 10.0 * b3 - 10.0 * b2 + 5.0 * b1 - b0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _nb_bernstein5(t):  # pragma: no cover - compiled
     """The six degree-5 Bernstein basis functions at t."""
     s = 1.0 - t

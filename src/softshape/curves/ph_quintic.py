@@ -23,7 +23,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import SoftshapeError, as_array, as_finite_float
-from ._ph_build import CurveWarning, c1_batch, from_coefficients, g1_batch, g1_single
+from ._ph_build import (
+    _MODES,
+    _ZERO3,
+    CurveWarning,
+    _g1_error,
+    _warn_flags,
+    c1_batch,
+    from_coefficients,
+    g1_batch,
+)
 from ._ph_eval import (
     _bernstein,
     _bezier,
@@ -34,6 +43,7 @@ from ._ph_eval import (
     _np_parameter_at,
     _power_hodograph,
 )
+from ._ph_kernels import _F_LOOP, _F_SLOW, _I_FLAGS, _nb_g1
 from ._ph_kernels import LOOP_MIN_ARC as LOOP_MIN_ARC
 from ._ph_kernels import LOOP_RATIO as LOOP_RATIO
 from ._ph_kernels import PLANAR_TOL as PLANAR_TOL
@@ -141,10 +151,57 @@ class PHQuintic:
             The parametric speed falls below 1e-2 of its mean (length barely above the chord
             with misaligned tangents, or a near cusp), or the curve loops.
         """
-        parts = g1_single(p0, t0, p1, t1, length, angles, normal)
-        if parts is None:
-            parts = g1_batch(p0, t0, p1, t1, length, angles, normal)
-        A, cp, ang, arc = parts
+        # lean single-curve path (the batch path is g1_batch)
+        if isinstance(angles, str):
+            mode = _MODES.get(angles, -1)
+            psi0 = psi2 = 0.0
+        else:
+            mode = -2
+        p0a = np.asarray(p0, dtype=np.float64)
+        t0a = np.asarray(t0, dtype=np.float64)
+        p1a = np.asarray(p1, dtype=np.float64)
+        t1a = np.asarray(t1, dtype=np.float64)
+        single = (
+            p0a.shape == (3,)
+            and t0a.shape == (3,)
+            and p1a.shape == (3,)
+            and t1a.shape == (3,)
+            and np.ndim(length) == 0
+            and (normal is None or np.shape(normal) == (3,))
+        )
+        if single and mode == -2:
+            a = np.asarray(angles, dtype=np.float64)
+            if a.shape == (2,):
+                mode = 0
+                psi0 = float(a[0])
+                psi2 = float(a[1])
+        if single and mode >= 0:
+            try:
+                L = float(length)  # type: ignore[arg-type]
+            except (TypeError, ValueError):
+                raise SoftshapeError(f"length = {length!r}: expected a number [m]") from None
+            nref = _ZERO3 if normal is None else np.asarray(normal, dtype=np.float64)
+            A = np.empty((3, 4))
+            cp = np.empty((6, 3))
+            arc = np.empty(6)
+            info = np.empty(8)
+            st = _nb_g1(p0a, t0a, p1a, t1a, L, mode, psi0, psi2, nref, A, cp, arc, info, True)
+            if st:
+                args = {
+                    "p0": p0a,
+                    "t0": t0a,
+                    "p1": p1a,
+                    "t1": t1a,
+                    "length": L,
+                    "angles": None if mode else np.array([psi0, psi2]),
+                    "normal": None if normal is None else nref,
+                }
+                raise _g1_error(st, info, args, None)
+            fl = int(info[_I_FLAGS])
+            if fl & (_F_SLOW | _F_LOOP):
+                _warn_flags(np.array(fl), info, stacklevel=3)
+            return cls(A, cp, info[:2].copy(), "g1", arc)
+        A, cp, ang, arc = g1_batch(p0, t0, p1, t1, length, angles, normal)
         return cls(A, cp, ang, "g1", arc)
 
     @classmethod
