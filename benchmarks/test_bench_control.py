@@ -85,10 +85,10 @@ def test_bench_controller_step(benchmark, name):
     for _ in range(200):  # warm-up (and the first sensor frames)
         cycle()
     benchmark.pedantic(cycle, rounds=2000, iterations=1)
-    while len(ctl._latency) < 2200:  # with --benchmark-disable pedantic runs once
+    while len(ctl._count.latency_s) < 2200:  # with --benchmark-disable pedantic runs once
         cycle()
     s = ctl.finish()
-    lat = np.asarray(ctl._latency[200:])
+    lat = np.asarray(ctl._count.latency_s[200:])
     stats = {
         "latency_p50_s": float(np.median(lat)),
         "latency_p99_s": float(np.percentile(lat, 99)),

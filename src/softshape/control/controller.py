@@ -17,21 +17,19 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._status import RunStatus
-from .._validation import SoftshapeError, as_array, as_finite_float
+from .._validation import SoftshapeError, as_array, as_finite_float, as_int, readonly
 from ..models.forward import resolve_loads, rod_spec
 from ..models.inverse import METHODS
 from .clock import make_clock
-from .drivers import DriverError, DriverTimeout
+from .drivers import DriverError, DriverTimeout, check_driver
+from .integral import IntegralAction, marker_error, measurement_dt
 from .log import LOG_FLAGS, CsvLog, read_log
 from .plan import (
     FeedForwardPlan,
     PlanSettings,
     as_trajectory,
     build_plan,
-    damped_pinv,
     index_weights,
-    null_directions,
-    shift_to_lower_bounds,
 )
 from .safety import (
     Watchdog,
@@ -41,7 +39,7 @@ from .safety import (
     restore_signals,
     set_realtime_priority,
 )
-from .summary import ControlStopped, LiveStatus, RunSummary, StatusTicker
+from .summary import ControlStopped, LiveStatus, RunCounters, RunSummary, StatusTicker
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..mechanics.loads import Loads
@@ -59,7 +57,6 @@ __all__ = [
 ]
 
 _SME_TRUE_EVERY_S = 0.05  # interval of the plant-truth SME (simulated drivers) [s]
-_DT_MEAS_MAX = 0.1  # largest integration step of one measurement [s]
 
 
 class Controller:
@@ -124,18 +121,8 @@ class Controller:
     ) -> None:
         self.robot = robot
         self.driver = driver
-        for attr in ("set_pressures", "read_pressures", "vent", "n_channels", "max_pressure_pa"):
-            if not hasattr(driver, attr):
-                raise SoftshapeError(
-                    f"driver = {type(driver).__name__}: not a PressureDriver (no {attr!r})"
-                )
-        nc = robot.n_chambers
-        if int(driver.n_channels) != nc:
-            raise SoftshapeError(
-                f"driver has {driver.n_channels} channel(s), robot {robot.name!r} has {nc} "
-                "chamber(s): expected one channel per chamber"
-            )
-        self.n = nc
+        check_driver(driver, n_channels=robot.n_chambers, robot_name=robot.name)
+        self.n = nc = robot.n_chambers
         self.rate_hz = as_finite_float(rate_hz, "rate_hz", unit="Hz", positive=True)
         if self.rate_hz > 20e3:
             raise SoftshapeError(f"rate_hz = {rate_hz} Hz: expected at most 20 kHz")
@@ -168,9 +155,7 @@ class Controller:
                 f"watchdog_s = {watchdog_s} s: expected at least two control periods "
                 f"({2e3 * self.period_s:.3g} ms at {self.rate_hz:g} Hz)"
             )
-        if isinstance(ff_substeps, bool) or not isinstance(ff_substeps, int) or ff_substeps < 0:
-            raise SoftshapeError(f"ff_substeps = {ff_substeps!r}: expected an integer >= 0")
-        self.ff_substeps = ff_substeps
+        self.ff_substeps = as_int(ff_substeps, "ff_substeps", minimum=0)
         self.damping = as_finite_float(damping, "damping", nonnegative=True)
         self.residual_tolerance_pa = as_finite_float(
             residual_tolerance_pa, "residual_tolerance_pa", unit="Pa", nonnegative=True
@@ -181,18 +166,11 @@ class Controller:
         self.clock = make_clock(clock if clock is not None else getattr(driver, "clock", None))
         if sensor is not None and hasattr(sensor, "bind_clock"):
             sensor.bind_clock(self.clock)
-        bounds = np.array(robot.pressure_bounds_pa)
-        dmax = np.asarray(driver.max_pressure_pa, dtype=np.float64)
-        self.lo = bounds[:, 0].copy()
-        self.hi = np.minimum(bounds[:, 1], dmax)
-        if np.any(self.hi < self.lo):
-            i = int(np.flatnonzero(self.hi < self.lo)[0])
-            raise SoftshapeError(
-                f"chamber {robot.chambers[i].name}: the driver's maximum {dmax[i]:.6g} Pa is "
-                f"below the chamber's minimum {self.lo[i]:.6g} Pa"
-            )
-        self._span = np.maximum(self.hi - self.lo, 1.0)
-        self._null = null_directions(robot)
+        self._integral = IntegralAction.of(
+            robot, driver.max_pressure_pa, ki=self.ki, damping=self.damping
+        )
+        self.lo, self.hi = self._integral.lo_pa, self._integral.hi_pa
+        self._span, self._null = self._integral.span_pa, self._integral.null
         # a driver that knows the plant's true shape (a simulated robot): the SME from the truth
         self._has_truth = callable(getattr(driver, "true_points", None)) and hasattr(
             driver, "plant_time_s"
@@ -268,13 +246,10 @@ class Controller:
         self._meas = np.full(self.n, np.nan)
         self._phase = "control"
         self._t_run0 = self.clock.now()
+        self._count = RunCounters(t_last_s=self._t_run0)
         self._t_ctrl0: float | None = None
         self._duration = math.inf
         self._end = "ramp"
-        self._cycle = 0
-        self._latency: list[float] = []
-        self._sme_hist_t: list[float] = []
-        self._sme_hist: list[float] = []
         self._sme_sensor = math.nan
         self._sme_true = math.nan
         self._sme_final = math.nan
@@ -282,14 +257,6 @@ class Controller:
         self._t_last_meas: float | None = None
         self._t_last_truth = -math.inf
         self._last_ack_t = self.clock.now()
-        self._missed = 0
-        self._n_sat = 0
-        self._n_slew = 0
-        self._n_hold = 0
-        self._n_timeouts = 0
-        self._n_meas = 0
-        self._n_ramp = 0
-        self._n_ctrl = 0
         self._vented = False
         self._tripped: str | None = None
         self._stop_reason: str | None = None
@@ -300,9 +267,7 @@ class Controller:
         self._held_reported = False
         self._watchdog = Watchdog(self.watchdog_s, self._on_watchdog)
         self._watchdog.feed(self._t_run0)
-        self._t_first_cycle: float | None = None
         self._slot_end: float | None = None
-        self._t_last_cycle = self._t_run0
         self._log: CsvLog | None = None
         self._log_path = None if log is None else str(log)
         if log is not None:
@@ -341,9 +306,8 @@ class Controller:
     # -------------------------------------------------------------------------- the cycle
     def _finalize(self, req: np.ndarray) -> tuple[np.ndarray, bool]:
         """Null-space shift of below-bound requests, then the bound clamp."""
-        req = shift_to_lower_bounds(req, self.lo, self._null)
-        out = np.minimum(np.maximum(req, self.lo), self.hi)
-        return out, bool(np.any(out != req))
+        shifted, out = self._integral.bounded(req)
+        return out, bool(np.any(out != shifted))
 
     def _ff(self, t: float) -> tuple[np.ndarray | None, int, int, float]:
         times = self._pl_times
@@ -378,9 +342,9 @@ class Controller:
             raise SoftshapeError("Controller.step: no session (call start() first)")
         now = self.clock.now()
         self._watchdog.feed(now)
-        if self._t_first_cycle is None:
-            self._t_first_cycle = now
-        self._t_last_cycle = now
+        if self._count.t_first_s is None:
+            self._count.t_first_s = now
+        self._count.t_last_s = now
         flags: list[str] = []
         self._stop_if_requested(now)
         want, p_ff = self._wanted(now, flags)
@@ -402,7 +366,7 @@ class Controller:
         self._log_row(now, flags, latency, rtt)
         if phase == "rampdown" and not np.any(cmd > 0.0):
             self._phase = "control"
-        self._cycle += 1
+        self._count.cycle += 1
         return "|".join(flags)
 
     def _stop_if_requested(self, now: float) -> None:
@@ -429,7 +393,7 @@ class Controller:
             else:
                 return self._control_command(t, flags)
         if self._phase == "rampdown":
-            self._n_ramp += 1
+            self._count.rampdown += 1
         return np.zeros(self.n), None
 
     def _end_of_duration(self, now: float) -> None:
@@ -446,10 +410,10 @@ class Controller:
 
     def _control_command(self, t: float, flags: list[str]) -> tuple[np.ndarray, np.ndarray | None]:
         p_ff = self._ff(t)[0]
-        self._n_ctrl += 1
+        self._count.control += 1
         if p_ff is None:
             flags.append("hold")
-            self._n_hold += 1
+            self._count.held += 1
             if not self._held_reported:
                 self._held_reported = True
                 self._messages.append(
@@ -459,7 +423,7 @@ class Controller:
         want, clamped = self._finalize(p_ff + self._z)
         if clamped:
             flags.append("sat")
-            self._n_sat += 1
+            self._count.saturations += 1
         return want, p_ff
 
     def _slew_limited(self, want: np.ndarray, flags: list[str]) -> np.ndarray:
@@ -470,7 +434,7 @@ class Controller:
         dl = np.minimum(np.maximum(d, -st), st)
         if np.any(dl != d):
             flags.append("slew")
-            self._n_slew += 1
+            self._count.slew_limited += 1
         cmd = np.minimum(np.maximum(prev + dl, 0.0), self.hi)
         if not np.all(np.isfinite(cmd)):  # defensive: never send a non-finite command
             cmd = prev.copy()
@@ -490,7 +454,7 @@ class Controller:
             try:
                 ack = self.driver.set_pressures(cmd)
             except DriverTimeout:
-                self._n_timeouts += 1
+                self._count.timeouts += 1
                 flags.append("timeout")
                 waited = self.clock.now() - self._last_ack_t
                 if waited > self.watchdog_s:
@@ -506,7 +470,7 @@ class Controller:
         latency = t_sent - now
         if self._slot_end is not None and t_sent > self._slot_end:
             flags.append("miss")
-        self._latency.append(latency)
+        self._count.latency_s.append(latency)
         self._prev = cmd
         if self._tripped is not None and self._stop_reason is None:
             # the watchdog fired during the driver call (a simulated clock moved by it)
@@ -523,7 +487,7 @@ class Controller:
         m = self.sensor.read() if self.sensor is not None else None
         if m is not None:
             flags.append("meas")
-            self._n_meas += 1
+            self._count.measurements += 1
             self._on_measurement(m, p_ff)
         elif self._has_truth and now - self._t_last_truth >= _SME_TRUE_EVERY_S - 1e-9:
             self._t_last_truth = now
@@ -534,47 +498,29 @@ class Controller:
         return min(max(j, 0), self._G - 1)
 
     def _on_measurement(self, m: Any, p_ff: np.ndarray | None) -> None:
+        """A new measurement: the marker error, then the integral (with a feed-forward, a
+        gain and a valid plan node at the measurement's time)."""
         plan = self._plan
         assert self._t_ctrl0 is not None
         tm = float(m.time_s) - self._t_ctrl0
-        pts = np.asarray(m.points_m, dtype=np.float64)
-        vis = np.all(np.isfinite(pts), axis=1)
-        tgt = self._W_sen @ plan.trajectory.points_at(tm)
-        if np.any(vis):
-            err = tgt - pts
-            d = np.sqrt(np.sum(err[vis] ** 2, axis=1))
-            self._sme_sensor = float(np.mean(d))
+        err = marker_error(m.points_m, self._W_sen @ plan.trajectory.points_at(tm))
+        if err.any_visible:
+            self._sme_sensor = err.sme_m
         if not self._has_truth:
-            self._sme_hist_t.append(tm)
-            self._sme_hist.append(self._sme_sensor)
-        dt = (
-            0.0
-            if self._t_last_meas is None
-            else min(max(tm - self._t_last_meas, 0.0), _DT_MEAS_MAX)
-        )
+            self._count.sme_times_s.append(tm)
+            self._count.sme_m.append(self._sme_sensor)
+        dt = measurement_dt(tm, self._t_last_meas)
         self._t_last_meas = tm
-        if p_ff is None or self.ki == 0.0 or dt == 0.0 or plan.gains is None or not np.any(vis):
+        if p_ff is None or self.ki == 0.0 or dt == 0.0 or plan.gains is None:
             return
         g = self._node_at(tm)
-        if not self._pl_valid[g]:
+        if not (err.any_visible and self._pl_valid[g]):
             return
         J = plan.jacobians[g]  # type: ignore[index]
-        if not np.all(np.isfinite(J)):
-            return
-        if np.all(vis):
-            Gm = plan.gains[g]
-            e = err.reshape(-1)
-        else:
-            rows = np.repeat(vis, 3)
-            Gm = damped_pinv(J[rows], self._span, self.damping)
-            e = err[vis].reshape(-1)
-        z = self._z + (self.ki * dt) * (Gm @ e)
-        # anti-windup: remove what would push the command beyond a bound
-        shifted = shift_to_lower_bounds(p_ff + z, self.lo, self._null)
-        out = np.minimum(np.maximum(shifted, self.lo), self.hi)
-        z = z + (out - shifted)
-        if np.all(np.isfinite(z)):
-            self._z = z
+        if np.all(np.isfinite(J)):
+            self._z = self._integral.update(
+                self._z, p_ff, err, jacobian=J, gain=plan.gains[g], dt_s=dt
+            )
 
     def _truth_sme(self, t: float) -> None:
         # with a sensor the plant was just solved for its frame: reuse that solve (no cost)
@@ -588,8 +534,8 @@ class Controller:
             t = self.driver.plant_time_s - self._t_ctrl0
         tgt = self._W_sme @ self._plan.trajectory.points_at(t)
         self._sme_true = float(np.mean(np.sqrt(np.sum((x - tgt) ** 2, axis=1))))
-        self._sme_hist_t.append(t)
-        self._sme_hist.append(self._sme_true)
+        self._count.sme_times_s.append(t)
+        self._count.sme_m.append(self._sme_true)
 
     def _current_sme(self) -> float:
         return self._sme_true if self._has_truth else self._sme_sensor
@@ -608,7 +554,7 @@ class Controller:
         c = self._prev if cmd is None else cmd
         traj = math.nan if self._t_ctrl0 is None else now - self._t_ctrl0
         vals = (
-            self._cycle,
+            self._count.cycle,
             now - self._t_run0,
             traj,
             self._phase,
@@ -764,21 +710,21 @@ class Controller:
             now = clock.now()
             j = int((now - t0) / period + 1e-9)
             if j > k:
-                self._missed += j - k
+                self._count.missed += j - k
                 k = j
             k += 1
             if on_cycle is not None:
-                on_cycle(self._cycle - 1)
-            ticker.cycle(clock.now(), self._latency[-1], self._live_fields)
+                on_cycle(self._count.cycle - 1)
+            ticker.cycle(clock.now(), self._count.latency_s[-1], self._live_fields)
 
     def _live_fields(self) -> dict[str, Any]:
         return {
             "time_s": self.clock.now() - self._t_run0,
             "phase": self._phase,
-            "cycles": self._cycle,
-            "missed_deadlines": self._missed,
+            "cycles": self._count.cycle,
+            "missed_deadlines": self._count.missed,
             "sme_m": self._current_sme(),
-            "saturations": self._n_sat,
+            "saturations": self._count.saturations,
         }
 
     def finish(self, *, vent: bool = True) -> RunSummary:
@@ -809,49 +755,23 @@ class Controller:
         return np.array(getattr(self, "_z", np.zeros(self.n)))
 
     def _summary(self) -> RunSummary:
-        lat = np.asarray(self._latency, dtype=np.float64)
-        n = max(len(lat), int(self._cycle))
-        if self._t_first_cycle is not None and self._t_last_cycle > self._t_first_cycle:
-            rate = (n - 1) / (self._t_last_cycle - self._t_first_cycle) if n > 1 else math.nan
-        else:
-            rate = math.nan
         if self._sme_final != self._sme_final:
             self._sme_final = self._current_sme()
             self._sme_sensor_final = self._sme_sensor
         reason = self._stop_reason or "completed"
         src = "plant" if self._has_truth else ("sensor" if self.sensor is not None else "none")
         return RunSummary(
-            rate_hz=float(rate),
-            latency_p50_s=float(np.percentile(lat, 50)) if lat.size else math.nan,
-            latency_p99_s=float(np.percentile(lat, 99)) if lat.size else math.nan,
-            latency_max_s=float(lat.max()) if lat.size else math.nan,
-            missed_deadlines=int(self._missed),
+            **self._count.summary_fields(),
             sme_m=float(self._sme_final),
-            saturations=int(self._n_sat),
             vented=bool(self._vented),
-            n_cycles=n,
-            sme_times_s=_ro(np.asarray(self._sme_hist_t)),
-            sme_history_m=_ro(np.asarray(self._sme_hist)),
             sme_source=src,
             sme_sensor_m=float(self._sme_sensor_final),
-            n_control_cycles=int(self._n_ctrl),
-            rampdown_cycles=int(self._n_ramp),
-            slew_limited=int(self._n_slew),
-            held_cycles=int(self._n_hold),
-            driver_timeouts=int(self._n_timeouts),
-            measurements=int(self._n_meas),
-            duration_s=float(self._t_last_cycle - self._t_run0),
+            duration_s=float(self._count.t_last_s - self._t_run0),
             stop_reason=reason,
             success=self._status == RunStatus.COMPLETED,
             messages=tuple(dict.fromkeys(self._messages)),
             log_path=self._log_path,
-            final_command_pa=_ro(np.array(self._prev)),
+            final_command_pa=readonly(self._prev),
             status=self._status,
             message=reason,
         )
-
-
-def _ro(a: Any) -> np.ndarray:
-    out = np.array(a, dtype=np.float64)
-    out.setflags(write=False)
-    return out

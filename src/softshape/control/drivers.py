@@ -50,6 +50,7 @@ __all__ = [
     "PressureDriver",
     "PressureRangeError",
     "RecordingDriver",
+    "check_driver",
     "check_pressures",
 ]
 
@@ -237,6 +238,22 @@ def check_pressures(
             f"{max_pressure_pa[i]:.6g} Pa; the command was not sent"
         )
     return p
+
+
+def check_driver(driver: object, *, n_channels: int, robot_name: str) -> None:
+    """Check that ``driver`` is a :class:`PressureDriver` with one channel per chamber of the
+    robot ``robot_name`` (``n_channels`` chambers); raise a :class:`SoftshapeError` if not."""
+    for attr in ("set_pressures", "read_pressures", "vent", "n_channels", "max_pressure_pa"):
+        if not hasattr(driver, attr):
+            raise SoftshapeError(
+                f"driver = {type(driver).__name__}: not a PressureDriver (no {attr!r})"
+            )
+    have = driver.n_channels  # type: ignore[attr-defined]
+    if int(have) != n_channels:
+        raise SoftshapeError(
+            f"driver has {have} channel(s), robot {robot_name!r} has {n_channels} "
+            "chamber(s): expected one channel per chamber"
+        )
 
 
 def _as_max_pressure(max_pressure_pa: object, n_channels: int) -> np.ndarray:

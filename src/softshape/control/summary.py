@@ -9,8 +9,9 @@ from typing import Any
 import numpy as np
 
 from .._status import RunStatus
+from .._validation import readonly
 
-__all__ = ["ControlStopped", "LiveStatus", "RunStatus", "RunSummary"]
+__all__ = ["ControlStopped", "LiveStatus", "RunCounters", "RunStatus", "RunSummary"]
 
 
 @dataclass(frozen=True)
@@ -162,6 +163,67 @@ class RunSummary:
             "messages": list(self.messages),
             "log_path": self.log_path,
             "final_command_pa": [float(v) for v in self.final_command_pa],
+        }
+
+
+@dataclass(eq=False)
+class RunCounters:
+    """What a session counts, cycle by cycle (mutable, owned by the controller's loop).
+
+    Attributes
+    ----------
+    cycle, missed, saturations, slew_limited, held, timeouts, measurements : int
+        Cycles run; missed deadlines; cycles clamped by a bound, limited by the slew rate,
+        holding on an invalid target, with an unacknowledged command; measurements used.
+    rampdown, control : int
+        Cycles in the residual ramp-down and in control.
+    latency_s : list of float
+        Latency of every cycle [s].
+    sme_times_s, sme_m : list of float
+        The SME over time (trajectory time [s], SME [m]).
+    t_first_s, t_last_s : float or None
+        Clock time of the first and of the latest cycle [s].
+    """
+
+    cycle: int = 0
+    missed: int = 0
+    saturations: int = 0
+    slew_limited: int = 0
+    held: int = 0
+    timeouts: int = 0
+    measurements: int = 0
+    rampdown: int = 0
+    control: int = 0
+    latency_s: list[float] = field(default_factory=list)
+    sme_times_s: list[float] = field(default_factory=list)
+    sme_m: list[float] = field(default_factory=list)
+    t_first_s: float | None = None
+    t_last_s: float = math.nan
+
+    def summary_fields(self) -> dict[str, Any]:
+        """The :class:`RunSummary` fields that come from the counts: rate, latency
+        statistics, cycle counts, SME history."""
+        lat = np.asarray(self.latency_s, dtype=np.float64)
+        n = max(len(lat), int(self.cycle))
+        t0, t1 = self.t_first_s, self.t_last_s
+        span = math.nan if t0 is None else t1 - t0
+        rate = (n - 1) / span if n > 1 and span > 0 else math.nan
+        return {
+            "rate_hz": float(rate),
+            "latency_p50_s": float(np.percentile(lat, 50)) if lat.size else math.nan,
+            "latency_p99_s": float(np.percentile(lat, 99)) if lat.size else math.nan,
+            "latency_max_s": float(lat.max()) if lat.size else math.nan,
+            "missed_deadlines": int(self.missed),
+            "saturations": int(self.saturations),
+            "n_cycles": n,
+            "sme_times_s": readonly(self.sme_times_s),
+            "sme_history_m": readonly(self.sme_m),
+            "n_control_cycles": int(self.control),
+            "rampdown_cycles": int(self.rampdown),
+            "slew_limited": int(self.slew_limited),
+            "held_cycles": int(self.held),
+            "driver_timeouts": int(self.timeouts),
+            "measurements": int(self.measurements),
         }
 
 
