@@ -24,9 +24,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from _support.drivers import RecordingDriver
 from softshape import load_robot
 from softshape.control.controller import Controller, read_log
-from softshape.control.drivers import DriverTimeout, NullDriver, RecordingDriver
+from softshape.control.drivers import DriverTimeout, NullDriver
 from softshape.control.sensors import SimulatedShapeSensor
 from softshape.control.simulated import SimClock, SimulatedRobot
 from softshape.control.trajectory import Trajectory

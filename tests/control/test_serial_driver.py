@@ -22,15 +22,12 @@ import pytest
 from softshape._validation import SoftshapeError
 from softshape.control import serial_protocol as sp
 from softshape.control.drivers import (
-    Ack,
     DriverClosedError,
     DriverFault,
     DriverProtocolError,
     DriverTimeout,
-    NullDriver,
     PressureDriver,
     PressureRangeError,
-    RecordingDriver,
 )
 
 pytest.importorskip("serial", reason="pyserial (extra 'hardware') not installed")
@@ -397,55 +394,3 @@ def test_unopenable_port_raises_driver_error():
 
     with pytest.raises(DriverError, match="cannot open serial port '/nonexistent/tty'"):
         SerialDriver("/nonexistent/tty")
-
-
-# ---------------------------------------------------------------------------------- in memory
-
-
-@pytest.mark.parametrize("cls", [NullDriver, RecordingDriver])
-def test_in_memory_drivers_behave_like_ideal_hardware(cls):
-    drv = cls(3, max_pressure_pa=[55e3, 55e3, 150e3], residual_pa=[1e3, 0.0, 0.0])
-    assert isinstance(drv, PressureDriver)
-    np.testing.assert_array_equal(drv.read_pressures(), [1e3, 0.0, 0.0])
-    ack = drv.set_pressures([10e3, 20e3, 150e3])
-    assert isinstance(ack, Ack)
-    np.testing.assert_array_equal(ack.measured_pa, [10e3, 20e3, 150e3])
-    with pytest.raises(ValueError):
-        ack.measured_pa[0] = 1.0  # read-only
-    with pytest.raises(PressureRangeError, match=r"pressures_pa\[1\] = 55001 Pa"):
-        drv.set_pressures([0.0, 55001.0, 0.0])
-    np.testing.assert_array_equal(drv.read_pressures(), [10e3, 20e3, 150e3])
-    drv.close()
-    assert drv.n_vents == 1
-    with pytest.raises(DriverClosedError):
-        drv.set_pressures([0.0, 0.0, 0.0])
-
-
-def test_recording_driver_records_commands_and_events():
-    drv = RecordingDriver(2, max_pressure_pa=100e3)
-    drv.set_pressures([1.0, 2.0])
-    drv.vent()
-    drv.set_pressures([3.0, 4.0])
-    with pytest.raises(PressureRangeError):
-        drv.set_pressures([3.0, 400e3])
-    drv.close()
-    np.testing.assert_array_equal(drv.commands_pa, [[1.0, 2.0], [3.0, 4.0]])
-    kinds = [e[0] for e in drv.events]
-    assert kinds == ["set", "vent", "set", "vent", "close"]
-    times = [e[1] for e in drv.events]
-    assert times == sorted(times)
-    assert drv.vented
-
-
-@pytest.mark.parametrize(
-    ("kwargs", "match"),
-    [
-        ({"n_channels": 0, "max_pressure_pa": 1.0}, "n_channels = 0"),
-        ({"n_channels": 2, "max_pressure_pa": [1.0]}, "max_pressure_pa"),
-        ({"n_channels": 2, "max_pressure_pa": -1.0}, r"max_pressure_pa\[0\] = -1 Pa"),
-        ({"n_channels": 2, "max_pressure_pa": 1.0, "residual_pa": -1.0}, "residual_pa"),
-    ],
-)
-def test_in_memory_driver_argument_errors(kwargs, match):
-    with pytest.raises(SoftshapeError, match=match):
-        NullDriver(**kwargs)

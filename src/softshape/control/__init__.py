@@ -13,7 +13,6 @@ from .drivers import (
     NullDriver,
     PressureDriver,
     PressureRangeError,
-    RecordingDriver,
 )
 
 # heavier parts load on first access (they import the models and the rod solver)
@@ -49,5 +48,4 @@ __all__ = [
     "NullDriver",
     "PressureDriver",
     "PressureRangeError",
-    "RecordingDriver",
 ]

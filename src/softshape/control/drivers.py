@@ -24,20 +24,18 @@ Failures of the hardware or of the link raise a :class:`DriverError`:
 - :class:`DriverFault`: the device reported a fault (over-pressure, sensor, supply...);
 - :class:`DriverClosedError`: the driver was used after :meth:`close`.
 
-The in-memory :class:`NullDriver` and :class:`RecordingDriver` are ideal regulators (the
-measured pressure is the commanded one) for tests and dry runs; :class:`RecordingDriver` also
-keeps every command, vent and close it received.
+The in-memory :class:`NullDriver` is an ideal regulator bank (the measured pressure is the
+commanded one) for tests and dry runs.
 """
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from softshape._validation import SoftshapeError, as_array
+from softshape._validation import SoftshapeError, as_array, as_int, readonly
 
 __all__ = [
     "Ack",
@@ -49,7 +47,6 @@ __all__ = [
     "NullDriver",
     "PressureDriver",
     "PressureRangeError",
-    "RecordingDriver",
     "check_driver",
     "check_pressures",
 ]
@@ -154,9 +151,7 @@ class Ack:
     rtt_s: float = 0.0
 
     def __post_init__(self) -> None:
-        a = np.array(self.measured_pa, dtype=np.float64)
-        a.setflags(write=False)
-        object.__setattr__(self, "measured_pa", a)
+        object.__setattr__(self, "measured_pa", readonly(self.measured_pa))
 
 
 @runtime_checkable
@@ -267,28 +262,11 @@ def _as_max_pressure(max_pressure_pa: object, n_channels: int) -> np.ndarray:
     if np.any(m <= 0.0):
         i = int(np.flatnonzero(m <= 0.0)[0])
         raise SoftshapeError(f"max_pressure_pa[{i}] = {m[i]:.6g} Pa: expected a positive bound")
-    m = m.copy()
-    m.setflags(write=False)
-    return m
-
-
-def _as_n_channels(n_channels: object) -> int:
-    if isinstance(n_channels, bool) or not isinstance(n_channels, int | np.integer):
-        raise SoftshapeError(f"n_channels = {n_channels!r}: expected a positive integer")
-    if int(n_channels) < 1:
-        raise SoftshapeError(f"n_channels = {n_channels}: expected a positive integer")
-    return int(n_channels)
+    return readonly(m)
 
 
 # --------------------------------------------------------------------------------------------
 # in-memory drivers
-
-
-@dataclass
-class _Event:
-    kind: str
-    time_s: float
-    pressures_pa: np.ndarray | None = field(default=None)
 
 
 class NullDriver:
@@ -312,7 +290,7 @@ class NullDriver:
     """
 
     def __init__(self, n_channels: int, *, max_pressure_pa: object, residual_pa: object = 0.0):
-        self._n = _as_n_channels(n_channels)
+        self._n = as_int(n_channels, "n_channels", minimum=1)
         self._max = _as_max_pressure(max_pressure_pa, self._n)
         r = as_array(residual_pa, "residual_pa", unit="Pa")
         r = np.broadcast_to(r, (self._n,)).astype(np.float64) if r.ndim == 0 else r
@@ -344,16 +322,12 @@ class NullDriver:
         if self._closed:
             raise DriverClosedError(f"{type(self).__name__} is closed")
 
-    def _record(self, kind: str, pressures_pa: np.ndarray | None) -> None:
-        """Hook for :class:`RecordingDriver`."""
-
     def set_pressures(self, pressures_pa: object) -> Ack:
         """Apply one command; returns an :class:`Ack` with the (ideal) measured pressures."""
         self._check_open()
         p = check_pressures(pressures_pa, n_channels=self._n, max_pressure_pa=self._max)
         self._pressure = p.copy()
         self._seq = (self._seq + 1) % 65536
-        self._record("set", p)
         return Ack(seq=self._seq, measured_pa=p, rtt_s=0.0)
 
     def read_pressures(self) -> np.ndarray:
@@ -367,7 +341,6 @@ class NullDriver:
             return False
         self._pressure[:] = 0.0
         self.n_vents += 1
-        self._record("vent", None)
         return True
 
     def close(self) -> None:
@@ -375,7 +348,6 @@ class NullDriver:
         if self._closed:
             return
         self.vent()
-        self._record("close", None)
         self._closed = True
 
     def __enter__(self) -> NullDriver:
@@ -383,58 +355,3 @@ class NullDriver:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-class RecordingDriver(NullDriver):
-    """A :class:`NullDriver` that keeps every command and event it received.
-
-    Attributes
-    ----------
-    events : list of (kind, time_s, pressures_pa or None)
-        ``kind`` is ``"set"``, ``"vent"`` or ``"close"``; ``time_s`` on ``clock``.
-
-    Parameters
-    ----------
-    n_channels, max_pressure_pa, residual_pa
-        As :class:`NullDriver`.
-    clock : clock, optional
-        Time base of the events (an object with ``now()``); default ``time.perf_counter``.
-        A driver with a ``clock`` attribute lends it to the controller that drives it.
-    """
-
-    def __init__(
-        self,
-        n_channels: int,
-        *,
-        max_pressure_pa: object,
-        residual_pa: object = 0.0,
-        clock: object = None,
-    ):
-        self._events: list[_Event] = []
-        if clock is not None:
-            self.clock = clock
-        self._now = time.perf_counter if clock is None else clock.now  # type: ignore[attr-defined]
-        super().__init__(n_channels, max_pressure_pa=max_pressure_pa, residual_pa=residual_pa)
-
-    def _record(self, kind: str, pressures_pa: np.ndarray | None) -> None:
-        self._events.append(
-            _Event(kind, self._now(), None if pressures_pa is None else pressures_pa.copy())
-        )
-
-    @property
-    def events(self) -> list[tuple[str, float, np.ndarray | None]]:
-        """Every event as ``(kind, time_s, pressures_pa or None)``, oldest first."""
-        return [(e.kind, e.time_s, e.pressures_pa) for e in self._events]
-
-    @property
-    def commands_pa(self) -> np.ndarray:
-        """Every pressure command received, shape ``(n_commands, n_channels)`` [Pa]."""
-        rows = [e.pressures_pa for e in self._events if e.kind == "set"]
-        if not rows:
-            return np.zeros((0, self._n))
-        return np.stack(rows)  # type: ignore[arg-type]
-
-    @property
-    def vented(self) -> bool:
-        """Whether :meth:`vent` was called at least once."""
-        return self.n_vents > 0
