@@ -21,6 +21,7 @@ from softshape.control.controller import (
     read_log,
 )
 from softshape.control.drivers import NullDriver
+from softshape.control.integral import DT_MEAS_MAX_S, IntegralAction, marker_error, measurement_dt
 from softshape.control.plan import damped_pinv
 from softshape.control.sensors import SimulatedShapeSensor
 from softshape.control.simulated import SimulatedRobot
@@ -265,6 +266,11 @@ def test_constructor_checks(fea2, cbha):
         Controller(fea2, object())
     with pytest.raises(SoftshapeError, match="not a ShapeSensor"):
         Controller(fea2, sim, sensor=object())
+    for bad in (-1, 2.0, True):
+        with pytest.raises(SoftshapeError, match=r"ff_substeps = .*: expected an integer >= 0"):
+            Controller(fea2, sim, ff_substeps=bad)
+    with pytest.raises(SoftshapeError, match="the driver's maximum -1 Pa is below the chamber"):
+        IntegralAction.of(fea2, [-1.0, 10e3], ki=1.0, damping=0.02)
     # driver bounds stricter than the robot's are honoured
     ctl = Controller(fea2, NullDriver(2, max_pressure_pa=30e3))
     np.testing.assert_array_equal(ctl.hi, [30e3, 30e3])
@@ -292,3 +298,17 @@ def test_anti_windup_recovers_at_once_after_saturation(fea2):
     assert np.all(ff_a + seen["z"] <= ctl.hi + 1e-6)  # the integral stopped at the bound
     # 0.6 s after the jump (the slew from 55 kPa takes 0.07 s) B is reached
     assert true_sme(sim, b) <= 0.005 * fea2.length_m
+
+
+def test_marker_error_ignores_occluded_markers_and_dt_is_bounded():
+    tgt = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 2.0]])
+    meas = tgt + np.array([[0.0, 0.0, 0.0], [3.0, 4.0, 0.0], [np.nan, 0.0, 0.0]])
+    err = marker_error(meas, tgt)
+    np.testing.assert_array_equal(err.visible, [True, True, False])
+    assert err.sme_m == pytest.approx(2.5)  # (0 + 5) / 2, the occluded marker left out
+    none = marker_error(np.full((3, 3), np.nan), tgt)
+    assert not none.any_visible and math.isnan(none.sme_m)
+    assert measurement_dt(1.0, None) == 0.0
+    assert measurement_dt(1.0, 0.99) == pytest.approx(0.01)
+    assert measurement_dt(1.0, 1.5) == 0.0
+    assert measurement_dt(10.0, 0.0) == DT_MEAS_MAX_S

@@ -13,6 +13,8 @@ from softshape.control.drivers import (
     PressureRangeError,
     check_driver,
 )
+from softshape.control.fake_device import FakeDevice
+from softshape.control.safety import set_realtime_priority
 
 
 @pytest.mark.parametrize("cls", [NullDriver, RecordingDriver])
@@ -70,3 +72,25 @@ def test_check_driver_names_the_missing_method_and_the_channel_count():
     with pytest.raises(SoftshapeError, match=r"driver has 3 channel\(s\), robot 'r' has 2 chamber"):
         check_driver(NullDriver(3, max_pressure_pa=1.0), n_channels=2, robot_name="r")
     check_driver(NullDriver(2, max_pressure_pa=1.0), n_channels=2, robot_name="r")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"n_channels": 0}, r"n_channels = 0: expected an integer in \[1, 24\]"),
+        ({"n_channels": 2.0}, r"n_channels = 2.0: expected an integer"),
+        ({"n_channels": 2, "after": -1}, r"after = -1: expected an integer >= 0"),
+        ({"n_channels": 2, "after": 1.5}, r"after = 1.5: expected an integer >= 0"),
+    ],
+)
+def test_fake_device_argument_errors(kwargs, match):
+    with pytest.raises(SoftshapeError, match=match):
+        FakeDevice(**kwargs)
+
+
+@pytest.mark.parametrize("bad", [0, 100, 5.0, True])
+def test_realtime_priority_must_be_an_integer_in_1_to_99(bad):
+    with pytest.raises(
+        SoftshapeError, match=r"realtime_priority = .*: expected an integer in \[1, 99\]"
+    ):
+        set_realtime_priority(bad)

@@ -216,7 +216,9 @@ def test_parse_rejects_non_bytes():
     [
         (lambda: sp.encode_set(65536, [1]), "seq = 65536"),
         (lambda: sp.encode_set(-1, [1]), "seq = -1"),
-        (lambda: sp.encode_set(1.0, [1]), "seq = 1.0"),
+        (lambda: sp.encode_set(1.0, [1]), r"seq = 1.0: expected an integer in \[0, 65535\]"),
+        (lambda: sp.encode_hello(0), r"protocol_version = 0: expected an integer >= 1"),
+        (lambda: sp.encode_hello(True), r"protocol_version = True: expected an integer"),
         (lambda: sp.encode_set(1, [np.nan]), "non-finite"),
         (lambda: sp.encode_set(1, [-1.0]), r"pressures_pa\[0\] = -1 Pa"),
         (lambda: sp.encode_set(1, [0, 1e7]), r"pressures_pa\[1\] = 1e\+07 Pa"),
@@ -227,6 +229,10 @@ def test_parse_rejects_non_bytes():
         (lambda: sp.frame("A*B"), "byte 0x2A"),
         (lambda: sp.frame("A\nB"), "byte 0x0A"),
         (lambda: sp.encode_ok("1", n_channels=0, max_pressure_pa=1.0), "n_channels = 0"),
+        (
+            lambda: sp.encode_ok("1", n_channels=2.0, max_pressure_pa=1.0),
+            rf"n_channels = 2.0: expected an integer in \[1, {sp.MAX_CHANNELS}\]",
+        ),
         (lambda: sp.encode_ok("1 2", n_channels=1, max_pressure_pa=1.0), "firmware_version"),
         (lambda: sp.encode_ok("1", n_channels=2, max_pressure_pa=[1.0]), "max_pressure_pa"),
     ],

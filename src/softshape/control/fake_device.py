@@ -46,7 +46,7 @@ import time
 
 import numpy as np
 
-from softshape._validation import SoftshapeError, as_array, as_finite_float
+from softshape._validation import SoftshapeError, as_array, as_finite_float, as_int
 from softshape.control import serial_protocol as sp
 from softshape.control.drivers import DriverProtocolError
 
@@ -146,13 +146,9 @@ class FakeDevice:
         seed: int = 0,
         clock: object = None,
     ) -> None:
-        if isinstance(n_channels, bool) or not isinstance(n_channels, int):
-            raise SoftshapeError(f"n_channels = {n_channels!r}: expected a positive integer")
-        if not 1 <= n_channels <= sp.MAX_CHANNELS:
-            raise SoftshapeError(
-                f"n_channels = {n_channels}: expected 1 <= n_channels <= {sp.MAX_CHANNELS}"
-            )
-        self.n_channels = n_channels
+        self.n_channels = n_channels = as_int(
+            n_channels, "n_channels", minimum=1, maximum=sp.MAX_CHANNELS
+        )
         m = as_array(max_pressure_pa, "max_pressure_pa", unit="Pa")
         m = np.full(n_channels, float(m)) if m.ndim == 0 else m
         if m.shape != (n_channels,) or np.any(m <= 0):
@@ -178,9 +174,7 @@ class FakeDevice:
         if mode not in FAKE_MODES:
             raise SoftshapeError(f"mode = {mode!r}: expected one of {', '.join(FAKE_MODES)}")
         self.mode = mode
-        if isinstance(after, bool) or not isinstance(after, int) or after < 0:
-            raise SoftshapeError(f"after = {after!r}: expected a non-negative integer")
-        self.after = after
+        self.after = as_int(after, "after", minimum=0)
         self.late_by_s = as_finite_float(late_by_s, "late_by_s", unit="s", nonnegative=True)
         self.ack_delay_s = as_finite_float(ack_delay_s, "ack_delay_s", unit="s", nonnegative=True)
         self.watchdog_s = (

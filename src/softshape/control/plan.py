@@ -11,12 +11,12 @@ import math
 import time
 import warnings
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .._status import InverseStatus
-from .._validation import SoftshapeError
+from .._validation import SoftshapeError, readonly
 from ..curves import CurveWarning, PHSpline
 from ..mechanics.rod import solve_statics
 from ..models.inverse import inverse
@@ -451,26 +451,20 @@ def build_plan(cfg: PlanSettings, target: object) -> FeedForwardPlan:
     jac, gains = _sensor_gains(cfg, times, P, valid, messages)
     return FeedForwardPlan(
         trajectory=traj,
-        times_s=_ro(np.asarray(times)),
-        pressures_pa=_ro(P),
-        valid=_ro(valid, bool),
-        saturated=_ro(sat, bool),
+        times_s=readonly(np.asarray(times)),
+        pressures_pa=readonly(P),
+        valid=readonly(valid, bool),
+        saturated=readonly(sat, bool),
         keyframe=np.asarray(kf, dtype=int),
         messages=tuple(messages),
         method=cfg.method,
-        sensor_arc_lengths_m=_ro(s_sen),
-        sensor_targets_m=_ro(sen_t),
-        jacobians=None if jac is None else _ro(jac),
-        gains=None if gains is None else _ro(gains),
-        sme_arc_lengths_m=_ro(s_sme),
-        sme_targets_m=_ro(sme_t),
-        inverse_times_s=_ro(inv_t),
+        sensor_arc_lengths_m=readonly(s_sen),
+        sensor_targets_m=readonly(sen_t),
+        jacobians=None if jac is None else readonly(jac),
+        gains=None if gains is None else readonly(gains),
+        sme_arc_lengths_m=readonly(s_sme),
+        sme_targets_m=readonly(sme_t),
+        inverse_times_s=readonly(inv_t),
         setup_time_s=time.perf_counter() - t_setup,
         _times_list=list(times),
     )
-
-
-def _ro(a: Any, dtype: Any = np.float64) -> np.ndarray:
-    out = np.array(a, dtype=dtype)
-    out.setflags(write=False)
-    return out

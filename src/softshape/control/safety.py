@@ -16,7 +16,7 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
-from .._validation import SoftshapeError, as_finite_float
+from .._validation import as_finite_float, as_int
 
 __all__ = [
     "Watchdog",
@@ -185,10 +185,7 @@ def set_realtime_priority(priority: int | None) -> tuple[Any, str | None]:
     """
     if priority is None:
         return None, None
-    if isinstance(priority, bool) or not isinstance(priority, int) or not 1 <= priority <= 99:
-        raise SoftshapeError(
-            f"realtime_priority = {priority!r}: expected an integer in 1..99 (or None)"
-        )
+    priority = as_int(priority, "realtime_priority", minimum=1, maximum=99)
     try:
         old = (os.sched_getscheduler(0), os.sched_getparam(0))
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))

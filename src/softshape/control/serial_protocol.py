@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from softshape._validation import SoftshapeError
+from softshape._validation import SoftshapeError, as_int
 from softshape.control.drivers import DriverProtocolError
 
 __all__ = [
@@ -356,12 +356,7 @@ Message = (
 
 
 def _check_seq(seq: object) -> int:
-    if isinstance(seq, bool) or not isinstance(seq, int | np.integer):
-        raise SoftshapeError(f"seq = {seq!r}: expected an integer in [0, {SEQ_MODULO - 1}]")
-    s = int(seq)
-    if not 0 <= s < SEQ_MODULO:
-        raise SoftshapeError(f"seq = {s}: expected an integer in [0, {SEQ_MODULO - 1}]")
-    return s
+    return as_int(seq, "seq", minimum=0, maximum=SEQ_MODULO - 1)
 
 
 def _pressure_ints(values: object, name: str, *, signed: bool) -> tuple[int, ...]:
@@ -393,12 +388,7 @@ def _ints(values: Iterable[int]) -> str:
 
 def encode_hello(protocol_version: int = PROTOCOL_VERSION) -> bytes:
     """``HELLO softshape <protocol_version>`` as a framed line."""
-    if isinstance(protocol_version, bool) or not isinstance(protocol_version, int):
-        raise SoftshapeError(
-            f"protocol_version = {protocol_version!r}: expected a positive integer"
-        )
-    if protocol_version < 1:
-        raise SoftshapeError(f"protocol_version = {protocol_version}: expected >= 1")
+    protocol_version = as_int(protocol_version, "protocol_version", minimum=1)
     return frame(f"HELLO {PROTOCOL_NAME} {protocol_version}")
 
 
@@ -494,11 +484,7 @@ def encode_ok(
         raise SoftshapeError(
             f"firmware_version = {firmware_version!r}: expected [0-9A-Za-z._+-]{{1,32}}"
         )
-    if isinstance(n_channels, bool) or not isinstance(n_channels, int | np.integer):
-        raise SoftshapeError(f"n_channels = {n_channels!r}: expected an integer")
-    n = int(n_channels)
-    if not 1 <= n <= MAX_CHANNELS:
-        raise SoftshapeError(f"n_channels = {n}: expected 1 <= n_channels <= {MAX_CHANNELS}")
+    n = as_int(n_channels, "n_channels", minimum=1, maximum=MAX_CHANNELS)
     m = np.asarray(max_pressure_pa, dtype=np.float64)
     m = np.full(n, float(m)) if m.ndim == 0 else m
     if m.shape != (n,) or not np.all(np.isfinite(m)) or np.any(m < 1.0):

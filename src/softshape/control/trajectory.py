@@ -51,7 +51,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._geometry import resample_uniform
-from .._validation import SoftshapeError, as_finite_float
+from .._validation import SoftshapeError, as_finite_float, readonly
 from ..models.forward import resolve_loads
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -107,12 +107,6 @@ def bezier_points(control_points_m: np.ndarray, n_per_section: int = 33) -> np.n
     return np.concatenate(parts, axis=0)
 
 
-def _ro(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
-
-
 # ------------------------------------------------------------------------------------------
 # trajectory
 # ------------------------------------------------------------------------------------------
@@ -163,8 +157,8 @@ class Trajectory:
             raise SoftshapeError(
                 f"points_m [m] has shape {p.shape}: expected ({t.size}, M, 3) with M >= 2"
             )
-        object.__setattr__(self, "times_s", _ro(t))
-        object.__setattr__(self, "points_m", _ro(p))
+        object.__setattr__(self, "times_s", readonly(t))
+        object.__setattr__(self, "points_m", readonly(p))
         if self.control_points_m is not None:
             cp = np.asarray(self.control_points_m, dtype=np.float64)
             if cp.ndim != 4 or cp.shape[0] != t.size or cp.shape[2:] != (6, 3):
@@ -172,7 +166,7 @@ class Trajectory:
                     f"control_points_m [m] has shape {cp.shape}: expected ({t.size}, "
                     "n_sections, 6, 3)"
                 )
-            object.__setattr__(self, "control_points_m", _ro(cp))
+            object.__setattr__(self, "control_points_m", readonly(cp))
         object.__setattr__(self, "_times_list", t.tolist())
         if self.interpolation not in ("tangent", "linear"):
             raise SoftshapeError(
