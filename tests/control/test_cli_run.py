@@ -10,6 +10,7 @@ import importlib.util
 import json
 import os
 import re
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -182,3 +183,11 @@ def test_errors_exit_2_with_a_message(capsys, argv, match):
     assert code == 2
     assert re.search(match, err), err
     assert "Traceback" not in err
+
+
+def test_serial_driver_without_pyserial_names_the_extra(capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "serial", None)  # pyserial not installed
+    code = cli_main.main(["run", "--robot", "fea-2", "--quiet", "--driver", "serial:/dev/ttyX"])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err
+    assert "pip install 'softshape[hardware]'" in err, err

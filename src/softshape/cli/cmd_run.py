@@ -9,6 +9,9 @@ import sys
 from typing import Any
 
 import numpy as np
+from rich.console import Console
+from rich.live import Live
+from rich.text import Text
 
 from .._validation import SoftshapeError
 from ..control.clock import RealClock, SimClock
@@ -134,21 +137,15 @@ class _Status:
         self.L = robot.length_m
         if not enabled:
             return
-        from rich.console import Console
-
         con = Console(stderr=True, highlight=False)
         if not con.is_terminal:
             return
-        from rich.live import Live
-
         self.live = Live(console=con, auto_refresh=False, transient=True)
         self.live.start()
 
     def __call__(self, st: Any) -> None:
         if self.live is None:
             return
-        from rich.text import Text
-
         sme = (
             f"SME {st.sme_m * 1e3:.3f} mm ({100 * st.sme_m / self.L:.2f} % L)"
             if math.isfinite(st.sme_m)

@@ -3,6 +3,8 @@
 Nothing here opens hardware on import; pyserial is imported when a SerialDriver is created.
 """
 
+from importlib import import_module
+
 from .drivers import (
     Ack,
     DriverClosedError,
@@ -31,8 +33,6 @@ _LAZY = {
 
 def __getattr__(name: str):
     if name in _LAZY:
-        from importlib import import_module
-
         return getattr(import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'softshape.control' has no attribute {name!r}")
 

@@ -46,6 +46,11 @@ import time
 
 import numpy as np
 
+try:
+    import tty  # POSIX only (pseudo-terminals)
+except ImportError:  # pragma: no cover - Windows
+    tty = None  # type: ignore[assignment]
+
 from softshape._validation import SoftshapeError, as_array, as_finite_float, as_int
 from softshape.control import serial_protocol as sp
 from softshape.control.drivers import DriverProtocolError
@@ -219,10 +224,8 @@ class FakeDevice:
         """Open the pseudo-terminal, start the firmware thread; return the port path."""
         if self._thread is not None:
             raise RuntimeError("FakeDevice already started")
-        if not hasattr(os, "openpty"):
+        if tty is None or not hasattr(os, "openpty"):
             raise RuntimeError("FakeDevice needs pseudo-terminals (os.openpty): Linux or macOS")
-        import tty  # POSIX only
-
         master, slave = os.openpty()
         tty.setraw(slave)
         os.set_blocking(master, False)

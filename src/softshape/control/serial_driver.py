@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from softshape._validation import SoftshapeError, as_array, as_finite_float
+from softshape._validation import SoftshapeError, as_array, as_finite_float, optional_import
 from softshape.control import serial_protocol as sp
 from softshape.control.drivers import (
     Ack,
@@ -40,22 +40,10 @@ from softshape.control.drivers import (
     check_pressures,
 )
 
-__all__ = ["SerialDriver", "import_pyserial"]
+__all__ = ["SerialDriver"]
 
 _HELLO_RETRY_S = 0.25
 _MAX_HANDSHAKE_JUNK = 200
-
-
-def import_pyserial() -> Any:
-    """Import pyserial, or raise an ImportError naming the extra to install."""
-    try:
-        import serial
-    except ImportError as exc:
-        raise ImportError(
-            "SerialDriver needs pyserial, which is not installed: install softshape's "
-            "'hardware' extra (pip install 'softshape[hardware]') or pip install pyserial"
-        ) from exc
-    return serial
 
 
 class SerialDriver:
@@ -124,7 +112,9 @@ class SerialDriver:
         vent_timeout_s: float | None = None,
         vent_on_close: bool = True,
     ) -> None:
-        serial = import_pyserial()
+        serial = optional_import(
+            "serial", extra="hardware", package="pyserial", purpose="the serial pressure driver"
+        )
         if not isinstance(port, str) or not port:
             raise SoftshapeError(f"port = {port!r}: expected a serial port name or URL")
         self.port = port
