@@ -164,7 +164,7 @@ def test_fake_device_driver(capsys, tmp_path):
         (["--driver", "usb"], "--driver = 'usb'"),
         (["--driver", "fake", "--sensor", "sim"], "--sensor sim needs --driver sim"),
         (["--sensor", "camera"], "--sensor = 'camera'"),
-        (["--targets", "no-such-file.csv"], "no such trajectory file"),
+        (["--targets", "no-such-file.csv"], "trajectory file no-such-file.csv: file not found"),
         (["--rate", "0"], "--rate"),
         (["--mismatch", "-2"], "--mismatch"),
         (["--driver", "fake", "--mismatch", "0.2"], "apply to --driver sim only"),

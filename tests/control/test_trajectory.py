@@ -169,7 +169,7 @@ def _write(tmp_path, text: str):
 @pytest.mark.parametrize(
     ("text", "match"),
     [
-        ("p1_x_mm,p1_y_mm\n", "no 'time_s' column"),
+        ("p1_x_mm,p1_y_mm\n", r"trajectory file .*bad.csv, line 1: no 'time_s' column"),
         ("time_s,p1_x_mm,p1_y_mm,p1_z_mm,q_mm\n0,0,0,0,0\n", "column 5: unknown column 'q_mm'"),
         (
             "time_s,p1_x_mm,p1_y_mm,p1_z_mm,s1_c0_x_mm\n0,0,0,0,0\n",
@@ -188,7 +188,7 @@ def _write(tmp_path, text: str):
             "time_s,p1_x_mm,p1_y_mm,p1_z_mm,p2_x_mm,p2_y_mm,p2_z_mm\n0,0,0,0,1,0\n",
             "line 2: 6 cells, the header has 7",
         ),
-        ("# only a comment\n", "empty trajectory file"),
+        ("# only a comment\n", "trajectory file .*: empty file \\(expected a header row"),
     ],
 )
 def test_csv_errors_name_line_and_column(tmp_path, text, match):
@@ -197,7 +197,7 @@ def test_csv_errors_name_line_and_column(tmp_path, text, match):
 
 
 def test_missing_file(tmp_path):
-    with pytest.raises(TrajectoryFileError, match="no such trajectory file"):
+    with pytest.raises(TrajectoryFileError, match=r"trajectory file .*nope.csv: file not found"):
         Trajectory.read_csv(tmp_path / "nope.csv")
 
 

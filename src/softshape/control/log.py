@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 from pathlib import Path
@@ -10,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .._validation import SoftshapeError
+from ..io._csv import CsvTable, read_csv_table
 
 __all__ = ["LOG_FLAGS", "CsvLog", "log_columns", "read_log"]
 
@@ -64,18 +64,45 @@ class CsvLog:
         self._fh.close()
 
 
+_TEXT_COLUMNS = ("phase", "flags")
+
+
 def read_log(path: str | Path) -> dict[str, np.ndarray]:
-    """Read a controller log CSV into columns (numbers as float arrays, text as str arrays)."""
-    with open(path, newline="", encoding="utf-8") as fh:
-        rows = list(csv.reader(fh))
-    if not rows:
-        raise SoftshapeError(f"{path}: empty log")
-    head, body = rows[0], rows[1:]
+    """Read a controller log CSV into columns.
+
+    Returns
+    -------
+    dict of str to ndarray
+        One array per column, shape ``(n_rows,)``: text for ``phase`` and ``flags``, floats
+        for the others (``nan`` as written, an empty or missing cell is NaN).
+
+    Raises
+    ------
+    SoftshapeError
+        A missing, unreadable or empty file; a numeric cell that is no number (naming the line
+        and the column).
+    """
+    tab = read_csv_table(path, label=f"log {path}", lower=False, expected_header="row")
     out: dict[str, np.ndarray] = {}
-    for j, h in enumerate(head):
-        col = [r[j] if j < len(r) else "" for r in body]
-        if h in ("phase", "flags"):
-            out[h] = np.array(col, dtype=str)
-        else:
-            out[h] = np.array([float(v) if v else math.nan for v in col])
+    for j, h in enumerate(tab.header):
+        col = [r[j] if j < len(r) else "" for r in tab.rows]
+        out[h] = np.array(col, dtype=str) if h in _TEXT_COLUMNS else _log_numbers(tab, h, col)
     return out
+
+
+def _log_numbers(tab: CsvTable, name: str, cells: list[str]) -> np.ndarray:
+    try:
+        return np.array([float(v) if v else math.nan for v in cells])
+    except ValueError:
+        k, v = next((k, v) for k, v in enumerate(cells) if v and not _is_float(v))
+        raise SoftshapeError(
+            f"{tab.label}: line {tab.lines[k]}: {name} = {v!r} is not a number"
+        ) from None
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True

@@ -52,6 +52,7 @@ import numpy as np
 
 from .._geometry import resample_uniform
 from .._validation import SoftshapeError, as_finite_float, readonly
+from ..io._csv import CsvTable, read_csv_table
 from ..models.forward import resolve_loads
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -369,135 +370,33 @@ class Trajectory:
         TrajectoryFileError
             Naming the file, the line and the column of the problem.
         """
-        p = Path(path)
-        name = str(p)
-        try:
-            text = p.read_text(encoding="utf-8-sig")
-        except FileNotFoundError:
-            raise TrajectoryFileError(f"{name}: no such trajectory file") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise TrajectoryFileError(f"{name}: cannot read trajectory file: {exc}") from None
-        rows: list[tuple[int, list[str]]] = []
-        for lineno, row in enumerate(csv.reader(text.splitlines()), start=1):
-            if not row or all(not c.strip() for c in row):
-                continue
-            if row[0].lstrip().startswith("#"):
-                continue
-            rows.append((lineno, [c.strip() for c in row]))
-        if not rows:
-            raise TrajectoryFileError(f"{name}: empty trajectory file (expected a header row)")
-        hline, header = rows[0]
-        if "time_s" not in header:
-            raise TrajectoryFileError(
-                f"{name}, line {hline}: no 'time_s' column in the header {header[:6]}..."
-            )
-        kind: str | None = None
-        cols: dict[int, tuple[Any, ...]] = {}
-        for j, h in enumerate(header):
-            if h == "time_s":
-                continue
-            mp, mc = _POINT_COL.match(h), _CTRL_COL.match(h)
-            this = "points" if mp else "control" if mc else None
-            if this is None:
-                raise TrajectoryFileError(
-                    f"{name}, line {hline}, column {j + 1}: unknown column {h!r}; expected "
-                    "'time_s' and either point columns 'p<i>_<x|y|z>_<mm|m>' (i from 1) or "
-                    "control-point columns 's<k>_c<j>_<x|y|z>_<mm|m>' (section k from 1, j = 0..5)"
-                )
-            if kind is None:
-                kind = this
-            elif kind != this:
-                raise TrajectoryFileError(
-                    f"{name}, line {hline}, column {j + 1}: {h!r} mixes control-point and point "
-                    "columns; a file holds one or the other"
-                )
-            if mp:
-                cols[j] = (int(mp.group(1)), _AXES[mp.group(2)], _UNITS_M[mp.group(3)])
-            else:
-                assert mc is not None
-                cols[j] = (
-                    int(mc.group(1)),
-                    int(mc.group(2)),
-                    _AXES[mc.group(3)],
-                    _UNITS_M[mc.group(4)],
-                )
-        if kind is None:
-            raise TrajectoryFileError(
-                f"{name}, line {hline}: only 'time_s': expected point or control-point columns"
-            )
-        # completeness
-        keys = [c[:-1] for c in cols.values()]
-        if len(set(keys)) != len(keys):
-            dup = next(k for k in keys if keys.count(k) > 1)
-            raise TrajectoryFileError(f"{name}, line {hline}: a coordinate appears twice ({dup})")
-        if kind == "points":
-            m = max(c[0] for c in cols.values())
-            for i in range(1, m + 1):
-                for a, an in enumerate("xyz"):
-                    if (i, a) not in keys:
-                        raise TrajectoryFileError(
-                            f"{name}, line {hline}: missing column p{i}_{an}_<mm|m> (points "
-                            f"1..{m} need x, y and z)"
-                        )
-            if m < 2:
-                raise TrajectoryFileError(f"{name}, line {hline}: expected at least 2 points")
-        else:
-            nsec = max(c[0] for c in cols.values())
-            for k in range(1, nsec + 1):
-                for cj in range(6):
-                    for a, an in enumerate("xyz"):
-                        if (k, cj, a) not in keys:
-                            raise TrajectoryFileError(
-                                f"{name}, line {hline}: missing column s{k}_c{cj}_{an}_<mm|m> "
-                                f"(sections 1..{nsec} need control points c0..c5, x, y, z)"
-                            )
-        tcol = header.index("time_s")
-        times = []
-        data = []
-        for lineno, row in rows[1:]:
-            if len(row) != len(header):
-                raise TrajectoryFileError(
-                    f"{name}, line {lineno}: {len(row)} cells, the header has {len(header)}"
-                )
-            vals = np.empty(len(header))
-            for j, cell in enumerate(row):
-                try:
-                    vals[j] = float(cell)
-                except ValueError:
-                    raise TrajectoryFileError(
-                        f"{name}, line {lineno}, column {j + 1} ({header[j]}): {cell!r} is not "
-                        "a number"
-                    ) from None
-            t = vals[tcol]
-            if not math.isfinite(t):
-                raise TrajectoryFileError(
-                    f"{name}, line {lineno}: time_s = {row[tcol]!r}: expected a finite time"
-                )
-            if times and t < times[-1]:
-                raise TrajectoryFileError(
-                    f"{name}, line {lineno}: time_s = {t:g} s is before the previous keyframe "
-                    f"({times[-1]:g} s): expected non-decreasing times"
-                )
-            times.append(t)
-            data.append(vals)
-        if not times:
-            raise TrajectoryFileError(f"{name}: no keyframes after the header")
-        arr = np.stack(data)
+        name = str(Path(path))
+        label = f"trajectory file {name}"
+        tab = read_csv_table(
+            path,
+            label=label,
+            error=TrajectoryFileError,
+            lower=False,
+            expected_header="row: 'time_s' and point or control-point columns",
+        )
+        where = f"{label}, line {tab.header_line}"
+        kind, cols = _csv_columns(where, tab.header)
+        _check_csv_columns(where, kind, cols)
+        times, arr = _csv_keyframes(tab)
         K = len(times)
+        n = max(c[0] for c in cols.values())
         if kind == "points":
-            m = max(c[0] for c in cols.values())
-            pts = np.empty((K, m, 3))
+            pts = np.empty((K, n, 3))
             for j, (i, a, u) in cols.items():
                 pts[:, i - 1, a] = arr[:, j] * u
             return cls.from_points(times, list(pts), n_points=n_points, source=name)
-        nsec = max(c[0] for c in cols.values())
-        cp = np.empty((K, nsec, 6, 3))
+        cp = np.empty((K, n, 6, 3))
         for j, (k, cj, a, u) in cols.items():
             cp[:, k - 1, cj, a] = arr[:, j] * u
         try:
             return cls.from_control_points(times, cp, n_points=n_points, source=name)
         except SoftshapeError as exc:
-            raise TrajectoryFileError(f"{name}: {exc}") from None
+            raise TrajectoryFileError(f"{label}: {exc}") from None
 
     def write_csv(
         self, path: str | Path, *, unit: str = "mm", kind: str | None = None, n_points: int = 21
@@ -549,6 +448,115 @@ class Trajectory:
                     q = resample_uniform(pts, n) if n != pts.shape[0] else pts
                     w.writerow([repr(float(t))] + [f"{v:.9g}" for v in (q * scale).ravel()])
         return p
+
+
+# ------------------------------------------------------------------------------------------
+# reading trajectory files
+# ------------------------------------------------------------------------------------------
+def _csv_columns(where: str, header: tuple[str, ...]) -> tuple[str, dict[int, tuple]]:
+    """The kind of a trajectory file (``"points"`` or ``"control"``) and, per coordinate
+    column index, ``(i, axis, unit_m)`` (points) or ``(k, j, axis, unit_m)`` (control)."""
+    if "time_s" not in header:
+        raise TrajectoryFileError(
+            f"{where}: no 'time_s' column in the header {list(header[:6])}..."
+        )
+    kind: str | None = None
+    cols: dict[int, tuple[Any, ...]] = {}
+    for j, h in enumerate(header):
+        if h == "time_s":
+            continue
+        mp, mc = _POINT_COL.match(h), _CTRL_COL.match(h)
+        this = "points" if mp else "control" if mc else None
+        if this is None:
+            raise TrajectoryFileError(
+                f"{where}, column {j + 1}: unknown column {h!r}; expected "
+                "'time_s' and either point columns 'p<i>_<x|y|z>_<mm|m>' (i from 1) or "
+                "control-point columns 's<k>_c<j>_<x|y|z>_<mm|m>' (section k from 1, j = 0..5)"
+            )
+        if kind is None:
+            kind = this
+        elif kind != this:
+            raise TrajectoryFileError(
+                f"{where}, column {j + 1}: {h!r} mixes control-point and point "
+                "columns; a file holds one or the other"
+            )
+        if mp:
+            cols[j] = (int(mp.group(1)), _AXES[mp.group(2)], _UNITS_M[mp.group(3)])
+        else:
+            assert mc is not None
+            cols[j] = (
+                int(mc.group(1)),
+                int(mc.group(2)),
+                _AXES[mc.group(3)],
+                _UNITS_M[mc.group(4)],
+            )
+    if kind is None:
+        raise TrajectoryFileError(
+            f"{where}: only 'time_s': expected point or control-point columns"
+        )
+    return kind, cols
+
+
+def _check_csv_columns(where: str, kind: str, cols: dict[int, tuple]) -> None:
+    """Every coordinate once: x, y, z of points 1..M (M >= 2), or of control points c0..c5
+    of sections 1..n."""
+    keys = [c[:-1] for c in cols.values()]
+    if len(set(keys)) != len(keys):
+        dup = next(k for k in keys if keys.count(k) > 1)
+        raise TrajectoryFileError(f"{where}: a coordinate appears twice ({dup})")
+    n = max(c[0] for c in cols.values())
+    if kind == "points":
+        for i in range(1, n + 1):
+            for a, an in enumerate("xyz"):
+                if (i, a) not in keys:
+                    raise TrajectoryFileError(
+                        f"{where}: missing column p{i}_{an}_<mm|m> (points 1..{n} need x, y and z)"
+                    )
+        if n < 2:
+            raise TrajectoryFileError(f"{where}: expected at least 2 points")
+        return
+    for k in range(1, n + 1):
+        for cj in range(6):
+            for a, an in enumerate("xyz"):
+                if (k, cj, a) not in keys:
+                    raise TrajectoryFileError(
+                        f"{where}: missing column s{k}_c{cj}_{an}_<mm|m> (sections 1..{n} "
+                        "need control points c0..c5, x, y, z)"
+                    )
+
+
+def _csv_keyframes(tab: CsvTable) -> tuple[list[float], np.ndarray]:
+    """Keyframe times [s] (finite, non-decreasing) and the rows' numbers ``(K, n_columns)``;
+    a cell that is no number names its line and column."""
+    header, label = tab.header, tab.label
+    tcol = header.index("time_s")
+    times: list[float] = []
+    data = []
+    for lineno, row in zip(tab.lines, tab.rows, strict=True):
+        where = f"{label}, line {lineno}"
+        if len(row) != len(header):
+            raise TrajectoryFileError(f"{where}: {len(row)} cells, the header has {len(header)}")
+        vals = np.empty(len(header))
+        for j, cell in enumerate(row):
+            try:
+                vals[j] = float(cell)
+            except ValueError:
+                raise TrajectoryFileError(
+                    f"{where}, column {j + 1} ({header[j]}): {cell!r} is not a number"
+                ) from None
+        t = vals[tcol]
+        if not math.isfinite(t):
+            raise TrajectoryFileError(f"{where}: time_s = {row[tcol]!r}: expected a finite time")
+        if times and t < times[-1]:
+            raise TrajectoryFileError(
+                f"{where}: time_s = {t:g} s is before the previous keyframe "
+                f"({times[-1]:g} s): expected non-decreasing times"
+            )
+        times.append(t)
+        data.append(vals)
+    if not times:
+        raise TrajectoryFileError(f"{label}: no keyframes after the header")
+    return times, np.stack(data)
 
 
 # ------------------------------------------------------------------------------------------
