@@ -191,3 +191,12 @@ def test_serial_driver_without_pyserial_names_the_extra(capsys, monkeypatch):
     err = capsys.readouterr().err
     assert code == 2 and "Traceback" not in err
     assert "pip install 'softshape[hardware]'" in err, err
+
+
+def test_demo_with_gravity_does_not_hold(capsys):
+    # the default loads (the robot's own weight): every node of the demonstration is valid
+    opts = ["--robot", "fea-2", "--sim-clock", "--duration", "1.5", "--sensor", "none"]
+    code, d = run_json(capsys, *opts)
+    assert code == 0 and d["stop_reason"] == "completed"
+    assert d["plan"]["invalid_nodes"] == 0 and d["held_cycles"] == 0
+    assert not any("holding" in m for m in d["messages"]), d["messages"]

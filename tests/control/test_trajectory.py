@@ -9,6 +9,8 @@ import pytest
 
 from softshape import load_robot
 from softshape._validation import SoftshapeError
+from softshape.control.controller import Controller
+from softshape.control.drivers import NullDriver
 from softshape.control.trajectory import (
     Trajectory,
     TrajectoryFileError,
@@ -232,3 +234,18 @@ def test_demo_keyframes_are_rod_shapes_within_bounds(name):
     tips = tr.points_m[:, -1]
     assert np.max(np.linalg.norm(tips - tips[0], axis=1)) > 0.1 * robot.length_m
     assert math.isclose(polyline_length(tr.points_at(1.5)), robot.length_m, rel_tol=1e-3)
+
+
+@pytest.mark.parametrize("name", ["fea-2", "cbha"])
+def test_demo_is_reachable_under_gravity_without_holds(name):
+    # the rest pose sits inside the bounds: under gravity the feed-forward of every node is
+    # valid (at zero pressure the fea-2's distal section needs -0.7 Pa by the model: held)
+    robot = load_robot(name)
+    P = demo_pressures(robot)
+    bounds = robot.pressure_bounds_pa
+    assert np.all(P[0] > bounds[:, 0]) and np.all(P[0] < 0.05 * bounds[:, 1])
+    ctl = Controller(robot, NullDriver(robot.n_chambers, max_pressure_pa=bounds[:, 1]))
+    assert np.any(ctl.loads.gravity != 0.0)  # the default: the robot's own weight
+    plan = ctl.plan(demo_trajectory(robot, loads=ctl.loads))
+    assert plan.n_invalid == 0, plan.messages
+    assert np.all(plan.valid)

@@ -563,19 +563,23 @@ def _csv_keyframes(tab: CsvTable) -> tuple[list[float], np.ndarray]:
 # demonstration
 # ------------------------------------------------------------------------------------------
 _DEMO_LEVELS = (0.5, 0.3, 0.6, 0.2)
+# the rest pose: every chamber a little above its lower bound, not on it (docs/control.md,
+# section 3: a shape on the bound is reachable by the feed-forward only up to the model's
+# mismatch with the rod, and under gravity that falls below the bound)
+_DEMO_REST = 0.02
 
 
 def demo_pressures(robot: Robot, *, level: float = 1.0) -> np.ndarray:
     """Pressure keyframes of the built-in demonstration, shape ``(5, n_chambers)`` [Pa].
 
-    Zero pressure, then four poses where each section drives one of its chambers (a different
-    one from pose to pose, with half of that on the next chamber when a section has several) at
-    20-60 % of its maximum, times ``level``. At 60 % at most, a plant 20 % stiffer than the model
-    is still within the bounds.
+    A rest pose (every chamber at 2 % of its range above its lower bound), then four poses
+    where each section drives one of its chambers (a different one from pose to pose, with half
+    of that on the next chamber when a section has several) at 20-60 % of its maximum, times
+    ``level``. At 60 % at most, a plant 20 % stiffer than the model is still within the bounds.
     """
     lv = as_finite_float(level, "level", positive=True)
     bounds = robot.pressure_bounds_pa
-    rows = [np.array(bounds[:, 0])]
+    rows = [bounds[:, 0] + _DEMO_REST * (bounds[:, 1] - bounds[:, 0])]
     for k, amp in enumerate(_DEMO_LEVELS):
         P = np.array(bounds[:, 0])
         for j in range(robot.n_sections):
@@ -604,10 +608,10 @@ def demo_trajectory(
     """A demonstration trajectory through reachable shapes of ``robot``.
 
     The keyframes are the rod model's shapes under :func:`demo_pressures` and ``loads``
-    (``None``: the robot's own weight): straight (or sagging) first, then four poses, each
-    reached in ``move_s`` and held for ``hold_s``, and back to the first shape. Duration
-    ``5 (move_s + hold_s)`` (10 s by default). Every keyframe is exactly reachable by the
-    nominal robot.
+    (``None``: the robot's own weight): the rest pose first, then four poses, each reached in
+    ``move_s`` and held for ``hold_s``, and back to the rest pose. Duration
+    ``5 (move_s + hold_s)`` (10 s by default). Every keyframe is reachable by the nominal robot
+    with every chamber inside its bounds, with or without gravity.
 
     Returns
     -------
