@@ -30,7 +30,7 @@ from softshape import load_robot
 from softshape.control.controller import Controller
 from softshape.control.sensors import SimulatedShapeSensor
 from softshape.control.simulated import SimulatedRobot
-from softshape.control.trajectory import demo_trajectory
+from softshape.control.trajectory import Trajectory, demo_trajectory
 from softshape.mechanics.loads import Loads
 
 NO_LOAD = Loads(gravity=(0.0, 0.0, 0.0))
@@ -63,8 +63,6 @@ def sustained(
         reps = int(np.ceil(duration_s / traj.end_s))
         times = np.concatenate([traj.times_s + k * (traj.end_s + 1e-3) for k in range(reps)])
         pts = np.concatenate([traj.points_m] * reps)
-        from softshape.control.trajectory import Trajectory
-
         plan = ctl.plan(Trajectory(times, pts, source="demo, repeated"))
     return ctl.run(plan, duration_s=duration_s, realtime_priority=realtime_priority)
 
