@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -213,9 +212,6 @@ def test_loads_of_a_case(rod_and_cases) -> None:
         sorosim_loads("case 3")
 
 
-@pytest.mark.skipif(
-    importlib.util.find_spec("softshape.mechanics.rod") is None, reason="rod module not yet there"
-)
 def test_rod_spec() -> None:
     rod = SOROSIM_RODS["SpringSteelRod"]
     spec = sorosim_rod_spec(rod)
