@@ -10,6 +10,7 @@ import importlib.util
 import json
 import os
 import re
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -163,7 +164,7 @@ def test_fake_device_driver(capsys, tmp_path):
         (["--driver", "usb"], "--driver = 'usb'"),
         (["--driver", "fake", "--sensor", "sim"], "--sensor sim needs --driver sim"),
         (["--sensor", "camera"], "--sensor = 'camera'"),
-        (["--targets", "no-such-file.csv"], "no such trajectory file"),
+        (["--targets", "no-such-file.csv"], "trajectory file no-such-file.csv: file not found"),
         (["--rate", "0"], "--rate"),
         (["--mismatch", "-2"], "--mismatch"),
         (["--driver", "fake", "--mismatch", "0.2"], "apply to --driver sim only"),
@@ -182,3 +183,20 @@ def test_errors_exit_2_with_a_message(capsys, argv, match):
     assert code == 2
     assert re.search(match, err), err
     assert "Traceback" not in err
+
+
+def test_serial_driver_without_pyserial_names_the_extra(capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "serial", None)  # pyserial not installed
+    code = cli_main.main(["run", "--robot", "fea-2", "--quiet", "--driver", "serial:/dev/ttyX"])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err
+    assert "pip install 'softshape[hardware]'" in err, err
+
+
+def test_demo_with_gravity_does_not_hold(capsys):
+    # the default loads (the robot's own weight): every node of the demonstration is valid
+    opts = ["--robot", "fea-2", "--sim-clock", "--duration", "1.5", "--sensor", "none"]
+    code, d = run_json(capsys, *opts)
+    assert code == 0 and d["stop_reason"] == "completed"
+    assert d["plan"]["invalid_nodes"] == 0 and d["held_cycles"] == 0
+    assert not any("holding" in m for m in d["messages"]), d["messages"]

@@ -13,6 +13,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .._geometry_nb import qmul_into as _nb_qmul
+from .._geometry_nb import quaternion_from_matrix as _nb_quat_from_matrix
 from ._angle_kernels import (
     GRID,
     STARTS,
@@ -26,7 +28,7 @@ from ._angle_kernels import (
     _nb_prep,
 )
 from ._ph_eval import _nb_arc_power, _nb_power5
-from .quaternion import _nb_arc_bezier, _nb_control_points, _nb_qmul, _nb_quat_from_matrix
+from .quaternion import _nb_arc_bezier, _nb_control_points
 
 #: Length equal to the chord within this relative tolerance is "L == D" (straight segment).
 STRAIGHT_RTOL = 1e-12
