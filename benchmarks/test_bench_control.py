@@ -30,7 +30,7 @@ from softshape import load_robot
 from softshape.control.controller import Controller
 from softshape.control.sensors import SimulatedShapeSensor
 from softshape.control.simulated import SimulatedRobot
-from softshape.control.trajectory import demo_trajectory
+from softshape.control.trajectory import Trajectory, demo_trajectory
 from softshape.mechanics.loads import Loads
 
 NO_LOAD = Loads(gravity=(0.0, 0.0, 0.0))
@@ -63,8 +63,6 @@ def sustained(
         reps = int(np.ceil(duration_s / traj.end_s))
         times = np.concatenate([traj.times_s + k * (traj.end_s + 1e-3) for k in range(reps)])
         pts = np.concatenate([traj.points_m] * reps)
-        from softshape.control.trajectory import Trajectory
-
         plan = ctl.plan(Trajectory(times, pts, source="demo, repeated"))
     return ctl.run(plan, duration_s=duration_s, realtime_priority=realtime_priority)
 
@@ -85,10 +83,10 @@ def test_bench_controller_step(benchmark, name):
     for _ in range(200):  # warm-up (and the first sensor frames)
         cycle()
     benchmark.pedantic(cycle, rounds=2000, iterations=1)
-    while len(ctl._latency) < 2200:  # with --benchmark-disable pedantic runs once
+    while len(ctl._count.latency_s) < 2200:  # with --benchmark-disable pedantic runs once
         cycle()
     s = ctl.finish()
-    lat = np.asarray(ctl._latency[200:])
+    lat = np.asarray(ctl._count.latency_s[200:])
     stats = {
         "latency_p50_s": float(np.median(lat)),
         "latency_p99_s": float(np.percentile(lat, 99)),

@@ -11,6 +11,7 @@ from enum import IntEnum
 
 __all__ = [
     "CalibrationStatus",
+    "FitStatus",
     "GraspStatus",
     "InverseStatus",
     "RodStatus",
@@ -111,3 +112,14 @@ class RunStatus(IntEnum):
     DRIVER_FAILURE = 3
     #: an exception in the loop (re-raised by ``Controller.run``)
     EXCEPTION = 4
+
+
+class FitStatus(IntEnum):
+    """Outcome of a PH-spline fit (:func:`softshape.curves.fit_ph`)."""
+
+    #: every least-squares stage converged (ftol, xtol or gtol met), or the data are straight
+    CONVERGED = 0
+    #: a least-squares stage spent its residual evaluations (``max_nfev``) before converging
+    EVALUATION_LIMIT = 1
+    #: the least-squares solver failed (improper input or a linear-algebra error)
+    SOLVER_FAILED = 2

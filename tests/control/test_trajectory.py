@@ -9,6 +9,8 @@ import pytest
 
 from softshape import load_robot
 from softshape._validation import SoftshapeError
+from softshape.control.controller import Controller
+from softshape.control.drivers import NullDriver
 from softshape.control.trajectory import (
     Trajectory,
     TrajectoryFileError,
@@ -169,7 +171,7 @@ def _write(tmp_path, text: str):
 @pytest.mark.parametrize(
     ("text", "match"),
     [
-        ("p1_x_mm,p1_y_mm\n", "no 'time_s' column"),
+        ("p1_x_mm,p1_y_mm\n", r"trajectory file .*bad.csv, line 1: no 'time_s' column"),
         ("time_s,p1_x_mm,p1_y_mm,p1_z_mm,q_mm\n0,0,0,0,0\n", "column 5: unknown column 'q_mm'"),
         (
             "time_s,p1_x_mm,p1_y_mm,p1_z_mm,s1_c0_x_mm\n0,0,0,0,0\n",
@@ -188,7 +190,7 @@ def _write(tmp_path, text: str):
             "time_s,p1_x_mm,p1_y_mm,p1_z_mm,p2_x_mm,p2_y_mm,p2_z_mm\n0,0,0,0,1,0\n",
             "line 2: 6 cells, the header has 7",
         ),
-        ("# only a comment\n", "empty trajectory file"),
+        ("# only a comment\n", "trajectory file .*: empty file \\(expected a header row"),
     ],
 )
 def test_csv_errors_name_line_and_column(tmp_path, text, match):
@@ -197,7 +199,7 @@ def test_csv_errors_name_line_and_column(tmp_path, text, match):
 
 
 def test_missing_file(tmp_path):
-    with pytest.raises(TrajectoryFileError, match="no such trajectory file"):
+    with pytest.raises(TrajectoryFileError, match=r"trajectory file .*nope.csv: file not found"):
         Trajectory.read_csv(tmp_path / "nope.csv")
 
 
@@ -232,3 +234,18 @@ def test_demo_keyframes_are_rod_shapes_within_bounds(name):
     tips = tr.points_m[:, -1]
     assert np.max(np.linalg.norm(tips - tips[0], axis=1)) > 0.1 * robot.length_m
     assert math.isclose(polyline_length(tr.points_at(1.5)), robot.length_m, rel_tol=1e-3)
+
+
+@pytest.mark.parametrize("name", ["fea-2", "cbha"])
+def test_demo_is_reachable_under_gravity_without_holds(name):
+    # the rest pose sits inside the bounds: under gravity the feed-forward of every node is
+    # valid (at zero pressure the fea-2's distal section needs -0.7 Pa by the model: held)
+    robot = load_robot(name)
+    P = demo_pressures(robot)
+    bounds = robot.pressure_bounds_pa
+    assert np.all(P[0] > bounds[:, 0]) and np.all(P[0] < 0.05 * bounds[:, 1])
+    ctl = Controller(robot, NullDriver(robot.n_chambers, max_pressure_pa=bounds[:, 1]))
+    assert np.any(ctl.loads.gravity != 0.0)  # the default: the robot's own weight
+    plan = ctl.plan(demo_trajectory(robot, loads=ctl.loads))
+    assert plan.n_invalid == 0, plan.messages
+    assert np.all(plan.valid)
