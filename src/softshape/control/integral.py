@@ -13,7 +13,7 @@ from .._validation import SoftshapeError
 from .plan import damped_pinv, null_directions, shift_to_lower_bounds
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..robots.robot import Robot
+    from ..models.robot import Robot
 
 __all__ = ["DT_MEAS_MAX_S", "IntegralAction", "MarkerError", "marker_error", "measurement_dt"]
 
