@@ -193,13 +193,27 @@ def smallest_rotations(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
-    a, b = np.broadcast_arrays(a, b)
-    v = np.cross(a, b)
-    c = np.sum(a * b, axis=-1)
-    vx = skew(v)
+    if a.shape != b.shape:
+        a, b = np.broadcast_arrays(a, b)
+    if a.size == 3:  # one pair (the models' hot path): scalar arithmetic, no array overhead
+        return _smallest_rotation_one(a.reshape(3), b.reshape(3)).reshape(*a.shape[:-1], 3, 3)
+    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
+    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
+    # R = c I + [v]x + v v^T / (1 + c) with v = a x b, c = a . b (unit vectors)
+    vx, vy, vz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    c = ax * bx + ay * by + az * bz
     anti = c < -1.0 + 1e-12
-    denom = np.where(anti, 1.0, 1.0 + c)
-    R = np.eye(3) + vx + (vx @ vx) / denom[..., None, None]
+    f = 1.0 / np.where(anti, 1.0, 1.0 + c)
+    R = np.empty((*c.shape, 3, 3))
+    R[..., 0, 0] = c + f * vx * vx
+    R[..., 0, 1] = f * vx * vy - vz
+    R[..., 0, 2] = f * vx * vz + vy
+    R[..., 1, 0] = f * vx * vy + vz
+    R[..., 1, 1] = c + f * vy * vy
+    R[..., 1, 2] = f * vy * vz - vx
+    R[..., 2, 0] = f * vx * vz - vy
+    R[..., 2, 1] = f * vy * vz + vx
+    R[..., 2, 2] = c + f * vz * vz
     if np.any(anti):
         aa = a[anti]
         helper = np.eye(3)[np.argmin(np.abs(aa), axis=-1)]
@@ -207,6 +221,25 @@ def smallest_rotations(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
         R[anti] = 2.0 * axis[:, :, None] * axis[:, None, :] - np.eye(3)
     return R
+
+
+def _smallest_rotation_one(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ax, ay, az = float(a[0]), float(a[1]), float(a[2])
+    bx, by, bz = float(b[0]), float(b[1]), float(b[2])
+    c = ax * bx + ay * by + az * bz
+    if c < -1.0 + 1e-12:  # antiparallel: half turn about an axis perpendicular to a
+        axis = np.cross(a, np.eye(3)[int(np.argmin(np.abs(a)))])
+        axis /= np.linalg.norm(axis)
+        return 2.0 * np.outer(axis, axis) - np.eye(3)
+    vx, vy, vz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    f = 1.0 / (1.0 + c)
+    return np.array(
+        [
+            [c + f * vx * vx, f * vx * vy - vz, f * vx * vz + vy],
+            [f * vx * vy + vz, c + f * vy * vy, f * vy * vz - vx],
+            [f * vx * vz - vy, f * vy * vz + vx, c + f * vz * vz],
+        ]
+    )
 
 
 def transport_frames(frame: np.ndarray, tangents: np.ndarray) -> np.ndarray:

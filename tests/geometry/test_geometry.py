@@ -117,3 +117,15 @@ def test_resample_uniform_repeated_and_bad_points():
     assert np.all(np.isnan(g.resample_uniform(np.zeros((3, 3)), 4)))
     p[1, 1] = np.nan
     assert np.all(np.isnan(g.resample_uniform(p, 4)))
+
+
+def test_smallest_rotation_of_one_pair_equals_the_batched_formula():
+    a = RNG.normal(size=(20, 3))
+    b = RNG.normal(size=(20, 3))
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    b[3] = -a[3]
+    batch = g.smallest_rotations(a, b)
+    for k in range(20):
+        np.testing.assert_allclose(g.smallest_rotations(a[k], b[k]), batch[k], atol=1e-15)
+        assert g.smallest_rotations(a[k : k + 1], b[k : k + 1]).shape == (1, 3, 3)
