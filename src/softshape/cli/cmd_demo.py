@@ -17,7 +17,7 @@ from ..curves import CurveWarning
 from ..models.inverse import target_points
 from ..models.robot import load_robot
 from ..planning.grasp import plan_grasp
-from ..plotting.shapes import _plt, plot_grasp, plot_inverse
+from ..plotting.shapes import plot_grasp, plot_inverse, pyplot
 from ..robots import builtin_robot_names
 from ._output import console, fmt, table
 
@@ -146,7 +146,7 @@ def _grasp_demo(out):
                 ]
             )
     if out is not None:
-        plt = _plt()
+        plt = pyplot()
         fig, axes = plt.subplots(1, 2, figsize=(11, 5))
         for ax, plan in zip(axes, plans, strict=True):
             plot_grasp(plan, ax=ax)

@@ -15,7 +15,7 @@ import numpy as np
 from .._geometry import quaternion_from_matrix
 from .._geometry_nb import qmul, quaternion_exp
 from .._status import RodStatus
-from .._validation import SoftshapeError, as_finite_float
+from .._validation import SoftshapeError, as_finite_float, as_int
 from ._grid import (
     _build_grid,
     _distal_moments,
@@ -311,11 +311,10 @@ def _check_arguments(spec, loads, tol_m, max_iter, steps, segments, initial) -> 
             "gravity=(0, 0, 0) for none"
         )
     tol = as_finite_float(tol_m, "tol_m", unit="m", positive=True)
-    if isinstance(max_iter, bool) or not isinstance(max_iter, int | np.integer) or max_iter < 0:
-        raise SoftshapeError(f"max_iter = {max_iter!r}: expected a non-negative integer")
+    as_int(max_iter, "max_iter", minimum=0)
     for name, v in (("steps", steps), ("segments", segments)):
-        if v is not None and (isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1):
-            raise SoftshapeError(f"{name} = {v!r}: expected a positive integer or None")
+        if v is not None:
+            as_int(v, name, minimum=1)
     if initial is not None and not isinstance(initial, RodSolution):
         raise SoftshapeError(f"initial = {type(initial).__name__}: expected a RodSolution")
     return tol

@@ -10,18 +10,17 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["plane_axes", "plot_inverse", "plot_shapes"]
+from .._validation import optional_import
+
+__all__ = ["plane_axes", "plot_inverse", "plot_shapes", "pyplot"]
 
 
-def _plt():
-    try:
-        import matplotlib
-    except ImportError:  # pragma: no cover - depends on the environment
-        raise ImportError("plots need matplotlib: pip install 'softshape[plot]'") from None
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt
+def pyplot(purpose: str = "plots") -> Any:
+    """``matplotlib.pyplot`` with a non-interactive backend unless one was chosen, or an
+    ImportError naming the ``plot`` extra."""
+    mpl = optional_import("matplotlib", extra="plot", purpose=purpose)
+    mpl.use("Agg", force=False)
+    return optional_import("matplotlib.pyplot", extra="plot", package="matplotlib", purpose=purpose)
 
 
 def plane_axes(robot: Any) -> tuple[np.ndarray, np.ndarray, str, str]:
@@ -68,7 +67,7 @@ def plot_shapes(
     control_points : ndarray, shape (n_sections, 6, 3), optional
         PH control points, drawn as a dashed control polygon with markers.
     """
-    plt = _plt()
+    plt = pyplot()
     planar = robot.is_planar
     if ax is None:
         fig = plt.figure(figsize=(6.4, 5.2))
@@ -160,7 +159,7 @@ def plot_inverse(robot: Any, result: Any, target_pts: np.ndarray, *, out: str | 
 
 def plot_grasp(plan: Any, *, out: str | Path | None = None, ax: Any = None) -> Any:
     """The paper's Fig. 8: object contour, desired shapes, PH control points, model shapes (mm)."""
-    plt = _plt()
+    plt = pyplot()
     if ax is None:
         fig, ax = plt.subplots(figsize=(6.4, 5.6))
     else:
@@ -175,14 +174,25 @@ def plot_grasp(plan: Any, *, out: str | Path | None = None, ax: Any = None) -> A
         p = f.predicted_m * 1e3
         cp = f.control_points_m.reshape(-1, 3) * 1e3
         ax.plot(d[:, 0], d[:, 1], color="tab:red", lw=3, alpha=0.6, label=lab("desired shape"))
-        ax.plot(cp[:, 0], cp[:, 1], ls="--", color="tab:blue", lw=0.8, marker="o", ms=4,
-                label=lab("PH control points"))
+        ax.plot(
+            cp[:, 0],
+            cp[:, 1],
+            ls="--",
+            color="tab:blue",
+            lw=0.8,
+            marker="o",
+            ms=4,
+            label=lab("PH control points"),
+        )
         ax.plot(p[:, 0], p[:, 1], color="k", lw=1.2, label=lab("model shape (PH-EB pressures)"))
         ax.plot(*f.base_position_m[:2] * 1e3, marker="s", color="k", ms=6)
         kpa = "/".join(f"{x / 1e3:.1f}" for x in f.pressures_pa)
         ax.annotate(
-            f"{kpa} kPa\nSME {f.sme_m * 1e3:.2f} mm", f.predicted_m[-1, :2] * 1e3,
-            fontsize=7, xytext=(4, 4), textcoords="offset points",
+            f"{kpa} kPa\nSME {f.sme_m * 1e3:.2f} mm",
+            f.predicted_m[-1, :2] * 1e3,
+            fontsize=7,
+            xytext=(4, 4),
+            textcoords="offset points",
         )
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [mm]")

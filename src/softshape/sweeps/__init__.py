@@ -20,6 +20,8 @@ from __future__ import annotations
 from importlib import import_module
 from typing import Any
 
+from .._validation import optional_import
+
 __all__ = [
     "DEFAULT_CHUNK_SIZE",
     "DEFAULT_N_POINTS",
@@ -95,15 +97,13 @@ class MissingExtraError(ImportError):
 
 def _require(module: str) -> Any:
     """Import ``module`` or raise :class:`MissingExtraError` naming the ``sweep`` extra."""
+    top = module.split(".")[0]
     try:
-        return import_module(module)
+        return optional_import(
+            module, extra="sweep", package=EXTRA_PACKAGES.get(top, top), purpose="sweeps"
+        )
     except ImportError as exc:
-        top = module.split(".")[0]
-        req = EXTRA_PACKAGES.get(top, top)
-        raise MissingExtraError(
-            f"softshape sweeps need the optional package {top!r} ({exc}): install the 'sweep' "
-            f"extra, pip install 'softshape[sweep]' (or pip install '{req}')"
-        ) from None
+        raise MissingExtraError(str(exc)) from None
 
 
 def __getattr__(name: str) -> Any:

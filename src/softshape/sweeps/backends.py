@@ -30,7 +30,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from .._validation import SoftshapeError
+from .._validation import SoftshapeError, as_int
 from . import _require
 from .evaluate import evaluate_chunk
 from .spec import SweepSpec
@@ -126,9 +126,7 @@ class ProcessPoolBackend(Backend):
     name = "process pool"
 
     def __init__(self, workers: int, *, max_in_flight: int | None = None) -> None:
-        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-            raise SweepBackendError(f"workers = {workers!r}: expected an integer >= 1")
-        self.workers = workers
+        self.workers = as_int(workers, "workers", minimum=1, error=SweepBackendError)
         self.max_in_flight = max_in_flight or 2 * workers
         self._executor = None
 

@@ -31,6 +31,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import tomli_w
 
+from .._validation import as_int
+
 if TYPE_CHECKING:  # pragma: no cover
     from ..models.robot import Robot
 from .design import (
@@ -236,11 +238,12 @@ class SweepSpec:
         set_(self, "bounds_pa", bounds)
         if self.design not in ("grid", "random"):
             raise SweepSpecError(f"design = {self.design!r}: expected 'grid' or 'random'")
-        for name, value, lo in (("n_points", self.n_points, 2), ("chunk_size", self.chunk_size, 1)):
-            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < lo:
-                raise SweepSpecError(f"{name} = {value!r}: expected an integer >= {lo}")
-        set_(self, "n_points", int(self.n_points))
-        set_(self, "chunk_size", int(self.chunk_size))
+        set_(self, "n_points", as_int(self.n_points, "n_points", minimum=2, error=SweepSpecError))
+        set_(
+            self,
+            "chunk_size",
+            as_int(self.chunk_size, "chunk_size", minimum=1, error=SweepSpecError),
+        )
         set_(self, "payloads_kg", parse_payloads(tuple(self.payloads_kg)))
         set_(self, "models", parse_models(tuple(self.models)))
         axes = tuple(
@@ -270,17 +273,12 @@ class SweepSpec:
         else:
             if axes:
                 raise SweepSpecError("a random design takes ranges, not grid axes")
-            n = self.n_random
-            if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-                raise SweepSpecError(f"random = {n!r}: expected a number of samples >= 1")
-            set_(self, "n_random", int(n))
-            if (
-                isinstance(self.seed, bool)
-                or not isinstance(self.seed, int | np.integer)
-                or (self.seed < 0)
-            ):
-                raise SweepSpecError(f"seed = {self.seed!r}: expected an integer >= 0")
-            set_(self, "seed", int(self.seed))
+            set_(
+                self,
+                "n_random",
+                as_int(self.n_random, "random", minimum=1, error=SweepSpecError),
+            )
+            set_(self, "seed", as_int(self.seed, "seed", minimum=0, error=SweepSpecError))
             used = [r.chamber for r in ranges]
             if len(set(used)) != len(used):
                 raise SweepSpecError("a chamber appears in two random ranges")
@@ -386,14 +384,9 @@ class SweepSpec:
 
     def chunk(self, chunk_id: int) -> SampleChunk:
         """Chunk ``chunk_id`` (``0 <= chunk_id < n_chunks``)."""
-        if (
-            isinstance(chunk_id, bool)
-            or not isinstance(chunk_id, int | np.integer)
-            or not (0 <= chunk_id < self.n_chunks)
-        ):
-            raise SweepSpecError(
-                f"chunk_id = {chunk_id!r}: expected an integer in 0..{self.n_chunks - 1}"
-            )
+        chunk_id = as_int(
+            chunk_id, "chunk_id", minimum=0, maximum=self.n_chunks - 1, error=SweepSpecError
+        )
         start = int(chunk_id) * self.chunk_size
         stop = min(start + self.chunk_size, self.n_samples)
         p, m = self.samples(start, stop)

@@ -12,23 +12,14 @@ from typing import Any
 import numpy as np
 
 from .. import load_robot
-from ..plotting.shapes import plot_grasp, plot_shapes
+from ..plotting.shapes import plot_grasp, plot_shapes, pyplot
 from ._markdown import _mm
 
 __all__ = ["write_figures"]
 
 
 def _plt() -> Any:
-    try:
-        import matplotlib
-    except ImportError:  # pragma: no cover - depends on the environment
-        raise ImportError(
-            "the report's figures need matplotlib: pip install 'softshape[plot]'"
-        ) from None
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt
+    return pyplot("the report's figures")
 
 
 _STYLE = {
