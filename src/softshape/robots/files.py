@@ -28,8 +28,8 @@ import numpy as np
 import tomli_w
 from pydantic import ValidationError
 
-from .._validation import SoftshapeError
-from .robot import Chamber, RobotDescription, RobotFileError, Scenario, Section, _ro
+from .._validation import SoftshapeError, readonly
+from .robot import Chamber, RobotDescription, RobotFileError, Scenario, Section
 from .schema import RobotFile
 
 __all__ = [
@@ -280,9 +280,9 @@ def robot_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Robot
         description=f.description,
         sections=tuple(sections),
         chambers=chambers,
-        base_position_m=_ro(f.base.position_m),
-        base_rotation=_ro(rot),
-        gravity_m_s2=_ro(f.base.gravity_m_s2),
+        base_position_m=readonly(f.base.position_m),
+        base_rotation=readonly(rot),
+        gravity_m_s2=readonly(f.base.gravity_m_s2),
         scenarios=scenarios,
         half_thickness_m=f.half_thickness_m,
         calibration=f.calibration,

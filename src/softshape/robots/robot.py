@@ -15,7 +15,7 @@ from typing import Any, Self
 
 import numpy as np
 
-from .._validation import SoftshapeError, as_array, as_finite_float
+from .._validation import SoftshapeError, as_array, as_finite_float, readonly
 from ..mechanics.loads import Loads
 from ..mechanics.rod import RodChamber, RodSection, RodSpec, intrinsic_curvature
 
@@ -138,12 +138,6 @@ def _factors(value: object, name: str, n: int) -> np.ndarray:
     return f
 
 
-def _ro(a: Any) -> np.ndarray:
-    out = np.array(a, dtype=np.float64)
-    out.setflags(write=False)
-    return out
-
-
 class _cached_once(cached_property):
     """A :class:`functools.cached_property` whose first stored value wins.
 
@@ -218,12 +212,12 @@ class RobotDescription:
     @_cached_once
     def section_lengths_m(self) -> np.ndarray:
         """Section lengths [m], shape ``(n_sections,)``."""
-        return _ro([s.length_m for s in self.sections])
+        return readonly([s.length_m for s in self.sections])
 
     @_cached_once
     def section_breaks_m(self) -> np.ndarray:
         """Arc lengths of the section ends, ``(0, l1, l1 + l2, ..., L)`` [m]."""
-        return _ro(np.concatenate([[0.0], np.cumsum(self.section_lengths_m)]))
+        return readonly(np.concatenate([[0.0], np.cumsum(self.section_lengths_m)]))
 
     @_cached_once
     def length_m(self) -> float:
@@ -233,7 +227,7 @@ class RobotDescription:
     @_cached_once
     def pressure_bounds_pa(self) -> np.ndarray:
         """Pressure bounds [Pa], shape ``(n_chambers, 2)``: columns min, max."""
-        return _ro(
+        return readonly(
             np.array(
                 [[c.min_pressure_pa, c.max_pressure_pa] for c in self.chambers], dtype=float
             ).reshape(-1, 2)
@@ -242,7 +236,7 @@ class RobotDescription:
     @_cached_once
     def base_tangent(self) -> np.ndarray:
         """Clamp tangent ``d3`` in the world frame, shape ``(3,)``."""
-        return _ro(self.base_rotation[:, 2])
+        return readonly(self.base_rotation[:, 2])
 
     @_cached_once
     def is_planar(self) -> bool:
@@ -265,7 +259,7 @@ class RobotDescription:
         """World-frame normal of the bending plane of a planar robot, else ``None``."""
         if not self.is_planar:
             return None
-        return _ro(self.base_rotation @ self.chambers[0].moment_direction)
+        return readonly(self.base_rotation @ self.chambers[0].moment_direction)
 
     @_cached_once
     def max_curvatures_1_m(self) -> np.ndarray:
@@ -277,11 +271,11 @@ class RobotDescription:
         """
         out = np.zeros(self.n_sections)
         if not self.chambers:
-            return _ro(out)
+            return readonly(out)
         ustar = intrinsic_curvature(self.rod_spec(), np.diag(self.pressure_bounds_pa[:, 1]))
         for i, c in enumerate(self.chambers):
             out[c.section] = max(out[c.section], float(np.linalg.norm(ustar[i, c.section])))
-        return _ro(out)
+        return readonly(out)
 
     @_cached_once
     def _section_chambers(self) -> tuple[tuple[int, ...], ...]:
