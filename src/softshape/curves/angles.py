@@ -2,8 +2,9 @@
 
 G1 Hermite data (end points ``p0, p1``, unit end tangents ``t0, t1``) and an arc length ``L``
 leave a two-parameter family of spatial PH quintics, parametrised by the free angles
-``(psi0, psi2)`` (``psi1 = 0``) in a canonical frame whose roll is fixed (``ph-method.md``,
-steps 1-5). This module builds the family member for given angles and chooses the angles:
+``(psi0, psi2)`` (``psi1 = 0``) in a canonical frame whose roll is fixed (``docs/curves.md``,
+"The canonical frame and the free angles"). This module builds the family member for given
+angles and chooses the angles:
 
 - planar data: the four planar members ``psi0, psi2 in {pi/2, 3 pi/2}``
   (:data:`PLANAR_CANDIDATES`), the lowest bending energy wins;
@@ -137,7 +138,7 @@ def _pose(p0, t0, p1, t1, length, normal):
 def canonical_frame(
     p0: object, t0: object, p1: object, t1: object, *, normal: object = None
 ) -> tuple[np.ndarray, float]:
-    """The canonical frame of G1 data (fixed roll, ``ph-method.md`` step 1).
+    """The canonical frame of G1 data (fixed roll, ``docs/curves.md``).
 
     Parameters
     ----------
