@@ -74,4 +74,5 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+    # the public names only (not this module's own imports such as ``Any``)
+    return sorted({*__all__, *_SUBPACKAGES})

@@ -91,3 +91,11 @@ def test_unknown_command_lists_all_commands(capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert "invalid choice" in err and "calibrate" in err and "grasp" in err
+
+
+def test_dir_shows_public_names_only():
+    import softshape
+
+    names = dir(softshape)
+    assert {"load_robot", "Robot", "PHQuintic", "InverseStatus", "models"} <= set(names)
+    assert not {"Any", "annotations", "import_module"} & set(names)
