@@ -64,6 +64,7 @@ def test_bench_bvp_reference(benchmark, problems, k: int) -> None:
     assert np.abs(sol.at(case.s_m) - case.positions_m).max() < 1e-3 * rod.length_m
 
 
+@pytest.mark.slow  # a measurement run of several seconds: .ci/run runs it
 def test_ratio_solve_statics_vs_bvp(problems) -> None:
     rows = []
     for rod, spec, loads, _case in problems:

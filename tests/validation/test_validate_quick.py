@@ -294,6 +294,7 @@ def test_sensitivity_variant_scales_e_and_psi_only():
 # ------------------------------------------------------------------------------------------
 # softshape bench
 # ------------------------------------------------------------------------------------------
+@pytest.mark.slow  # a measurement run of several seconds: .ci/run runs it
 def test_bench_json_quick(capsys):
     rc = _run_cli(["bench", "--json", "--quick"])
     assert rc == 0
