@@ -8,3 +8,23 @@ from pathlib import Path
 _TESTS = str(Path(__file__).resolve().parent)
 if _TESTS not in sys.path:
     sys.path.insert(0, _TESTS)
+
+import pytest  # noqa: E402
+
+from softshape import load_robot  # noqa: E402
+
+
+# the built-in robots, shared by every test (robots are immutable)
+@pytest.fixture(scope="session")
+def fea1():
+    return load_robot("fea-1")
+
+
+@pytest.fixture(scope="session")
+def fea2():
+    return load_robot("fea-2")
+
+
+@pytest.fixture(scope="session")
+def cbha():
+    return load_robot("cbha")

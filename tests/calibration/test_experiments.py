@@ -7,7 +7,6 @@ import textwrap
 import numpy as np
 import pytest
 
-import softshape
 from softshape import SoftshapeError
 from softshape.calibration import (
     CalibrationWarning,
@@ -17,11 +16,6 @@ from softshape.calibration import (
     write_experiments,
 )
 from softshape.io.motive import Y_UP_TO_Z_UP
-
-
-@pytest.fixture(scope="module")
-def fea2():
-    return softshape.load_robot("fea-2")
 
 
 def put(folder, name, text):

@@ -31,16 +31,6 @@ from softshape.mechanics.loads import Loads
 NO_LOAD = Loads(gravity=(0.0, 0.0, 0.0))
 
 
-@pytest.fixture(scope="module")
-def fea2():
-    return load_robot("fea-2")
-
-
-@pytest.fixture(scope="module")
-def cbha():
-    return load_robot("cbha")
-
-
 def true_sme(sim: SimulatedRobot, target: np.ndarray) -> float:
     """SME of the plant now against target points (N, 3) uniform in arc length, 400 points."""
     L = sim.robot.length_m

@@ -37,16 +37,6 @@ NO_LOAD = Loads(gravity=(0.0, 0.0, 0.0))
 SRC = Path(__file__).resolve().parents[2] / "src"
 
 
-@pytest.fixture(scope="module")
-def fea2():
-    return load_robot("fea-2")
-
-
-@pytest.fixture(scope="module")
-def cbha():
-    return load_robot("cbha")
-
-
 @pytest.fixture(autouse=True)
 def _no_leaked_threads():
     yield

@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from softshape import load_robot
 from softshape._validation import SoftshapeError
 from softshape.control.drivers import DriverClosedError, PressureDriver, PressureRangeError
 from softshape.control.sensors import (
@@ -25,16 +24,6 @@ from softshape.mechanics.loads import Loads
 
 NO_LOAD = Loads(gravity=(0.0, 0.0, 0.0))
 MOTIVE = Path(__file__).resolve().parents[1] / "data" / "motive"
-
-
-@pytest.fixture(scope="module")
-def fea2():
-    return load_robot("fea-2")
-
-
-@pytest.fixture(scope="module")
-def cbha():
-    return load_robot("cbha")
 
 
 # ------------------------------------------------------------------------------ clocks
