@@ -179,28 +179,9 @@ def forward(
 ) -> Shape:
     """Shape of ``robot`` under chamber pressures and loads.
 
-    Parameters
-    ----------
-    robot : RobotDescription
-    pressures_pa : array_like, shape (n_chambers,)
-        Gauge pressures [Pa] within the chambers' bounds (``[]`` for a robot without
-        chambers).
-    loads : Loads, optional
-        ``None``: the robot's default scenario (its own weight under its default gravity).
-    model : {"rod", "ph-eb"}
-    tol_m : float, optional
-        Accuracy of the rod solve [m] (default: the solver's).
-    initial : Shape or RodSolution, optional
-        Warm start of the rod solve (rod model, or PH-EB under loads).
-    jacobian : bool
-        Rod model: also compute the pressure Jacobians (``shape.tip_jacobian``,
-        ``shape.shape_jacobian(s)``).
-
-    Returns
-    -------
-    Shape
-        ``success=False`` with a message (``status`` a :class:`~softshape.RodStatus`) when
-        the rod solve failed.
+    The function behind :meth:`softshape.Robot.forward` (``robot.forward(...)``): the
+    parameters, defaults and result are documented there; ``robot`` may be any
+    :class:`~softshape.robots.RobotDescription`.
     """
     if model not in MODELS:
         raise SoftshapeError(f"model = {model!r}: expected one of {', '.join(MODELS)}")

@@ -391,37 +391,9 @@ def inverse(
 ) -> InverseResult:
     """Chamber pressures that make ``robot`` take the ``target`` shape.
 
-    Parameters
-    ----------
-    robot : Robot
-    target : array_like (N, 3), PHSpline or Shape
-        Desired shape: ordered points from the base towards the tip (world frame, m), a PH
-        spline (used as the fit when its section lengths are the robot's), or a Shape. A target
-        longer than the robot is used up to the robot's length.
-    loads : Loads, optional
-        ``None``: the robot's default scenario (its own weight). Pass
-        ``Loads(gravity=(0, 0, 0))`` for none.
-    method : {"ph-eb", "ph-eb-paper", "optimal"}
-    allow_short : bool
-        Accept a target shorter than the robot (continued straight along its end tangent).
-    tol_m : float, optional
-        Shape mean error below which the target counts as reached [m]; default 1 % of the
-        robot's length.
-    max_nfev : int
-        Rod solves allowed to the ``"optimal"`` least squares.
-    n_fit_points : int
-        Points of the ``"optimal"`` objective (uniform in arc length).
-    evaluate : bool
-        Predict the shape with the rod model and measure its errors (default). ``False``
-        (PH-EB methods only) returns the pressures alone, for control loops: ``shape`` is
-        ``None``, the errors are ``nan`` and ``success`` says whether every section's curvature
-        is reachable within the bounds.
-
-    Returns
-    -------
-    InverseResult
-        Pressures within bounds, the rod model's predicted shape and its errors;
-        ``success=False`` (with the best bounded answer) when the target cannot be reached.
+    The function behind :meth:`softshape.Robot.inverse` (``robot.inverse(...)``): the
+    parameters, defaults and result are documented there; ``robot`` may be any
+    :class:`~softshape.robots.RobotDescription`.
     """
     t_start = time.perf_counter()
     if method not in METHODS:

@@ -125,8 +125,9 @@ class Robot(RobotDescription):
             Points of the ``"optimal"`` objective (uniform in arc length).
         evaluate : bool
             Predict the shape with the rod model and measure its errors (default). ``False``
-            (PH-EB methods only) returns the pressures alone: ``shape`` is ``None`` and the
-            errors are ``nan``.
+            (PH-EB methods only) returns the pressures alone, for control loops: ``shape`` is
+            ``None``, the errors are ``nan`` and ``success`` says whether every section's
+            curvature is reachable within the bounds.
 
         Returns
         -------
