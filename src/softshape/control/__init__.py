@@ -7,6 +7,7 @@ from importlib import import_module
 
 from .drivers import (
     Ack,
+    DriverBase,
     DriverClosedError,
     DriverError,
     DriverFault,
@@ -40,6 +41,7 @@ def __getattr__(name: str):
 __all__ = [
     *_LAZY,
     "Ack",
+    "DriverBase",
     "DriverClosedError",
     "DriverError",
     "DriverFault",

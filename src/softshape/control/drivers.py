@@ -31,7 +31,7 @@ commanded one) for tests and dry runs.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Protocol, Self, runtime_checkable
 
 import numpy as np
 
@@ -269,7 +269,48 @@ def _as_max_pressure(max_pressure_pa: object, n_channels: int) -> np.ndarray:
 # in-memory drivers
 
 
-class NullDriver:
+class DriverBase:
+    """What every softshape pressure driver shares: its channel count and bounds, its closed
+    state, the context manager that closes it.
+
+    A subclass sets ``_n`` (channels), ``_max`` (read-only upper bounds [Pa]) and ``_closed``,
+    and defines ``close()``.
+    """
+
+    _n: int
+    _max: np.ndarray
+    _closed: bool
+
+    @property
+    def n_channels(self) -> int:
+        """Number of channels."""
+        return self._n
+
+    @property
+    def max_pressure_pa(self) -> np.ndarray:
+        """Upper bound per channel, shape ``(n_channels,)`` [Pa] (read-only)."""
+        return self._max
+
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` was called."""
+        return self._closed
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise DriverClosedError(f"{type(self).__name__} is closed")
+
+    def close(self) -> None:  # pragma: no cover - every driver defines its own
+        raise NotImplementedError
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class NullDriver(DriverBase):
     """An ideal in-memory regulator bank: the measured pressure is the last command.
 
     Parameters
@@ -303,25 +344,6 @@ class NullDriver:
         self._closed = False
         self.n_vents = 0
 
-    @property
-    def n_channels(self) -> int:
-        """Number of channels."""
-        return self._n
-
-    @property
-    def max_pressure_pa(self) -> np.ndarray:
-        """Upper bound per channel, shape ``(n_channels,)`` [Pa] (read-only)."""
-        return self._max
-
-    @property
-    def closed(self) -> bool:
-        """Whether :meth:`close` was called."""
-        return self._closed
-
-    def _check_open(self) -> None:
-        if self._closed:
-            raise DriverClosedError(f"{type(self).__name__} is closed")
-
     def set_pressures(self, pressures_pa: object) -> Ack:
         """Apply one command; returns an :class:`Ack` with the (ideal) measured pressures."""
         self._check_open()
@@ -349,9 +371,3 @@ class NullDriver:
             return
         self.vent()
         self._closed = True
-
-    def __enter__(self) -> NullDriver:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

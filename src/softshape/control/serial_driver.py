@@ -32,6 +32,7 @@ from softshape._validation import SoftshapeError, as_array, as_finite_float, opt
 from softshape.control import serial_protocol as sp
 from softshape.control.drivers import (
     Ack,
+    DriverBase,
     DriverClosedError,
     DriverError,
     DriverFault,
@@ -46,7 +47,7 @@ _HELLO_RETRY_S = 0.25
 _MAX_HANDSHAKE_JUNK = 200
 
 
-class SerialDriver:
+class SerialDriver(DriverBase):
     """Pressure driver over a serial port (softshape line protocol, version 1).
 
     Parameters
@@ -167,11 +168,6 @@ class SerialDriver:
     # ---------------------------------------------------------------------------- properties
 
     @property
-    def n_channels(self) -> int:
-        """Number of channels (from the handshake)."""
-        return self._n
-
-    @property
     def max_pressure_pa(self) -> np.ndarray:
         """Effective upper bound per channel, shape ``(n_channels,)`` [Pa] (read-only)."""
         return self._max
@@ -180,11 +176,6 @@ class SerialDriver:
     def device_max_pressure_pa(self) -> np.ndarray:
         """The device's own bounds from the handshake, shape ``(n_channels,)`` [Pa]."""
         return self._device_max.copy()
-
-    @property
-    def closed(self) -> bool:
-        """Whether the driver was closed."""
-        return self._closed
 
     # ---------------------------------------------------------------------------- I/O
 
@@ -467,12 +458,6 @@ class SerialDriver:
         finally:
             self._closed = True
             self._close_port()
-
-    def __enter__(self) -> SerialDriver:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     def __repr__(self) -> str:
         state = "closed" if self._closed else "open"

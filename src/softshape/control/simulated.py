@@ -36,7 +36,7 @@ from ..mechanics.rod import solve_statics
 from ..models.forward import resolve_loads, rod_spec
 from ..models.shape import Shape
 from .clock import RealClock, SimClock, make_clock
-from .drivers import Ack, DriverClosedError, check_pressures
+from .drivers import Ack, DriverBase, check_pressures
 from .fake_device import regulator_step
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -70,7 +70,7 @@ def mismatched_robot(robot: Robot, *, stiffness_scale: float = 1.0, psi_scale: f
     return robot.scaled(E=ks, psi=ps, name=f"{robot.name} (E x {ks:g}, Psi x {ps:g})")
 
 
-class SimulatedRobot:
+class SimulatedRobot(DriverBase):
     """A simulated robot behind the :class:`~softshape.control.drivers.PressureDriver` API.
 
     Parameters
@@ -207,24 +207,6 @@ class SimulatedRobot:
         self._solve(self._pressure)  # compiles the kernels now, not in a control cycle
 
     # -- PressureDriver -----------------------------------------------------------------------
-    @property
-    def n_channels(self) -> int:
-        """Number of channels (the robot's chambers)."""
-        return self._n
-
-    @property
-    def max_pressure_pa(self) -> np.ndarray:
-        """Upper bound per channel, shape ``(n_channels,)`` [Pa] (read-only)."""
-        return self._max
-
-    @property
-    def closed(self) -> bool:
-        """Whether :meth:`close` was called."""
-        return self._closed
-
-    def _check_open(self) -> None:
-        if self._closed:
-            raise DriverClosedError("SimulatedRobot is closed")
 
     def _advance(self) -> float:
         now = self.clock.now()
@@ -291,12 +273,6 @@ class SimulatedRobot:
             return
         self.vent()
         self._closed = True
-
-    def __enter__(self) -> SimulatedRobot:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     # -- inspection ---------------------------------------------------------------------------
     def pressures_pa(self) -> np.ndarray:
