@@ -114,7 +114,7 @@ def test_paper_coupling_needs_negative_p1_for_uniform_bending():
 def test_unreachable_curvature_gives_bounded_answer(name, kpa):
     """A target bent beyond what the chambers can do: best bounded answer, success=False."""
     r = softshape.load_robot(name)
-    spec = softshape.models.forward.rod_spec(r)
+    spec = r.rod_spec()
     from softshape.mechanics.rod import solve_statics
 
     # the target is made by the rod model at pressures beyond the chambers' range

@@ -29,8 +29,7 @@ from .. import __version__
 from .._status import CalibrationStatus
 from .._validation import SoftshapeError, as_finite_float, as_int, readonly
 from ..models.robot import Robot, load_robot, robot_from_dict
-from ..robots.files import robot_data
-from ..robots.files import scaled_robot_data as apply_scales
+from ..robots.files import robot_data, scaled_robot_data
 from .experiments import (
     CalibrationWarning,
     Experiment,
@@ -576,7 +575,7 @@ def calibrate(
             plist, init_vals, values, std, scales, idf.identifiable, strict=True
         )
     ]
-    data = apply_scales(robot_data(robot), robot, factors(robot, plist, theta))
+    data = scaled_robot_data(robot_data(robot), robot, factors(robot, plist, theta))
     data["calibration"] = cal = _calibration_table(
         robot=robot,
         checked=checked,

@@ -13,12 +13,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..robots.files import dumps_toml, robot_data, write_robot_file
-from ..robots.files import scaled_robot_data as apply_scales
 
 if TYPE_CHECKING:  # pragma: no cover
     from .result import CalibrationResult
 
-__all__ = ["apply_scales", "dumps_toml", "robot_data", "write_calibrated_robot"]
+# dumps_toml and robot_data live in softshape.robots; softshape.calibration re-exports them
+__all__ = ["dumps_toml", "robot_data", "write_calibrated_robot"]
 
 
 def _header(data: dict) -> str:

@@ -18,7 +18,7 @@ import numpy as np
 
 from .._status import RunStatus
 from .._validation import SoftshapeError, as_array, as_finite_float, as_int, readonly
-from ..models.forward import resolve_loads, rod_spec
+from ..models.forward import resolve_loads
 from ..models.inverse import METHODS
 from .clock import make_clock
 from .drivers import DriverError, DriverTimeout, check_driver
@@ -131,7 +131,7 @@ class Controller:
             raise SoftshapeError(f"method = {method!r}: expected one of {', '.join(METHODS)}")
         self.method = method
         self.loads = resolve_loads(robot, loads)
-        self._spec = rod_spec(robot)
+        self._spec = robot.rod_spec()
         if sensor is not None and not (
             hasattr(sensor, "read") and hasattr(sensor, "arc_lengths_m")
         ):

@@ -33,7 +33,7 @@ import numpy as np
 
 from .._validation import SoftshapeError, as_array, as_finite_float
 from ..mechanics.rod import solve_statics
-from ..models.forward import resolve_loads, rod_spec
+from ..models.forward import resolve_loads
 from ..models.shape import Shape
 from .clock import RealClock, SimClock, make_clock
 from .drivers import Ack, DriverBase, check_pressures
@@ -145,7 +145,7 @@ class SimulatedRobot(DriverBase):
         self.stiffness_scale = float(stiffness_scale)
         self.psi_scale = float(psi_scale)
         self.loads = resolve_loads(self.plant_robot, loads)
-        self._spec = rod_spec(self.plant_robot)
+        self._spec = self.plant_robot.rod_spec()
         n = robot.n_chambers
         if n < 1:
             raise SoftshapeError(f"robot {robot.name!r} has no chambers: nothing to drive")

@@ -21,12 +21,12 @@ from .._status import RodStatus
 from .._validation import SoftshapeError, as_array
 from ..curves import PHSpline
 from ..mechanics.loads import Loads
-from ..mechanics.rod import RodSolution, RodSpec, solve_statics
+from ..mechanics.rod import RodSolution, solve_statics
 from ..robots.robot import RobotDescription
 from .arcs import section_end_poses
 from .shape import Shape
 
-__all__ = ["MODELS", "curve_shape", "forward", "resolve_loads", "rod_spec"]
+__all__ = ["MODELS", "curve_shape", "forward", "resolve_loads"]
 
 MODELS = ("rod", "ph-eb")
 
@@ -45,11 +45,6 @@ _T_STATIONS = np.linspace(0.0, 1.0, _STATIONS_PER_SECTION)
 _B5 = _bernstein_matrix(5, _T_STATIONS)  # positions and arc length (quintics)
 _B4 = _bernstein_matrix(4, _T_STATIONS)  # hodograph
 _B3 = _bernstein_matrix(3, _T_STATIONS)  # second derivative
-
-
-def rod_spec(robot: RobotDescription) -> RodSpec:
-    """The robot's :class:`~softshape.mechanics.RodSpec` (``robot.rod_spec()``, built once)."""
-    return robot.rod_spec()
 
 
 def resolve_loads(robot: RobotDescription, loads: Loads | None) -> Loads:
