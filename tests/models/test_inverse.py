@@ -6,6 +6,7 @@ robot), given as 400 points; the limits are the PH-EB issue's, for every target 
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import numpy as np
@@ -13,6 +14,8 @@ import pytest
 
 import softshape
 from softshape.mechanics.loads import Loads
+from softshape.models.checks import InputWarning
+from softshape.models.pressures import BOUND_RTOL
 
 NO_G = Loads(gravity=(0.0, 0.0, 0.0))
 N_TARGETS = 100
@@ -156,7 +159,8 @@ def test_target_length_rules():
             / np.linalg.norm(pts[-1] - pts[-2]),
         ]
     )
-    res = r.inverse(ext, loads=NO_G)
+    with pytest.warns(InputWarning, match=r"1\.57 times the robot's length .*first 87 mm"):
+        res = r.inverse(ext, loads=NO_G)
     assert res.success and res.sme_m < 0.002 * r.length_m
     with pytest.raises(softshape.SoftshapeError, match="from the robot's base"):
         r.inverse(pts + np.array([0.0, 0.05, 0.0]), loads=NO_G)
@@ -164,3 +168,60 @@ def test_target_length_rules():
         r.inverse(np.full((10, 3), np.nan), loads=NO_G)
     with pytest.raises(softshape.SoftshapeError, match="method"):
         r.inverse(pts, method="magic")
+
+
+@pytest.mark.parametrize("name", ["fea-1", "fea-2", "cbha"])
+@pytest.mark.parametrize("n_points", [20, 50, 400])
+def test_rest_pose_under_gravity_is_reached(name, n_points):
+    """The zero-pressure shape under the robot's own weight is reached at zero pressures.
+
+    Without a tolerance on the bounds the PH-EB inverse asks a few Pa below zero for it (its
+    own error, up to 7e-4 of the range for fea-1) and used to call the rest pose unreachable.
+    """
+    r = softshape.load_robot(name)
+    pts = r.forward(np.zeros(r.n_chambers)).points(n_points)
+    for evaluate in (True, False):
+        res = r.inverse(pts, evaluate=evaluate)
+        assert res.success and res.status == 0, res.message
+        assert np.all(res.pressures_pa == 0.0)
+    assert res.section_residuals_nm.max() < BOUND_RTOL * 4.8e-6 * 55e3  # moment of the tolerance
+
+
+@pytest.mark.parametrize("name", ["fea-1", "fea-2"])
+@pytest.mark.filterwarnings("ignore::softshape.models.checks.PressureUnitsWarning")  # 33 Pa
+def test_slightly_beyond_the_bound_tolerance_is_unreachable(name):
+    """A bend the other way by 5x the bound tolerance stays unreachable (no silent clipping)."""
+    r = softshape.load_robot(name)
+    span = r.pressure_bounds_pa[:, 1] - r.pressure_bounds_pa[:, 0]
+    mirror = np.array([1.0, -1.0, 1.0])
+    for factor, reached in ((0.3, True), (5.0, False)):
+        pts = r.forward(factor * BOUND_RTOL * span, loads=NO_G).points(400) * mirror
+        res = r.inverse(pts, loads=NO_G, evaluate=False)
+        assert res.success is reached, (factor, res.message)
+        assert np.all(res.pressures_pa == 0.0)
+
+
+def test_target_in_millimetres_is_recognised():
+    r = softshape.load_robot("fea-2")
+    pts = r.forward([20e3, 20e3], loads=NO_G).points(50)
+    with pytest.raises(softshape.SoftshapeError, match="looks like millimetres") as info:
+        r.inverse(pts * 1e3, loads=NO_G)
+    assert "metres (divide by 1000)" in str(info.value) and "120 mm" in str(info.value)
+    # a base away from the origin: the mm target also starts far from it
+    moved = dataclasses.replace(r, base_position_m=np.array([0.0, 0.0, 0.1]))
+    pm = moved.forward([20e3, 20e3], loads=NO_G).points(50)
+    with pytest.raises(softshape.SoftshapeError, match="looks like millimetres"):
+        moved.inverse(pm * 1e3, loads=NO_G)
+    # a target far away in metres that is no mm target keeps the base message
+    with pytest.raises(softshape.SoftshapeError, match="from the robot's base"):
+        r.inverse(pts + np.array([0.0, 50.0, 0.0]), loads=NO_G)
+
+
+def test_target_cut_by_less_than_the_tolerance_is_silent():
+    r = softshape.load_robot("fea-1")
+    pts = r.forward([20e3], loads=NO_G).points(400)
+    d = (pts[-1] - pts[-2]) / np.linalg.norm(pts[-1] - pts[-2])
+    ext = np.vstack([pts, pts[-1] + 0.02 * r.length_m * d])  # 2 % too long
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", InputWarning)
+        assert r.inverse(ext, loads=NO_G).success

@@ -6,7 +6,12 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from softshape.models.pressures import section_system, solve_section_pressures
+from softshape.models.pressures import (
+    BOUND_RTOL,
+    section_system,
+    single_chamber_pressure,
+    solve_section_pressures,
+)
 
 E, I, PSI = 0.4e6, 1.6e-8, 4.8e-6
 
@@ -123,3 +128,51 @@ def test_passive_section():
     a = np.zeros((2, 0))
     assert solve_section_pressures(a, np.zeros(2), np.zeros((0, 2))).success
     assert not solve_section_pressures(a, np.array([1.0, 0.0]), np.zeros((0, 2))).success
+
+
+def _two_chambers(p_needed, psi=4.8e-6):
+    # chambers at 90 and 180 degrees, no curvature: A = Psi [d1 d2], the pressures are unique
+    a, _ = section_system(
+        kappa=np.zeros(2),
+        moment_load=np.zeros(2),
+        psi_m3=np.full(2, psi),
+        angle_rad=np.radians([90.0, 180.0]),
+        youngs_modulus_pa=E,
+        second_moment_m4=(I, I),
+        pressure_stiffening=True,
+    )
+    return a, a @ np.asarray(p_needed, dtype=float)
+
+
+@pytest.mark.parametrize("n_chambers", [1, 2])
+@pytest.mark.parametrize(
+    ("beyond", "reached"), [(0.5, True), (0.99, True), (1.5, False), (100.0, False)]
+)
+def test_bound_tolerance_in_pressure_terms(n_chambers, beyond, reached):
+    """A pressure beyond a bound by less than BOUND_RTOL of the range counts as reached."""
+    lo, hi = 0.0, 55e3
+    dp = beyond * BOUND_RTOL * (hi - lo)
+    for needed, at in ((-dp, lo), (hi + dp, hi)):
+        if n_chambers == 1:
+            a, b = finger_system(0.0)
+            b = a[:, 0] * needed  # the moment that `needed` Pa would make
+        else:
+            a, b = _two_chambers([needed, 0.5 * hi])
+        bounds = np.tile([lo, hi], (n_chambers, 1))
+        r = solve_section_pressures(a, b, bounds)
+        assert r.success is reached, (needed, r.message)
+        assert r.pressures_pa[0] == at and r.saturated[0]
+        assert np.all(r.pressures_pa >= lo) and np.all(r.pressures_pa <= hi)
+        # the reported residual is that of the bounded answer, never hidden
+        np.testing.assert_allclose(
+            r.residual_nm, np.linalg.norm(a @ r.pressures_pa - b), rtol=1e-12, atol=1e-18
+        )
+        assert r.residual_nm > 0
+        assert ("not reachable" in r.message) is not reached
+
+
+def test_single_chamber_pressure_matches_the_section_solver():
+    a, b = finger_system(12.0, moment_load=(2e-3, 0.0))
+    p, res, ok = single_chamber_pressure(a[0, 0], a[1, 0], b[0], b[1], 0.0, 55e3)
+    r = solve_section_pressures(a, b, np.array([[0.0, 55e3]]))
+    assert ok and r.success and p == r.pressures_pa[0] and res == r.residual_nm

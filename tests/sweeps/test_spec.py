@@ -19,6 +19,7 @@ from softshape.sweeps.spec import (
     parse_grid,
     parse_models,
     parse_payloads,
+    parse_ranges,
     random_spec,
 )
 
@@ -39,12 +40,30 @@ def test_grid_names_case_insensitive_and_inclusive_linspace():
 
 
 def test_grid_index_units_and_fixed_values():
-    axes = parse_grid("2=10kPa:0.05MPa:5, p3 = 20000:30000:3 ,6=75kPa", CBHA)
+    axes = parse_grid("2=10kPa:0.05MPa:5, p3 = 20000Pa:30000Pa:3 ,6=75kPa", CBHA)
     assert [a.chamber for a in axes] == [1, 2, 5]
     np.testing.assert_array_equal(axes[0].values_pa, np.linspace(10e3, 50e3, 5))
-    # no unit at all: Pa
     np.testing.assert_array_equal(axes[1].values_pa, [20000.0, 25000.0, 30000.0])
     assert axes[2].values_pa == (75e3,)
+
+
+@pytest.mark.parametrize("grid", ["p1=0:150:4", "p1=20:150:4", "p1=50", "p1=0:150:4,p2=0:1kPa:2"])
+def test_unitless_grid_value_is_refused_with_a_unit_hint(grid):
+    # every other option speaks kPa: a bare number must not silently be read as Pa
+    with pytest.raises(SweepSpecError) as info:
+        parse_grid(grid, CBHA)
+    msg = str(info.value)
+    assert "has no unit" in msg and "kPa" in msg and "Pa" in msg, msg
+
+
+def test_unitless_zero_and_start_taking_the_unit_of_stop_are_accepted():
+    (a, b) = parse_grid("p1=0:150kPa:4,p2=0", CBHA)
+    np.testing.assert_array_equal(a.values_pa, np.linspace(0.0, 150e3, 4))
+    assert b.values_pa == (0.0,)
+    (r,) = parse_ranges("p1=0:100kPa", CBHA)
+    assert (r.low_pa, r.high_pa) == (0.0, 100e3)
+    with pytest.raises(SweepSpecError, match="has no unit"):
+        parse_ranges("p1=0:100", CBHA)
 
 
 def test_unit_of_stop_applies_to_start_unless_start_has_its_own():
@@ -83,7 +102,7 @@ def test_custom_chamber_names_are_matched():
         ("p1=0:100kPa:3,P1=0:100kPa:2", "chamber P1 already given"),
         ("p1=0:100kPa:3,1=5kPa", "chamber P1 already given"),
         ("p1=nan:1kPa:2", "is not a pressure"),
-        ("p1=1e999:1e999:2", "not finite"),
+        ("p1=1e999kPa:1e999kPa:2", "not finite"),
     ],
 )
 def test_malformed_grids(grid, fragment):

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 import numpy as np
 
 from ..io.points_csv import write_points_csv
+from ..models.checks import PressureUnitsWarning, collect_input_warnings
 from ..models.robot import load_robot
 from ._common import add_load_options, add_robot_option, loads_from_args, parse_kpa_list
 from ._output import console, dump_json, fmt, table
@@ -33,7 +35,11 @@ def run(args: argparse.Namespace) -> int:
     P = parse_kpa_list(args.pressure_kpa, n=robot.n_chambers)
     robot.check_pressures(P)
     loads = loads_from_args(robot, args)
-    shape = robot.forward(P, loads=loads, model=args.model)
+    # --pressure-kpa speaks kPa: the library's kPa-given-as-Pa check does not apply
+    with collect_input_warnings(ignore=(PressureUnitsWarning,)) as notes:
+        shape = robot.forward(P, loads=loads, model=args.model)
+    for note in notes:
+        print(f"softshape forward: warning: {note}", file=sys.stderr)
     n = max(2, int(args.points))
     pts = shape.points(n)
     if args.out:
@@ -53,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
             "message": shape.message,
             "residual": shape.residual,
             "nit": shape.nit,
+            "warnings": notes,
         }
         if args.model == "ph-eb":
             out["control_points_m"] = shape.curve.control_points

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from ..io.points_csv import read_points_csv
+from ..models.checks import collect_input_warnings
 from ..models.inverse import target_points
 from ..models.robot import load_robot
 from ..plotting.shapes import plot_inverse
@@ -34,9 +36,13 @@ def run(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
     target = read_points_csv(args.target)
     loads = loads_from_args(robot, args)
-    res = robot.inverse(target, loads=loads, method=args.method, allow_short=args.allow_short)
+    with collect_input_warnings() as notes:
+        res = robot.inverse(target, loads=loads, method=args.method, allow_short=args.allow_short)
+        if args.plot:
+            pts, _, _ = target_points(robot, target, allow_short=args.allow_short)
+    for note in notes:
+        print(f"softshape inverse: warning: {note}", file=sys.stderr)
     if args.plot:
-        pts, _, _ = target_points(robot, target, allow_short=args.allow_short)
         plot_inverse(robot, res, pts, out=args.plot)
     if args.json:
         print(
@@ -54,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
                     "message": res.message,
                     "time_s": res.time_s,
                     "control_points_m": res.target_fit.control_points,
+                    "warnings": notes,
                 }
             )
         )

@@ -24,6 +24,7 @@ from ..mechanics.loads import Loads
 from ..mechanics.rod import RodSolution, solve_statics
 from ..robots.robot import RobotDescription
 from .arcs import section_end_poses
+from .checks import check_loads, check_pressure_units
 from .shape import Shape
 
 __all__ = ["MODELS", "curve_shape", "forward", "resolve_loads"]
@@ -181,7 +182,9 @@ def forward(
     if model not in MODELS:
         raise SoftshapeError(f"model = {model!r}: expected one of {', '.join(MODELS)}")
     p = robot.check_pressures(pressures_pa)
+    check_pressure_units(robot, p)
     ld = resolve_loads(robot, loads)
+    check_loads(robot, ld)
     spec = robot.rod_spec()
     kw: dict[str, Any] = {}
     if tol_m is not None:

@@ -39,9 +39,10 @@ from ..curves import PHSpline, fit_ph
 from ..mechanics.loads import Loads
 from ..mechanics.rod import RodSolution, solve_statics
 from ..robots.robot import RobotDescription
+from .checks import check_loads, warn_input
 from .forward import _is_unloaded, forward, resolve_loads
 from .load_moments import internal_moments, section_mean
-from .pressures import section_system, solve_section_pressures
+from .pressures import section_system, single_chamber_pressure, solve_section_pressures
 from .shape import Shape
 
 __all__ = ["METHODS", "InverseResult", "InverseStatus", "inverse", "shape_errors", "target_points"]
@@ -53,6 +54,12 @@ N_ERROR_POINTS = 400
 
 #: relative shortfall of a target's polyline length still taken as spanning the robot
 SHORT_TOLERANCE = 0.01
+
+#: relative excess of a target's polyline length cut without an :class:`InputWarning`
+LONG_TOLERANCE = 0.05
+
+#: a target extending this many robot lengths from the base is checked for millimetres
+MM_EXTENT = 50.0
 
 #: the plain message of each status of :class:`InverseResult` (details are added to it)
 STATUS = {
@@ -144,6 +151,7 @@ def _prepare_points(robot: RobotDescription, pts: np.ndarray, *, allow_short: bo
     """Target polyline from the base, cut at the robot's length (or extended if short)."""
     L = robot.length_m
     base = np.asarray(robot.base_position_m)
+    _check_millimetres(robot, pts)
     gap = float(np.linalg.norm(pts[0] - base))
     if gap > 0.05 * L:
         raise SoftshapeError(
@@ -169,11 +177,35 @@ def _prepare_points(robot: RobotDescription, pts: np.ndarray, *, allow_short: bo
         pts = np.vstack([pts, pts[-1] + (L - total) * d])
         c = polyline_arc_lengths(pts)
         total = float(c[-1])
+    if total > L * (1 + LONG_TOLERANCE):
+        warn_input(
+            f"target is {total * 1e3:.4g} mm long, {total / L:.3g} times the robot's length "
+            f"({L * 1e3:.4g} mm): only its first {L * 1e3:.4g} mm are used"
+        )
     if total > L:
         keep = c < L
         end = resample_at(pts, np.array([L]))
         pts = np.vstack([pts[keep], end])
     return pts
+
+
+def _check_millimetres(robot: RobotDescription, pts: np.ndarray) -> None:
+    """Refuse a target that extends far beyond the robot but fits it once read as mm."""
+    L = robot.length_m
+    base = np.asarray(robot.base_position_m)
+    extent = float(np.max(np.linalg.norm(pts - base, axis=1)))
+    if extent <= MM_EXTENT * L:
+        return
+    as_m = pts * 1e-3
+    if float(np.linalg.norm(as_m[0] - base)) > 0.05 * L:
+        return
+    if float(np.max(np.linalg.norm(as_m - base, axis=1))) > 3.0 * L:
+        return
+    raise SoftshapeError(
+        f"target extends {extent:.4g} m from the robot's base, {extent / L:.3g} times the "
+        f"robot's length ({L * 1e3:.4g} mm): it looks like millimetres; give the points in "
+        "metres (divide by 1000)"
+    )
 
 
 def target_points(
@@ -334,15 +366,11 @@ def _ph_eb_pressures(
             e = sec.youngs_modulus_pa
             b0 = e * ik0 - float(m_load[k, 0])
             b1 = e * ik1 - float(m_load[k, 1])
-            aa = a0 * a0 + a1 * a1
             lo, hi = float(bounds[idx[0], 0]), float(bounds[idx[0], 1])
-            p = (a0 * b0 + a1 * b1) / aa if aa > 0 else lo
-            p = min(max(p, lo), hi)
-            res = math.hypot(a0 * p - b0, a1 * p - b1)
-            tol = 1e-8 * (math.hypot(b0, b1) + math.sqrt(aa) * hi)
+            p, res, sec_ok = single_chamber_pressure(a0, a1, b0, b1, lo, hi)
             P[idx[0]] = p
             residuals[k] = res
-            if res > tol:
+            if not sec_ok:
                 ok = False
                 msgs.append(
                     f"section {k + 1}: curvature not reachable within the pressure bounds: "
@@ -401,6 +429,7 @@ def inverse(
     L = robot.length_m
     tol = 0.01 * L if tol_m is None else as_finite_float(tol_m, "tol_m", unit="m", positive=True)
     ld = resolve_loads(robot, loads)
+    check_loads(robot, ld)
     pts, spline, poly = target_points(
         robot, target, allow_short=allow_short, n=N_ERROR_POINTS if evaluate else 2
     )

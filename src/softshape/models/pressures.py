@@ -18,17 +18,31 @@ chambers (CBHA) give a rank-2 system with a one-dimensional family of solutions:
 takes the **smallest pressures** (minimum Euclidean norm) within the chambers' bounds, in closed
 form. A target beyond reach (the equation has no solution within the bounds) gives the best
 bounded answer, in the least-squares sense, with ``success=False`` and the moment residual:
-never a negative or infinite pressure.
+never a negative or infinite pressure. A pressure that the equation puts beyond a bound by less
+than :data:`BOUND_RTOL` of the chamber's range is within the inverse's own accuracy: it is set
+to the bound and the curvature counts as reached (``docs/models.md``, "Bound tolerance").
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import lsq_linear
 
-__all__ = ["SectionPressureResult", "section_system", "solve_section_pressures"]
+__all__ = [
+    "BOUND_RTOL",
+    "SectionPressureResult",
+    "section_system",
+    "single_chamber_pressure",
+    "solve_section_pressures",
+]
+
+#: Tolerance on the pressure bounds, as a fraction of a chamber's range (upper - lower bound):
+#: a pressure beyond a bound by less than this is set to the bound and counts as reachable.
+#: Twice the PH-EB inverse's worst pressure error on reachable targets (``docs/models.md``).
+BOUND_RTOL = 2e-3
 
 
 @dataclass(frozen=True)
@@ -103,6 +117,7 @@ def solve_section_pressures(
     bounds_pa: np.ndarray,
     *,
     rtol: float = 1e-9,
+    bound_rtol: float = BOUND_RTOL,
 ) -> SectionPressureResult:
     """Smallest pressures within bounds that solve ``A P = b`` (best bounded answer otherwise).
 
@@ -115,6 +130,10 @@ def solve_section_pressures(
     rtol : float
         Relative tolerance on the moment residual for ``success`` (relative to the moment
         scale ``|b| + |A| p_max``).
+    bound_rtol : float
+        Tolerance on the bounds, a fraction of each chamber's range: an exact solution beyond
+        a bound by less than this is set to the bound and counts as a success (the reported
+        residual is that of the returned, bounded pressures).
 
     Returns
     -------
@@ -136,19 +155,23 @@ def solve_section_pressures(
             bool(ok),
             "passive section" if ok else "passive section cannot carry the required moment",
         )
-    scale = float(np.linalg.norm(b) + np.linalg.norm(a) * np.max(hi)) or 1.0
-    tol = rtol * scale
-    if n == 1:
-        return _single_chamber(a[:, 0], b, float(lo[0]), float(hi[0]), tol)
-
-    p = _min_norm_within_bounds(a, b, lo, hi, tol)
-    if p is None:
-        p = _bounded_least_squares(a, b, lo, hi)
-    p = np.clip(p, lo, hi)
-    res = float(np.linalg.norm(a @ p - b))
     span = np.maximum(hi - lo, 1.0)
+    if n == 1:
+        p1, res, success = single_chamber_pressure(
+            float(a[0, 0]),
+            float(a[1, 0]),
+            float(b[0]),
+            float(b[1]),
+            float(lo[0]),
+            float(hi[0]),
+            rtol=rtol,
+            bound_rtol=bound_rtol,
+        )
+        p = np.array([p1])
+    else:
+        scale = float(np.linalg.norm(b) + np.linalg.norm(a) * np.max(hi)) or 1.0
+        p, res, success = _several_chambers(a, b, lo, hi, 10 * rtol * scale, bound_rtol * span)
     saturated = (p <= lo + 1e-9 * span) | (p >= hi - 1e-9 * span)
-    success = res <= tol * 10
     if success:
         msg = "curvature reached within the pressure bounds"
     else:
@@ -159,25 +182,71 @@ def solve_section_pressures(
     return SectionPressureResult(p, res, saturated, bool(success), msg)
 
 
-def _single_chamber(
-    a: np.ndarray, b: np.ndarray, lo: float, hi: float, tol: float
-) -> SectionPressureResult:
-    """One chamber: the least-squares pressure ``a.b / a.a`` clipped to its bounds."""
-    aa = float(a @ a)
-    p = float(a @ b) / aa if aa > 0 else lo
-    p = min(max(p, lo), hi)
-    r = a * p - b
-    res = float(np.sqrt(r @ r))
-    span = max(hi - lo, 1.0)
-    sat = np.array([p <= lo + 1e-9 * span or p >= hi - 1e-9 * span])
-    success = res <= tol * 10
-    msg = (
-        "curvature reached within the pressure bounds"
-        if success
-        else "curvature not reachable within the pressure bounds: best bounded answer leaves "
-        f"a moment residual of {res:.3g} N m"
-    )
-    return SectionPressureResult(np.array([p]), res, sat, bool(success), msg)
+def single_chamber_pressure(
+    a0: float,
+    a1: float,
+    b0: float,
+    b1: float,
+    lo: float,
+    hi: float,
+    *,
+    rtol: float = 1e-9,
+    bound_rtol: float = BOUND_RTOL,
+) -> tuple[float, float, bool]:
+    """One chamber: the least-squares pressure ``a.b / a.a``, clipped to its bounds.
+
+    Parameters
+    ----------
+    a0, a1 : float
+        The chamber's column of ``A`` [m^3].
+    b0, b1 : float
+        The right-hand side ``b`` [N m].
+    lo, hi : float
+        The chamber's pressure bounds [Pa].
+    rtol, bound_rtol : float
+        As for :func:`solve_section_pressures`.
+
+    Returns
+    -------
+    pressure_pa : float
+        Within ``[lo, hi]``.
+    residual_nm : float
+        ``|a p - b|`` at the returned pressure [N m].
+    success : bool
+        The residual is within ``10 rtol (|b| + |a| hi)`` at the least-squares pressure
+        clipped to the bounds widened by ``bound_rtol (hi - lo)``.
+    """
+    aa = a0 * a0 + a1 * a1
+    p_ls = (a0 * b0 + a1 * b1) / aa if aa > 0 else lo
+    p = min(max(p_ls, lo), hi)
+    res = math.hypot(a0 * p - b0, a1 * p - b1)
+    tol = 10 * rtol * (math.hypot(b0, b1) + math.sqrt(aa) * hi)
+    if res <= tol:
+        return p, res, True
+    ptol = bound_rtol * max(hi - lo, 1.0)
+    pw = min(max(p_ls, lo - ptol), hi + ptol)
+    return p, res, math.hypot(a0 * pw - b0, a1 * pw - b1) <= tol
+
+
+def _several_chambers(
+    a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float, ptol: np.ndarray
+) -> tuple[np.ndarray, float, bool]:
+    """Pressures, residual and success of a section with several chambers.
+
+    The exact solution within the bounds first; else one within the bounds widened by
+    ``ptol`` (then set to the bounds); else the best bounded answer.
+    """
+    best = None
+    for wlo, whi in ((lo, hi), (lo - ptol, hi + ptol)):
+        p = _min_norm_within_bounds(a, b, wlo, whi, tol / 10)
+        if p is None:
+            p = _bounded_least_squares(a, b, wlo, whi)
+        if float(np.linalg.norm(a @ p - b)) <= tol:
+            p = np.clip(p, lo, hi)
+            return p, float(np.linalg.norm(a @ p - b)), True
+        best = p if best is None else best
+    p = np.clip(best, lo, hi)
+    return p, float(np.linalg.norm(a @ p - b)), False
 
 
 def _min_norm_within_bounds(

@@ -56,10 +56,13 @@ class Robot(RobotDescription):
         ----------
         pressures_pa : array_like, shape (n_chambers,)
             Chamber gauge pressures [Pa], within the chambers' bounds (``[]`` for a robot
-            without chambers).
+            without chambers). Pressures that look like kPa given as Pa (all below 1 kPa,
+            typed by hand, bounds of tens of kPa) give a
+            :class:`~softshape.models.checks.PressureUnitsWarning`.
         loads : Loads, optional
             External loads; ``None`` is the robot's default scenario (its own weight under its
-            default gravity).
+            default gravity). Loads far beyond what the chambers can lift give an
+            :class:`~softshape.models.checks.InputWarning`.
         model : {"rod", "ph-eb"}
             ``"rod"``: the Kirchhoff rod solution; ``"ph-eb"``: the paper's PH-EB model (one
             PH quintic per section through the section end poses).
@@ -106,10 +109,13 @@ class Robot(RobotDescription):
         target : array_like (N, 3), PHSpline or Shape
             Desired shape: ordered points from the base towards the tip (world frame, m), a
             PH spline (used as the fit when its section lengths are the robot's), or a Shape.
-            A target longer than the robot is used up to the robot's length.
+            A target longer than the robot is used up to the robot's length (more than 5 %
+            longer: an :class:`~softshape.models.checks.InputWarning` says so); a target that
+            looks like millimetres is an error.
         loads : Loads, optional
             ``None``: the robot's default scenario (its own weight). Pass
-            ``Loads(gravity=(0, 0, 0))`` for none.
+            ``Loads(gravity=(0, 0, 0))`` for none. Loads far beyond what the chambers can
+            lift give an :class:`~softshape.models.checks.InputWarning`.
         method : {"ph-eb", "ph-eb-paper", "optimal"}
             ``"ph-eb"``: the corrected PH-EB inverse (load-aware); ``"ph-eb-paper"``: the
             paper's Eq. 41 as printed; ``"optimal"``: bounded least squares on the rod model,

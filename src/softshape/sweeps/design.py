@@ -6,9 +6,9 @@ Grid syntax (:func:`parse_grid`)::
     "1=0:55kPa:12"                    # chamber 1 (1-based index)
     "p1=0:150kPa:16,p2=50kPa"         # P2 fixed at 50 kPa
 
-``start:stop:count`` is inclusive (``numpy.linspace``); a unit (``Pa``, ``kPa``, ``MPa``)
-after ``stop`` applies to ``start`` too unless ``start`` has its own; values without any unit are
-Pa. A random design takes ranges ``start:stop`` without a count.
+``start:stop:count`` is inclusive (``numpy.linspace``); every value needs a unit (``Pa``,
+``kPa``, ``MPa``): one after ``stop`` applies to ``start`` too unless ``start`` has its own, and
+only ``0`` may go without one. A random design takes ranges ``start:stop`` without a count.
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ def _parse_value(text: str, item: str, default_unit: str | None) -> tuple[float,
     if not m:
         raise SweepSpecError(
             f"grid item {item!r}: {text.strip()!r} is not a pressure: expected a number with an "
-            "optional unit Pa, kPa or MPa (e.g. 150kPa)"
+            "unit Pa, kPa or MPa (e.g. 150kPa)"
         )
     number, unit = m.group(1), m.group(2)
     if unit:
@@ -89,6 +89,12 @@ def _parse_value(text: str, item: str, default_unit: str | None) -> tuple[float,
             )
     else:
         key = default_unit
+    if key is None and float(number) != 0.0:
+        # Pa by default would read 'p1=0:150:4' as 0-150 Pa where every other option is in kPa
+        raise SweepSpecError(
+            f"grid item {item!r}: pressure {text.strip()!r} has no unit: write it with Pa, kPa "
+            f"or MPa (e.g. {number}kPa); a unit after STOP also applies to START"
+        )
     value = float(number) * _UNITS[key or "pa"]
     if not math.isfinite(value):
         raise SweepSpecError(f"grid item {item!r}: pressure {text.strip()!r} is not finite")
@@ -196,8 +202,9 @@ def parse_grid(text: str, chamber_names: Sequence[str]) -> tuple[GridAxis, ...]:
     ----------
     text : str
         Comma-separated items ``CHAMBER=START:STOP:COUNT`` or ``CHAMBER=VALUE``; ``CHAMBER`` is
-        a chamber name (case-insensitive) or a 1-based index, values carry an optional unit
-        ``Pa``/``kPa``/``MPa`` (default Pa; the unit of ``STOP`` also applies to ``START``).
+        a chamber name (case-insensitive) or a 1-based index; values carry a unit
+        ``Pa``/``kPa``/``MPa`` (the unit of ``STOP`` also applies to ``START``; only ``0`` may
+        go without a unit).
     chamber_names : sequence of str
         The robot's chamber names, in order.
 
