@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import argparse
 import json
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
-from softshape.cli.main import main
+from softshape.cli._common import DefaultsHelpFormatter
+from softshape.cli.main import build_parser, main
 
 
 def test_python_m_softshape_version():
@@ -57,10 +61,12 @@ def test_robots_show_bad_file(tmp_path, capsys):
     assert str(bad) in err and "base" in err and "missing" in err
 
 
-def test_demo_runs(capsys):
-    assert main(["demo"]) == 0
+def test_demo_runs_into_missing_folders(tmp_path, capsys):
+    folder = tmp_path / "new" / "demo"
+    assert main(["demo", "--out", str(folder)]) == 0
     out = capsys.readouterr().out
     assert "fea-1" in out and "cbha" in out
+    assert {p.name for p in folder.glob("*.png")} >= {"inverse-fea-1.png", "grasp-mango.png"}
 
 
 def test_import_is_light():
@@ -99,3 +105,55 @@ def test_dir_shows_public_names_only():
     names = dir(softshape)
     assert {"load_robot", "Robot", "PHQuintic", "InverseStatus", "models"} <= set(names)
     assert not {"Any", "annotations", "import_module"} & set(names)
+
+
+@pytest.mark.parametrize(
+    ("command", "defaults"),
+    [
+        ("forward", {"--model": "rod", "--points": "50", "--payload-kg": "0.0"}),
+        ("inverse", {"--method": "ph-eb", "--payload-kg": "0.0"}),
+        ("calibrate", {"--params": "E,psi", "--holdout": "0.2", "--seed": "0"}),
+    ],
+)
+def test_help_names_the_defaults(command, defaults, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main([command, "--help"])
+    assert exc.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    for opt, value in defaults.items():
+        # the option's entry (after the usage line), up to the next option
+        entry = text[text.rindex(f" {opt} ") :].split(" --")[1]
+        assert f"(default {value})" in entry, (opt, entry)
+
+
+def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    (sub,) = (a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return dict(sub.choices)
+
+
+def test_every_option_with_a_default_shows_it():
+    for name, p in _subparsers(build_parser()).items():
+        assert p.formatter_class is DefaultsHelpFormatter, name
+        for action in p._actions:
+            d = action.default
+            if d is None or d is argparse.SUPPRESS or isinstance(d, bool):
+                continue  # flags and options without a default
+            f = p.formatter_class(prog="softshape")
+            f.add_argument(action)
+            entry = " ".join(f.format_help().split())
+            assert "default" in entry, (name, action.dest, entry)
+            if "default" not in (action.help or "").lower():  # named by the formatter
+                assert f"(default {d})" in entry, (name, action.dest, entry)
+
+
+def test_default_output_folders_are_git_ignored():
+    root = Path(__file__).resolve().parents[2]
+    git = shutil.which("git")
+    if git is None or not (root / ".git").exists():
+        pytest.skip("not a git checkout")
+    for command in ("demo", "validate"):
+        folder = build_parser((command,)).parse_args([command]).out
+        res = subprocess.run(
+            [git, "check-ignore", "-q", f"{folder}/figure.png"], cwd=root, check=False
+        )
+        assert res.returncode == 0, f"{command} --out default {folder!r} is not git-ignored"

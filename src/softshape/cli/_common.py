@@ -1,12 +1,35 @@
-"""Options shared by the model commands: robot, loads, pressures in kPa."""
+"""Options shared by the commands: robot, loads, pressures in kPa; defaults in --help."""
 
 from __future__ import annotations
 
 import argparse
+import copy
 
 import numpy as np
 
 from .._validation import SoftshapeError
+
+
+class DefaultsHelpFormatter(argparse.HelpFormatter):
+    """``--help`` that names the default of every option that has one: ``(default rod)``.
+
+    Options whose help already says its default (``"(default: the trajectory's)"``), flags
+    (default off) and options without a default (``None``) are shown as written.
+    """
+
+    def add_argument(self, action: argparse.Action) -> None:
+        default = action.default
+        text = action.help or ""
+        if (
+            action.help is not argparse.SUPPRESS
+            and default is not None
+            and default is not argparse.SUPPRESS
+            and not isinstance(default, bool)
+            and "default" not in text.lower()
+        ):
+            action = copy.copy(action)
+            action.help = f"{text} (default %(default)s)".lstrip()
+        super().add_argument(action)
 
 
 def add_robot_option(p: argparse.ArgumentParser, *, default: str | None = None) -> None:

@@ -1,4 +1,4 @@
-"""Shared output helpers of the CLI: rich tables in human units, JSON."""
+"""Shared output helpers of the CLI: output paths, rich tables in human units, JSON."""
 
 from __future__ import annotations
 
@@ -6,12 +6,64 @@ import json
 import math
 import shutil
 import sys
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from rich.console import Console
 from rich.table import Table
 from rich.text import Text
+
+from .._validation import SoftshapeError
+
+
+def output_file(path: str | Path, *, option: str) -> Path:
+    """The path of an output file, its missing parent folders created.
+
+    Every output option of every command (``--out``, ``--plot``, ``--log``) goes through
+    this: a file in a folder that does not exist yet is written there, the folders made.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write.
+    option : str
+        The option that named it (``"--out"``), for the message.
+
+    Raises
+    ------
+    SoftshapeError
+        ``path`` is an existing folder, or a parent folder cannot be made (a file of that
+        name, no permission).
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise SoftshapeError(f"{option} = {str(path)!r}: is a folder, expected a file name")
+    _make_folder(p.parent, option=option, given=path)
+    return p
+
+
+def output_folder(path: str | Path, *, option: str) -> Path:
+    """An output folder (``demo --out``, ``validate --out``), made with its parents."""
+    p = Path(path)
+    _make_folder(p, option=option, given=path)
+    return p
+
+
+def _make_folder(folder: Path, *, option: str, given: str | Path) -> None:
+    # the nearest existing ancestor must be a folder: say which file is in the way
+    existing = next((q for q in (folder, *folder.parents) if q.exists()), None)
+    if existing is not None and not existing.is_dir():
+        raise SoftshapeError(
+            f"{option} = {str(given)!r}: cannot make folder {str(folder)!r}: "
+            f"{str(existing)!r} is a file"
+        )
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SoftshapeError(
+            f"{option} = {str(given)!r}: cannot make folder {str(folder)!r}: {exc.strerror or exc}"
+        ) from None
 
 
 def console() -> Console:

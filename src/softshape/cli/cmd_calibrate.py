@@ -7,7 +7,7 @@ import argparse
 from ..calibration.fit import calibrate_from_folder
 from ..calibration.report import plot_calibration
 from ..calibration.writer import write_calibrated_robot
-from ._output import console, fmt, table
+from ._output import console, fmt, output_file, table
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -16,8 +16,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--data", required=True, help="folder of experiments (docs/calibration.md)")
     p.add_argument("--params", default="E,psi", help="parameters to fit: E, psi, I, mu")
     p.add_argument("--holdout", type=float, default=0.2, help="held-out fraction (default 0.2)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--noise-mm", type=float, default=None, help="marker noise sigma per axis")
+    p.add_argument("--seed", type=int, default=0, help="seed of the held-out selection")
+    p.add_argument("--noise-mm", type=float, default=None, help="marker noise sigma per axis [mm]")
     p.add_argument("--out", required=True, help="calibrated robot file to write (.toml)")
     p.add_argument("--plot", default=None, help="figure: shapes before/after, residuals (PNG)")
     p.set_defaults(func=run)
@@ -52,9 +52,9 @@ def run(args: argparse.Namespace) -> int:
         )
     )
     con.print(res.message)
-    path = write_calibrated_robot(res, args.out)
+    path = write_calibrated_robot(res, output_file(args.out, option="--out"))
     con.print(f"wrote {path}")
     if args.plot:
-        plot_calibration(res, args.plot)
+        plot_calibration(res, output_file(args.plot, option="--plot"))
         con.print(f"wrote {args.plot}")
     return 0 if res.success else 1

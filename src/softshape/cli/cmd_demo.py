@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import warnings
-from pathlib import Path
 
 import numpy as np
 
@@ -19,7 +18,7 @@ from ..models.robot import load_robot
 from ..planning.grasp import plan_grasp
 from ..plotting.shapes import plot_grasp, plot_inverse, pyplot
 from ..robots import builtin_robot_names
-from ._output import console, fmt, table
+from ._output import console, fmt, output_folder, table
 
 # demonstration targets: rod-model shapes at these pressures [kPa] under the robot's default
 # scenario (cbha: with the 200 g payload of the paper's Table IV)
@@ -43,9 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     con = console()
-    out = None if args.no_plots else Path(args.out)
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
+    out = None if args.no_plots else output_folder(args.out, option="--out")
     robots = [load_robot(n) for n in builtin_robot_names()]
     con.rule("softshape demo")
     con.print(

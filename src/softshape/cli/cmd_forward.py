@@ -9,7 +9,7 @@ import numpy as np
 from ..io.points_csv import write_points_csv
 from ..models.robot import load_robot
 from ._common import add_load_options, add_robot_option, loads_from_args, parse_kpa_list
-from ._output import console, dump_json, fmt, table
+from ._output import console, dump_json, fmt, output_file, table
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -37,7 +37,9 @@ def run(args: argparse.Namespace) -> int:
     n = max(2, int(args.points))
     pts = shape.points(n)
     if args.out:
-        write_points_csv(args.out, pts, s_m=np.linspace(0, shape.length_m, n))
+        write_points_csv(
+            output_file(args.out, option="--out"), pts, s_m=np.linspace(0, shape.length_m, n)
+        )
     br = robot.section_breaks_m
     ends = shape.at(br[1:])
     if args.json:

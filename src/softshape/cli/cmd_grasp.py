@@ -8,7 +8,7 @@ from .._validation import SoftshapeError
 from ..planning import builtin_object, contour_from_csv, contour_from_depth, contour_from_image
 from ..planning.grasp import GraspPlan, plan_grasp
 from ..plotting.shapes import plot_grasp
-from ._output import console, dump_json, fmt, table
+from ._output import console, dump_json, fmt, output_file, table
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,7 +27,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--width-mm", type=float, default=None, help="gripper width [mm]")
     p.add_argument("--approach-deg", type=float, default=None, help="approach direction [deg]")
     p.add_argument("--gravity", action="store_true", help="include the fingers' weight")
-    p.add_argument("--method", choices=["ph-eb", "optimal"], default="ph-eb")
+    p.add_argument(
+        "--method",
+        choices=["ph-eb", "optimal"],
+        default="ph-eb",
+        help="inverse method of the fingers",
+    )
     p.add_argument("--plot", default=None, help="write the figure (PNG), as the paper's Fig. 8")
     p.add_argument("--json", action="store_true", help="machine-readable plan (SI units)")
     p.set_defaults(func=run)
@@ -71,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         method=args.method,
     )
     if args.plot:
-        plot_grasp(plan, out=args.plot)
+        plot_grasp(plan, out=output_file(args.plot, option="--plot"))
     if args.json:
         print(dump_json(plan.to_dict()))
         return 0 if plan.success else 1

@@ -9,7 +9,7 @@ from ..models.inverse import target_points
 from ..models.robot import load_robot
 from ..plotting.shapes import plot_inverse
 from ._common import add_load_options, add_robot_option, loads_from_args
-from ._output import console, dump_json, fmt, table
+from ._output import console, dump_json, fmt, output_file, table
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     res = robot.inverse(target, loads=loads, method=args.method, allow_short=args.allow_short)
     if args.plot:
         pts, _, _ = target_points(robot, target, allow_short=args.allow_short)
-        plot_inverse(robot, res, pts, out=args.plot)
+        plot_inverse(robot, res, pts, out=output_file(args.plot, option="--plot"))
     if args.json:
         print(
             dump_json(

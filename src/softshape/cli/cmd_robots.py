@@ -15,7 +15,9 @@ from ._output import console, dump_json, fmt, table
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("robots", help="list the built-in robots, or show one robot's parameters")
-    p.add_argument("action", nargs="?", choices=["list", "show"], default="list")
+    p.add_argument(
+        "action", nargs="?", choices=["list", "show"], default="list", help="list, or show NAME"
+    )
     p.add_argument("name", nargs="?", help="built-in robot name or path of a robot file (.toml)")
     p.add_argument("--json", action="store_true", help="machine-readable output (SI units)")
     p.set_defaults(func=run)

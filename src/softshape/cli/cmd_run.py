@@ -20,7 +20,8 @@ from ..control.setup import make_driver, make_sensor
 from ..control.trajectory import Trajectory, demo_trajectory
 from ..models.robot import load_robot
 from ._common import add_load_options, add_robot_option, loads_from_args
-from ._output import console, dump_json, fmt, table
+from ._output import console, dump_json, fmt, output_file, table
+from .main import main as cli_main
 
 #: exit status of a run stopped by a signal (128 + signal number, the shell's convention)
 _SIGNAL_EXIT = {"signal SIGINT": 130, "signal SIGTERM": 143}
@@ -84,7 +85,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=0.0,
         help="mismatch of the simulated chambers' Psi: (1 + m) times the model's",
     )
-    p.add_argument("--method", choices=["ph-eb", "ph-eb-paper", "optimal"], default="ph-eb")
+    p.add_argument(
+        "--method",
+        choices=["ph-eb", "ph-eb-paper", "optimal"],
+        default="ph-eb",
+        help="inverse method of the feed-forward",
+    )
     p.add_argument("--ki", type=float, default=10.0, help="integral gain [1/s] (default 10)")
     p.add_argument(
         "--slew-kpa-s", type=float, default=500.0, help="slew limit [kPa/s] (default 500)"
@@ -221,7 +227,7 @@ def run(args: argparse.Namespace) -> int:
             summary = ctl.run(
                 plan,
                 duration_s=duration,
-                log=args.log,
+                log=None if args.log is None else output_file(args.log, option="--log"),
                 end=args.end,
                 on_status=status,
                 realtime_priority=args.rt_priority,
@@ -290,15 +296,8 @@ def _print_summary(robot: Any, s: Any, plan: Any, args: argparse.Namespace) -> N
 
 
 def main(argv: list[str] | None = None) -> int:  # pragma: no cover - convenience
-    parser = argparse.ArgumentParser(prog="softshape-run")
-    sub = parser.add_subparsers(dest="command")
-    register(sub)
-    args = parser.parse_args(["run", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return int(args.func(args) or 0)
-    except SoftshapeError as exc:
-        print(f"softshape run: error: {exc}", file=sys.stderr)
-        return 2
+    """``softshape-run ARGS``: the same as ``softshape run ARGS``."""
+    return cli_main(["run", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from .. import sweeps  # a lazy package: the sweep machinery loads when a command runs
+from ._output import output_file
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -14,17 +15,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robot", required=True, help="built-in robot or robot file (.toml)")
     p.add_argument("--grid", default=None, help='e.g. "p1=0:150kPa:16,p4=0:150kPa:16"')
     p.add_argument("--random", type=int, default=None, help="N random samples within bounds")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of --random")
     p.add_argument("--payload-kg", default=None, help='tip payloads, e.g. "0,0.1,0.2"')
     p.add_argument("--models", default="rod", help='models, e.g. "rod,ph-eb"')
     p.add_argument("--no-gravity", action="store_true", help="no self weight (payloads weigh)")
     p.add_argument("--points", type=int, default=21, help="shape points per sample")
-    p.add_argument("--chunk-size", type=int, default=512)
-    p.add_argument("--out", default="sweep.parquet")
+    p.add_argument(
+        "--chunk-size",
+        type=int,
+        default=512,
+        help="samples per chunk (a unit of work and of resume)",
+    )
+    p.add_argument("--out", default="sweep.parquet", help="the Parquet file to write")
     p.add_argument("--workers", type=int, default=None, help="local worker processes")
     p.add_argument("--scheduler", default=None, help="Dask scheduler address tcp://host:8786")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
     r = sub.add_parser("sweep-report", help="workspace and error maps of a sweep file")
@@ -48,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         res = sweeps.run_sweep(
             spec,
-            out=args.out,
+            out=output_file(args.out, option="--out"),
             workers=args.workers,
             scheduler=args.scheduler,
             overwrite=args.overwrite,
@@ -68,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_report(args: argparse.Namespace) -> int:
-    out = args.out or str(Path(args.path).with_suffix(".png"))
+    out = output_file(args.out or Path(args.path).with_suffix(".png"), option="--out")
     sweeps.sweep_report(args.path, out_png=out, model=args.model)
     print(f"wrote {out}")
     return 0

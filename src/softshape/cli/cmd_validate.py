@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from .. import validation  # a lazy package: the experiments load when the command runs
-from ._output import console, dump_json, fmt, table
+from ._output import console, dump_json, fmt, output_folder, table
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -50,7 +49,8 @@ def run(args: argparse.Namespace) -> int:
             con.print(f"  {name}: {fmt(seconds)} s", markup=False)
 
     results = validation.run_all(quick=args.quick, peers=args.peers, progress=progress)
-    paths = validation.write_report(results, Path(args.out), figures=not args.no_figures)
+    out = output_folder(args.out, option="--out")
+    paths = validation.write_report(results, out, figures=not args.no_figures)
     checks = paths["checks"]
     ok = all(c["passed"] for c in checks)
     if args.json:

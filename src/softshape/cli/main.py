@@ -9,6 +9,7 @@ from importlib import import_module
 
 from .. import __version__
 from .._validation import SoftshapeError
+from ._common import DefaultsHelpFormatter
 
 # command name -> module in softshape.cli (each defines ``register(subparsers)``)
 _COMMANDS = (
@@ -46,7 +47,18 @@ def build_parser(commands: Sequence[str] = _COMMANDS) -> argparse.ArgumentParser
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in commands:
         import_module(f"softshape.cli.cmd_{name}").register(sub)
+    for p in sub.choices.values():
+        p.formatter_class = DefaultsHelpFormatter  # --help names every option's default
     return parser
+
+
+def describe_os_error(exc: OSError) -> str:
+    """``"'out/a.csv': Permission denied"``: the path and the reason of a failed file access."""
+    reason = exc.strerror or str(exc)
+    paths = [str(f) for f in (exc.filename, exc.filename2) if f is not None]
+    if not paths:
+        return reason
+    return f"{' -> '.join(repr(f) for f in paths)}: {reason}"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -69,6 +81,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except SoftshapeError as exc:
         print(f"softshape {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a file the command reads or writes: never a traceback
+        print(f"softshape {args.command}: error: {describe_os_error(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"softshape {args.command}: interrupted", file=sys.stderr)
