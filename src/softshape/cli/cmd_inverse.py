@@ -11,7 +11,7 @@ from ..models.inverse import target_points
 from ..models.robot import load_robot
 from ..plotting.shapes import plot_inverse
 from ._common import add_load_options, add_robot_option, loads_from_args
-from ._output import console, dump_json, fmt, table
+from ._output import console, dump_json, fmt, output_file, table
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     for note in notes:
         print(f"softshape inverse: warning: {note}", file=sys.stderr)
     if args.plot:
-        plot_inverse(robot, res, pts, out=args.plot)
+        plot_inverse(robot, res, pts, out=output_file(args.plot, option="--plot"))
     if args.json:
         print(
             dump_json(
