@@ -35,6 +35,8 @@ _LAZY = {
     "fit_ph": "softshape.curves",
     "FitResult": "softshape.curves",
     "CurveWarning": "softshape.curves",
+    "InputWarning": "softshape.models.checks",
+    "PressureUnitsWarning": "softshape.models.checks",
     "Loads": "softshape.mechanics.loads",
     "PointLoad": "softshape.mechanics.loads",
     "Shape": "softshape.models.shape",

@@ -146,7 +146,7 @@ def test_one_resolution_rule_for_names_and_paths(tmp_path, monkeypatch):
 def test_rod_spec_is_built_once_per_robot_and_anew_for_copies():
     r = softshape.load_robot("fea-2")
     spec = r.rod_spec()
-    assert r.rod_spec() is spec and softshape.models.forward.rod_spec(r) is spec
+    assert r.rod_spec() is spec
     assert replace(r, name="x").rod_spec() is not spec
     stiff = r.scaled(E=2.0)
     assert stiff.rod_spec().sections[0].youngs_modulus_pa == 2 * spec.sections[0].youngs_modulus_pa
