@@ -15,6 +15,7 @@ import subprocess
 import sys
 import tomllib
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -528,25 +529,7 @@ def test_written_robot_loads_back_with_the_fitted_values(fea2_case, tmp_path):
 def test_radius_and_area_files_are_rewritten_consistently(tmp_path):
     """A robot given by radius/density and chamber geometry: calibrating I, mu and psi
     replaces those keys by explicit values that keep every other quantity."""
-    text = """
-name = "tube"
-[base]
-d1 = [0.0, 0.0, -1.0]
-d3 = [1.0, 0.0, 0.0]
-gravity_m_s2 = [0.0, -9.81, 0.0]
-[[section]]
-length_m = 0.1
-youngs_modulus_pa = 1e6
-poisson_ratio = 0.45
-radius_m = 0.006
-density_kg_m3 = 1100
-[[chamber]]
-section = 1
-angle_deg = 90
-area_m2 = 2e-5
-centroid_distance_m = 0.003
-max_pressure_pa = 60e3
-"""
+    text = (Path(__file__).resolve().parents[1] / "data" / "robots" / "tube.toml").read_text()
     src = tmp_path / "tube.toml"
     src.write_text(text)
     robot = softshape.load_robot(src)

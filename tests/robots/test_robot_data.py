@@ -8,6 +8,7 @@ import sys
 import threading
 import tomllib
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,25 +30,7 @@ from softshape.robots import (
 )
 from softshape.robots.robot import _cached_once
 
-TUBE = """
-name = "tube"
-[base]
-d1 = [0.0, 0.0, -1.0]
-d3 = [1.0, 0.0, 0.0]
-gravity_m_s2 = [0.0, -9.81, 0.0]
-[[section]]
-length_m = 0.1
-youngs_modulus_pa = 1e6
-poisson_ratio = 0.45
-radius_m = 0.006
-density_kg_m3 = 1100
-[[chamber]]
-section = 1
-angle_deg = 90
-area_m2 = 2e-5
-centroid_distance_m = 0.003
-max_pressure_pa = 60e3
-"""
+TUBE = (Path(__file__).resolve().parents[1] / "data" / "robots" / "tube.toml").read_text()
 
 
 def _same(a: RobotDescription, b: RobotDescription) -> None:
