@@ -201,3 +201,12 @@ def test_robots_layer_does_not_import_the_models():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_a_folder_named_like_a_builtin_robot_does_not_hide_it(tmp_path, monkeypatch):
+    (tmp_path / "fea-1").mkdir()  # e.g. the data folder of runs with the robot
+    monkeypatch.chdir(tmp_path)
+    assert read_robot_text("fea-1").builtin
+    assert softshape.load_robot("fea-1").name == "fea-1"
+    with pytest.raises(RobotFileError, match="is a directory"):
+        read_robot_text(tmp_path / "fea-1")  # an explicit path is taken as a path

@@ -94,7 +94,8 @@ class RobotText:
 def read_robot_text(name_or_path: str | Path) -> RobotText:
     """The description text of a built-in robot (by name) or of a robot file (by path).
 
-    A built-in name wins unless a file of that name exists in the working folder.
+    A built-in name wins unless a file of that name exists in the working folder (a folder of
+    that name, say the data of runs with the robot, does not hide the built-in robot).
 
     Raises
     ------
@@ -104,7 +105,7 @@ def read_robot_text(name_or_path: str | Path) -> RobotText:
     text_name = str(name_or_path)
     path = Path(text_name)
     builtin = builtin_robot_names()
-    if text_name in builtin and not path.exists():
+    if text_name in builtin and not path.is_file():
         raw = _data_dir().joinpath(f"{text_name}.toml").read_text(encoding="utf-8")
         return RobotText(raw, text_name, True)
     if not path.exists():
