@@ -26,6 +26,10 @@ import pytest
 import softshape
 import softshape.cli.main as cli_main
 
+# the paper's experiments reproduced (`softshape validate --quick`): a long accuracy run, left
+# out of the default `pytest`; .ci/run runs it with `pytest -m slow`
+pytestmark = pytest.mark.slow
+
 EXPECTED_FIGURES = (
     "fig10_cbha_free.png",
     "fig11_cbha_payload.png",
@@ -294,7 +298,6 @@ def test_sensitivity_variant_scales_e_and_psi_only():
 # ------------------------------------------------------------------------------------------
 # softshape bench
 # ------------------------------------------------------------------------------------------
-@pytest.mark.slow  # a measurement run of several seconds: .ci/run runs it
 def test_bench_json_quick(capsys):
     rc = _run_cli(["bench", "--json", "--quick"])
     assert rc == 0
