@@ -3,8 +3,7 @@
 Nothing here opens hardware on import; pyserial is imported when a SerialDriver is created.
 """
 
-from importlib import import_module
-
+from .._lazy import lazy_exports
 from .drivers import (
     Ack,
     DriverBase,
@@ -32,10 +31,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        return getattr(import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'softshape.control' has no attribute {name!r}")
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, globals())
 
 
 __all__ = [

@@ -17,9 +17,9 @@ for clusters); importing this package is cheap and does not import them.
 
 from __future__ import annotations
 
-from importlib import import_module
 from typing import Any
 
+from .._lazy import lazy_exports
 from .._validation import optional_import
 
 __all__ = [
@@ -106,15 +106,4 @@ def _require(module: str) -> Any:
         raise MissingExtraError(str(exc)) from None
 
 
-def __getattr__(name: str) -> Any:
-    try:
-        module = _LAZY[name]
-    except KeyError:
-        raise AttributeError(f"module 'softshape.sweeps' has no attribute {name!r}") from None
-    value = getattr(import_module(f"softshape.sweeps.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, globals())
