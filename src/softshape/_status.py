@@ -79,6 +79,8 @@ class CalibrationStatus(IntEnum):
     NO_EFFECT = 3
     #: the optimiser stopped on an error of its own (scipy ``least_squares`` status -1)
     OPTIMIZER_FAILED = 4
+    #: no parameter set within the bounds explains the data (forced: ``force=True``)
+    UNEXPLAINED = 5
 
 
 class GraspStatus(IntEnum):
@@ -112,6 +114,8 @@ class RunStatus(IntEnum):
     DRIVER_FAILURE = 3
     #: an exception in the loop (re-raised by ``Controller.run``)
     EXCEPTION = 4
+    #: the shape sensor gave too many implausible measurements in a row (plausibility gate)
+    IMPLAUSIBLE_MEASUREMENT = 5
 
 
 class FitStatus(IntEnum):

@@ -24,6 +24,7 @@ _LAZY = {
     "load_experiments": "experiments",
     "write_experiments": "experiments",
     "PARAMETER_KINDS": "params",
+    "CalibrationRefused": "plausible",
     "CalibrationResult": "result",
     "calibrate": "fit",
     "calibrate_from_folder": "fit",

@@ -433,6 +433,7 @@ class _MotiveSetup:
     translation_m: np.ndarray
     up_axis: str
     frames: str
+    types: tuple[str, ...] = ("Marker",)
 
 
 def _parse_markers_toml(path: Path) -> _MotiveSetup:
@@ -457,11 +458,12 @@ def _parse_markers_toml(path: Path) -> _MotiveSetup:
         "translation_mm",
         "up_axis",
         "frames",
+        "types",
     }
     if unknown:
         raise SoftshapeError(
             f"{path}: unknown key(s) {sorted(unknown)} in [motive]; expected rotation (or "
-            "rotation_wxyz), translation_m (or translation_mm), up_axis, frames"
+            "rotation_wxyz), translation_m (or translation_mm), up_axis, frames, types"
         )
     if "rotation" in mot and "rotation_wxyz" in mot:
         raise SoftshapeError(f"{path}: [motive] gives both rotation and rotation_wxyz")
@@ -499,6 +501,18 @@ def _parse_markers_toml(path: Path) -> _MotiveSetup:
             f"{path}: [motive] frames = {frames!r}: expected one of {list(_FRAME_REDUCTIONS)}"
         )
     up = str(mot.get("up_axis", "Y"))
+    types = mot.get("types", ["Marker"])
+    if isinstance(types, str):
+        types = [types]
+    if (
+        not isinstance(types, list)
+        or not types
+        or not all(isinstance(t, str) and t.strip() for t in types)
+    ):
+        raise SoftshapeError(
+            f"{path}: [motive] types = {types!r}: expected Motive column types, e.g. "
+            '["Marker"] or ["Rigid Body Marker"]'
+        )
     markers = data.get("marker", [])
     if not isinstance(markers, list) or not markers:
         raise SoftshapeError(
@@ -535,6 +549,7 @@ def _parse_markers_toml(path: Path) -> _MotiveSetup:
         translation_m=t,
         up_axis=up,
         frames=frames,
+        types=tuple(t.strip() for t in types),
     )
 
 
@@ -558,7 +573,11 @@ def _reduce_frames(p: np.ndarray, how: str) -> np.ndarray:
 
 
 def load_experiments(
-    folder: str | Path, robot: Robot, *, skip_invalid: bool = False
+    folder: str | Path,
+    robot: Robot,
+    *,
+    skip_invalid: bool = False,
+    motive_types: tuple[str, ...] | None = None,
 ) -> ExperimentSet:
     """Read a folder of calibration experiments (layout in ``docs/calibration.md``).
 
@@ -573,6 +592,9 @@ def load_experiments(
         Leave out experiments with pressures outside the chambers' bounds, markers beyond the
         tip or no visible marker (reported in ``rejected`` and as
         :class:`CalibrationWarning`) instead of raising. Default False.
+    motive_types : tuple of str, optional
+        Motive column types read from the takes (e.g. ``("Rigid Body Marker",)``); default
+        the ``types`` of ``markers.toml``'s ``[motive]`` table, else ``("Marker",)``.
 
     Returns
     -------
@@ -627,7 +649,12 @@ def load_experiments(
                     f"{r['source']}: markers_file {r['markers_file']!r} of experiment {eid!r}: "
                     f"no such file in {str(root)!r}"
                 )
-            take = read_motive_csv(take_path, markers=motive.names, up_axis=motive.up_axis)
+            take = read_motive_csv(
+                take_path,
+                markers=motive.names,
+                up_axis=motive.up_axis,
+                types=motive.types if motive_types is None else motive_types,
+            )
             take = take.transformed(motive.rotation, motive.translation_m)
             pos = _reduce_frames(take.positions_m, motive.frames)
             experiments.append(

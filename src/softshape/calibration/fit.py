@@ -40,6 +40,7 @@ from .experiments import (
 from .identifiability import Identifiability, identifiability
 from .model import ExperimentModel, model_marker_positions
 from .params import PARAMETER_KINDS, Param, build_params, factors, parse_params
+from .plausible import MISFIT_FRACTION, CalibrationRefused, envelope_violations, misfit_message
 from .result import CalibrationResult
 
 __all__ = [
@@ -427,6 +428,8 @@ def calibrate(
     max_condition: float = 1e5,
     max_relative_error: float = 0.1,
     max_correlation: float | None = None,
+    max_misfit_m: float | None = None,
+    force: bool = False,
 ) -> CalibrationResult:
     """Fit a robot's parameters to measured marker positions with the rod model.
 
@@ -473,6 +476,12 @@ def calibrate(
         If given, a correlation beyond it between two estimates also marks both as not
         identifiable (off by default: strongly correlated estimates may still be precise;
         their standard errors already account for the correlation).
+    max_misfit_m : float, optional
+        Largest train SME of an acceptable fit [m]; default 10 % of the robot's length.
+    force : bool, optional
+        Calibrate data that no parameter set explains (markers beyond the robot's reach, or a
+        fit worse than ``max_misfit_m``) instead of refusing them: the result then has status
+        ``UNEXPLAINED`` and ``success`` False. Default False.
 
     Returns
     -------
@@ -484,6 +493,8 @@ def calibrate(
     SoftshapeError
         Bad arguments; invalid experiments (unless ``skip_invalid``); fewer training
         experiments or residuals than parameters.
+    CalibrationRefused
+        Data that no parameter set within the bounds explains (unless ``force``).
     """
     if not isinstance(robot, Robot):
         raise SoftshapeError(f"robot = {type(robot).__name__}: expected a softshape Robot")
@@ -503,6 +514,15 @@ def calibrate(
     test = np.flatnonzero(hold)
     _check_enough_training(len(train), test.size, len(exps), plist, opts.holdout)
     n_train_markers = sum(exps[i].n_visible for i in train)
+    misfit_limit = as_finite_float(
+        MISFIT_FRACTION * robot.length_m if max_misfit_m is None else max_misfit_m,
+        "max_misfit_m",
+        unit="m",
+        positive=True,
+    )
+    refusal = envelope_violations(robot, exps)
+    if refusal is not None and not force:
+        raise CalibrationRefused(f"calibration refused: {refusal} (or force it)")
 
     # fit (the initial solves are the warm starts of everything)
     model = ExperimentModel(robot, exps, plist, opts.tol_m)
@@ -538,7 +558,14 @@ def calibrate(
     std[idf.structural | ~np.isfinite(std)] = math.inf
 
     # outcome
+    refusal = refusal or misfit_message(
+        robot, err.train_sme, limit_m=misfit_limit, bounds=opts.bounds
+    )
+    if refusal is not None and not force:
+        raise CalibrationRefused(f"calibration refused: {refusal} (or force it)")
     status = _status(fit, final_failed)
+    if refusal is not None:
+        status = CalibrationStatus.UNEXPLAINED
     success = status == CalibrationStatus.CONVERGED
     at_bound = [names[k] for k in range(n_par) if min(theta[k] - lb[k], ub[k] - theta[k]) < 1e-6]
     message = _message(
@@ -556,7 +583,9 @@ def calibrate(
         bounds=bounds,
         idf=idf,
     )
-    if idf.messages or "MODEL MISFIT" in message:
+    if refusal is not None:
+        message = f"UNEXPLAINED (forced): {refusal}; " + message
+    if idf.messages or "MODEL MISFIT" in message or refusal is not None:
         warnings.warn(message, CalibrationWarning, stacklevel=2)
 
     # the calibrated robot
@@ -644,6 +673,7 @@ def calibrate_from_folder(
     per_section: bool | Sequence[str] = True,
     noise_m: float | None = None,
     skip_invalid: bool = True,
+    motive_types: tuple[str, ...] | None = None,
     **options: Any,
 ) -> CalibrationResult:
     """Load a robot and a data folder and calibrate (the ``softshape calibrate`` command).
@@ -659,6 +689,8 @@ def calibrate_from_folder(
     skip_invalid : bool, optional
         Leave out invalid experiments (reported in the result and its ``[calibration]``
         table) rather than stop. Default True.
+    motive_types : tuple of str, optional
+        Motive column types of the takes (:func:`load_experiments`).
     **options
         Passed to :func:`calibrate` (``bounds``, ``tol_m``, ``max_nfev``...).
 
@@ -667,7 +699,7 @@ def calibrate_from_folder(
     CalibrationResult
     """
     rob = load_robot(robot)
-    exps = load_experiments(data_dir, rob, skip_invalid=skip_invalid)
+    exps = load_experiments(data_dir, rob, skip_invalid=skip_invalid, motive_types=motive_types)
     return calibrate(
         rob,
         exps,

@@ -80,3 +80,20 @@ def parse_kpa_list(text: str, *, n: int, name: str = "--pressure-kpa") -> np.nda
             f"{name} = {text!r}: got {len(vals)} value(s), the robot has {n} chamber(s)"
         )
     return np.asarray(vals) * 1e3
+
+
+def motive_types(text: str) -> tuple[str, ...]:
+    """``--motive-types``: comma-separated Motive column types (``Marker``, ``Rigid Body``...).
+
+    Raises
+    ------
+    SoftshapeError
+        An empty list.
+    """
+    types = tuple(t.strip() for t in text.split(",") if t.strip())
+    if not types:
+        raise SoftshapeError(
+            f"--motive-types = {text!r}: expected comma-separated Motive column types (e.g. "
+            "Marker, 'Rigid Body Marker', 'Rigid Body')"
+        )
+    return types

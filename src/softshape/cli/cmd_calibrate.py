@@ -15,6 +15,7 @@ from ..calibration.report import plot_calibration
 from ..calibration.writer import write_calibrated_robot
 from ..models.checks import lift_ratio
 from ..models.robot import Robot, load_robot
+from ._common import motive_types
 from ._output import console, fmt, output_file, output_folder, table
 
 #: The example data set of ``--write-example``: the robot's E and every chamber's Psi are
@@ -57,6 +58,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--out",
         default=None,
         help="calibrated robot file to write (.toml); required unless --write-example",
+    )
+    p.add_argument(
+        "--motive-types",
+        default=None,
+        help="Motive column types of the takes, comma-separated (default: markers.toml's "
+        "[motive] types, else Marker)",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="calibrate even data that no parameter set within the bounds explains (markers "
+        "beyond the robot's reach, or far from every model pose); the result is marked "
+        "UNEXPLAINED and the exit status is 1",
     )
     p.add_argument("--plot", default=None, help="figure: shapes before/after, residuals (PNG)")
     p.add_argument(
@@ -124,6 +138,8 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         per_section=per_section,
         noise_m=None if args.noise_mm is None else args.noise_mm * 1e-3,
+        motive_types=None if args.motive_types is None else motive_types(args.motive_types),
+        force=args.force,
     )
     con = console()
     rows = [

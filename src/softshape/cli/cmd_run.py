@@ -16,10 +16,11 @@ from rich.text import Text
 from .._validation import SoftshapeError
 from ..control.clock import RealClock, SimClock
 from ..control.controller import Controller
+from ..control.gates import PlausibilityGate
 from ..control.setup import make_driver, make_sensor
 from ..control.trajectory import Trajectory, demo_trajectory
 from ..models.robot import load_robot
-from ._common import add_load_options, add_robot_option, loads_from_args
+from ._common import add_load_options, add_robot_option, loads_from_args, motive_types
 from ._output import console, dump_json, fmt, output_file, table
 from .main import main as cli_main
 
@@ -66,6 +67,30 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--markers", default=None, help="Motive markers of the robot, base to tip, comma-separated"
+    )
+    p.add_argument(
+        "--motive-types",
+        default="Marker",
+        help="Motive column types to read, comma-separated (default Marker; e.g. 'Rigid Body "
+        "Marker' or 'Rigid Body' for a take without labelled markers)",
+    )
+    p.add_argument(
+        "--gate-mm",
+        type=float,
+        default=None,
+        help="plausibility gate: largest mean distance of the markers to the model [mm] "
+        "(default half the robot's length)",
+    )
+    p.add_argument(
+        "--gate-rejections",
+        type=int,
+        default=10,
+        help="implausible measurements in a row that stop the run, vented (default 10)",
+    )
+    p.add_argument(
+        "--no-gate",
+        action="store_true",
+        help="use every measurement, plausible or not (no plausibility gate)",
     )
     p.add_argument(
         "--marker-s-mm",
@@ -133,6 +158,20 @@ def _floats(text: str, name: str, scale: float = 1.0) -> np.ndarray:
     if not vals:
         raise SoftshapeError(f"{name} = {text!r}: expected at least one number")
     return np.asarray(vals)
+
+
+def _gate(args: argparse.Namespace, robot: Any) -> PlausibilityGate | bool:
+    if args.no_gate:
+        return False
+    if args.gate_mm is not None and not args.gate_mm > 0:
+        raise SoftshapeError(f"--gate-mm = {args.gate_mm}: expected a positive distance [mm]")
+    if args.gate_rejections < 1:
+        raise SoftshapeError(f"--gate-rejections = {args.gate_rejections}: expected at least 1")
+    return PlausibilityGate(
+        robot,
+        max_model_distance_m=None if args.gate_mm is None else args.gate_mm * 1e-3,
+        max_rejections=args.gate_rejections,
+    )
 
 
 class _Status:
@@ -207,7 +246,13 @@ def run(args: argparse.Namespace) -> int:
             None if args.marker_s_mm is None else _floats(args.marker_s_mm, "--marker-s-mm", 1e-3)
         )
         sensor = make_sensor(
-            args.sensor, robot, driver, markers=markers, arc_lengths_m=s_mm, seed=args.seed + 1
+            args.sensor,
+            robot,
+            driver,
+            markers=markers,
+            arc_lengths_m=s_mm,
+            motive_types=motive_types(args.motive_types),
+            seed=args.seed + 1,
         )
         ctl = Controller(
             robot,
@@ -220,6 +265,7 @@ def run(args: argparse.Namespace) -> int:
             ki=args.ki,
             watchdog_s=args.watchdog_ms * 1e-3,
             clock=clock,
+            gate=_gate(args, robot),
         )
         plan = ctl.plan(traj)
         status = _Status(not args.quiet, robot)

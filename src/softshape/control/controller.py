@@ -22,6 +22,7 @@ from ..models.forward import resolve_loads
 from ..models.inverse import METHODS
 from .clock import make_clock
 from .drivers import DriverError, DriverTimeout, check_driver
+from .gates import PlausibilityGate
 from .integral import IntegralAction, marker_error, measurement_dt
 from .log import LOG_FLAGS, CsvLog, read_log
 from .plan import (
@@ -99,6 +100,9 @@ class Controller:
     clock : clock, optional
         Time base; default the driver's ``clock`` attribute if it has one (a simulated robot),
         else :class:`~softshape.control.simulated.RealClock`.
+    gate : PlausibilityGate, bool
+        Plausibility gate of the sensor's measurements (:mod:`softshape.control.gates`):
+        ``True`` (default) a gate with its default limits, ``False`` none.
     """
 
     def __init__(
@@ -118,6 +122,7 @@ class Controller:
         residual_tolerance_pa: float = 1e3,
         target_fit: str = "poses",
         clock: Any = None,
+        gate: PlausibilityGate | bool = True,
     ) -> None:
         self.robot = robot
         self.driver = driver
@@ -140,6 +145,15 @@ class Controller:
                 "arc_lengths_m)"
             )
         self.sensor = sensor
+        if gate is True:
+            gate = PlausibilityGate(robot)
+        elif gate is False or gate is None:
+            gate = None
+        elif not isinstance(gate, PlausibilityGate):
+            raise SoftshapeError(
+                f"gate = {type(gate).__name__}: expected a PlausibilityGate, True or False"
+            )
+        self.gate: PlausibilityGate | None = gate
         sl = as_array(slew_pa_s, "slew_pa_s", unit="Pa/s")
         sl = np.full(nc, float(sl)) if sl.ndim == 0 else np.array(sl, dtype=np.float64)
         if sl.shape != (nc,) or np.any(sl <= 0):
@@ -265,6 +279,9 @@ class Controller:
         self._stop_requested = False
         self._messages: list[str] = list(plan.messages)
         self._held_reported = False
+        self._sensor_end_reported = False
+        if self.gate is not None:
+            self.gate.reset()
         self._watchdog = Watchdog(self.watchdog_s, self._on_watchdog)
         self._watchdog.feed(self._t_run0)
         self._slot_end: float | None = None
@@ -358,6 +375,10 @@ class Controller:
             rtt = float(ack.rtt_s)
         if phase == "control" and self._t_ctrl0 is not None:
             self._observe(now, p_ff, flags)  # after the command: not on the latency path
+            if self._stop_reason is not None:  # the plausibility gate tripped
+                self._emergency_vent()
+                self._log_row(now, [*flags, "vent", "stop"], latency, rtt)
+                raise ControlStopped(self._stop_reason, self._status)
         if phase == "rampend" and not np.any(cmd > 0.0):
             self._set_stop(RunStatus.COMPLETED, "completed")
             self._emergency_vent()
@@ -488,22 +509,49 @@ class Controller:
         if m is not None:
             flags.append("meas")
             self._count.measurements += 1
-            self._on_measurement(m, p_ff)
+            self._on_measurement(m, p_ff, flags)
         elif self._has_truth and now - self._t_last_truth >= _SME_TRUE_EVERY_S - 1e-9:
             self._t_last_truth = now
             self._truth_sme(now - self._t_ctrl0)
+        if self.sensor is not None and not self._sensor_end_reported:
+            self._report_sensor_end(now - self._t_ctrl0)
+
+    def _report_sensor_end(self, t: float) -> None:
+        """A sensor that ended (a take shorter than the run, a stream that stopped) is said
+        once in the summary's messages; the loop goes on with the feed-forward."""
+        if not getattr(self.sensor, "finished", False):
+            return
+        self._sensor_end_reported = True
+        why = getattr(self.sensor, "finish_reason", None) or "the sensor ended"
+        self._messages.append(
+            f"sensor: {why}; no measurement from t = {t:.3f} s of the trajectory on (of "
+            f"{self._duration:.3g} s): the rest ran on the feed-forward, the integral held"
+        )
 
     def _node_at(self, t: float) -> int:
         j = bisect_right(self._pl_times, t) - 1
         return min(max(j, 0), self._G - 1)
 
-    def _on_measurement(self, m: Any, p_ff: np.ndarray | None) -> None:
-        """A new measurement: the marker error, then the integral (with a feed-forward, a
-        gain and a valid plan node at the measurement's time)."""
+    def _on_measurement(self, m: Any, p_ff: np.ndarray | None, flags: list[str]) -> None:
+        """A new measurement: the plausibility gate, the marker error, then the integral (with
+        a feed-forward, a gain and a valid plan node at the measurement's time)."""
         plan = self._plan
         assert self._t_ctrl0 is not None
         tm = float(m.time_s) - self._t_ctrl0
-        err = marker_error(m.points_m, self._W_sen @ plan.trajectory.points_at(tm))
+        predicted = self._W_sen @ plan.trajectory.points_at(tm)
+        if self.gate is not None:
+            # the target is the model's prediction where the plan reached it (valid nodes)
+            g = self._node_at(tm)
+            valid = self._pl_valid[g] and self._pl_valid[min(g + 1, self._G - 1)]
+            verdict = self.gate.check(
+                m.points_m, m.arc_lengths_m, time_s=tm, predicted_m=predicted if valid else None
+            )
+            if not verdict.accepted:
+                flags.append("reject")
+                if self.gate.tripped:
+                    self._set_stop(RunStatus.IMPLAUSIBLE_MEASUREMENT, self.gate.stop_message())
+                return
+        err = marker_error(m.points_m, predicted)
         if err.any_visible:
             self._sme_sensor = err.sme_m
         if not self._has_truth:
@@ -523,8 +571,8 @@ class Controller:
             )
 
     def _truth_sme(self, t: float) -> None:
-        # with a sensor the plant was just solved for its frame: reuse that solve (no cost)
-        fresh = self.sensor is None
+        # a sensor that observes this plant just solved it for its frame: reuse that solve
+        fresh = getattr(self.sensor, "sim", None) is not self.driver
         try:
             x = np.asarray(self.driver.true_points(self._plan.sme_arc_lengths_m, fresh=fresh))
         except Exception:  # pragma: no cover - a plant failure must not stop the loop
@@ -759,6 +807,12 @@ class Controller:
             self._sme_final = self._current_sme()
             self._sme_sensor_final = self._sme_sensor
         reason = self._stop_reason or "completed"
+        messages = list(self._messages)
+        if self.gate is not None and self.gate.n_rejected:
+            messages.append(
+                f"{self.gate.n_rejected} measurement(s) rejected as implausible (the first: "
+                f"{self.gate.first_reason})"
+            )
         src = "plant" if self._has_truth else ("sensor" if self.sensor is not None else "none")
         return RunSummary(
             **self._count.summary_fields(),
@@ -769,7 +823,7 @@ class Controller:
             duration_s=float(self._count.t_last_s - self._t_run0),
             stop_reason=reason,
             success=self._status == RunStatus.COMPLETED,
-            messages=tuple(dict.fromkeys(self._messages)),
+            messages=tuple(dict.fromkeys(messages)),
             log_path=self._log_path,
             final_command_pa=readonly(self._prev),
             status=self._status,

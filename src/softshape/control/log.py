@@ -13,7 +13,18 @@ from ..io._csv import CsvTable, read_csv_table
 
 __all__ = ["LOG_FLAGS", "CsvLog", "log_columns", "read_log"]
 
-LOG_FLAGS = ("meas", "sat", "slew", "hold", "timeout", "miss", "vent", "stop", "error")
+LOG_FLAGS = (
+    "meas",
+    "reject",
+    "sat",
+    "slew",
+    "hold",
+    "timeout",
+    "miss",
+    "vent",
+    "stop",
+    "error",
+)
 """Flags of the log's ``flags`` column."""
 
 

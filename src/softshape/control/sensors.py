@@ -363,7 +363,11 @@ class MotiveCsvSensor:
         Time base (default: bound by the controller to its own, else :class:`RealClock`).
     loop : bool
         Start again at the first frame after the last one (default: stop, ``read`` then
-        returns ``None``).
+        returns ``None``, ``finished`` becomes true and ``finish_reason`` says why).
+    types : sequence of str
+        Motive column types whose positions are read (default ``("Marker",)``; e.g.
+        ``("Rigid Body Marker",)`` for a take of rigid bodies only), see
+        :func:`~softshape.io.motive.read_motive_csv`.
 
     Notes
     -----
@@ -383,12 +387,13 @@ class MotiveCsvSensor:
         mode: str = "realtime",
         clock: object = None,
         loop: bool = False,
+        types: Any = ("Marker",),
     ) -> None:
 
         if isinstance(take, MotiveTake):
             tk = take.select(markers) if markers is not None else take
         elif isinstance(take, str | Path):
-            tk = read_motive_csv(take, markers=markers)
+            tk = read_motive_csv(take, markers=markers, types=types)
         else:
             raise SoftshapeError(
                 f"take = {type(take).__name__}: expected a Motive CSV path or a MotiveTake"
@@ -432,6 +437,7 @@ class MotiveCsvSensor:
         self._last_index = -1
         self._next_index = 0
         self.finished = False
+        self.finish_reason: str | None = None
 
     @property
     def arc_lengths_m(self) -> np.ndarray:
@@ -461,6 +467,15 @@ class MotiveCsvSensor:
             robot=self.robot,
         )
 
+    def _finish(self) -> None:
+        if not self.finished:
+            self.finished = True
+            tk = self.take
+            self.finish_reason = (
+                f"the Motive take {tk.source!r} ended ({tk.n_frames} frames, "
+                f"{tk.n_frames / tk.frame_rate_hz:.3g} s at {tk.frame_rate_hz:g} Hz)"
+            )
+
     def read(self) -> ShapeMeasurement | None:
         """The next frame due (see ``mode``), or ``None``."""
         if self._clock is None:
@@ -470,7 +485,7 @@ class MotiveCsvSensor:
         if self.mode == "stepped":
             if self._next_index >= F:
                 if not self.loop:
-                    self.finished = True
+                    self._finish()
                     return None
                 self._next_index = 0
             i = self._next_index
@@ -485,7 +500,7 @@ class MotiveCsvSensor:
         n_pass = 0
         if elapsed >= period:
             if not self.loop or period <= 0:
-                self.finished = True
+                self._finish()
                 return None
             n_pass = math.floor(elapsed / period)
             elapsed -= n_pass * period

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from .._validation import SoftshapeError
+from ..io.motive import MotiveFormatError
 from .drivers import DriverError
 from .fake_device import FakeDevice
 from .sensors import MotiveCsvSensor, SimulatedShapeSensor
@@ -99,12 +100,14 @@ def make_sensor(
     *,
     markers: list[str] | None = None,
     arc_lengths_m: np.ndarray | None = None,
+    motive_types: tuple[str, ...] = ("Marker",),
     seed: int = 0,
 ) -> Any:
     """The shape sensor of ``spec`` (``None``: ``sim`` with a simulated driver, else none).
 
     ``"sim"`` observes a driver that knows its plant (a simulated robot); ``"motive:FILE"``
-    replays an OptiTrack Motive export (``markers`` base to tip, at ``arc_lengths_m``).
+    replays an OptiTrack Motive export (``markers`` base to tip, at ``arc_lengths_m``, the
+    positions of the columns of type ``motive_types``).
 
     Raises
     ------
@@ -125,8 +128,19 @@ def make_sensor(
     if spec.startswith("motive:") and len(spec) > len("motive:"):
         try:
             return MotiveCsvSensor(
-                spec[len("motive:") :], robot, markers=markers, arc_lengths_m=arc_lengths_m
+                spec[len("motive:") :],
+                robot,
+                markers=markers,
+                arc_lengths_m=arc_lengths_m,
+                types=motive_types,
             )
         except OSError as exc:
             raise SoftshapeError(f"--sensor = {spec!r}: {exc}") from None
+        except MotiveFormatError as exc:
+            hint = (
+                " (choose the column types with --motive-types)"
+                if "types in the file" in str(exc)
+                else ""
+            )
+            raise SoftshapeError(f"--sensor = {spec!r}: {exc}{hint}") from None
     raise SoftshapeError(f"--sensor = {spec!r}: expected none, sim or motive:FILE.csv")
