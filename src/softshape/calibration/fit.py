@@ -557,13 +557,12 @@ def calibrate(
     std = values * idf.std_theta
     std[idf.structural | ~np.isfinite(std)] = math.inf
 
-    # outcome
-    refusal = refusal or misfit_message(
-        robot, err.train_sme, limit_m=misfit_limit, bounds=opts.bounds
-    )
+    # outcome (the misfit is judged at a converged optimum only: the best within the bounds)
+    status = _status(fit, final_failed)
+    if refusal is None and status == CalibrationStatus.CONVERGED:
+        refusal = misfit_message(robot, err.train_sme, limit_m=misfit_limit, bounds=opts.bounds)
     if refusal is not None and not force:
         raise CalibrationRefused(f"calibration refused: {refusal} (or force it)")
-    status = _status(fit, final_failed)
     if refusal is not None:
         status = CalibrationStatus.UNEXPLAINED
     success = status == CalibrationStatus.CONVERGED

@@ -62,11 +62,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--sensor",
         default=None,
-        help="none, sim (simulated motion capture at 120 Hz, the default with --driver sim) or "
-        "motive:FILE.csv (replay of an OptiTrack Motive export)",
+        help="none, sim (simulated motion capture at 120 Hz, the default with --driver sim), "
+        "motive:FILE.csv (replay of an OptiTrack Motive export) or natnet://HOST[:PORT] (live "
+        "from Motive's NatNet stream; options ?multicast=GROUP&version=4.1, docs/hardware.md)",
     )
     p.add_argument(
-        "--markers", default=None, help="Motive markers of the robot, base to tip, comma-separated"
+        "--markers",
+        default=None,
+        help="Motive markers of the robot, base to tip, comma-separated (NatNet: SET, SET#k or "
+        "rb:ID)",
     )
     p.add_argument(
         "--motive-types",
@@ -253,6 +257,7 @@ def run(args: argparse.Namespace) -> int:
             arc_lengths_m=s_mm,
             motive_types=motive_types(args.motive_types),
             seed=args.seed + 1,
+            stack=stack,
         )
         ctl = Controller(
             robot,

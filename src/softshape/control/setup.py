@@ -1,5 +1,5 @@
 """Drivers and sensors from short specifications (``sim``, ``fake``, ``serial:PORT``,
-``none``, ``sim``, ``motive:FILE.csv``), as the ``softshape run`` command takes them."""
+``none``, ``sim``, ``motive:FILE.csv``, ``natnet://HOST``), as ``softshape run`` takes them."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from .._validation import SoftshapeError
 from ..io.motive import MotiveFormatError
 from .drivers import DriverError
 from .fake_device import FakeDevice
+from .natnet import NatNetSensor
 from .sensors import MotiveCsvSensor, SimulatedShapeSensor
 from .serial_driver import SerialDriver  # pyserial is imported when a driver opens
 from .simulated import SimulatedRobot
@@ -102,12 +103,15 @@ def make_sensor(
     arc_lengths_m: np.ndarray | None = None,
     motive_types: tuple[str, ...] = ("Marker",),
     seed: int = 0,
+    stack: contextlib.ExitStack | None = None,
 ) -> Any:
     """The shape sensor of ``spec`` (``None``: ``sim`` with a simulated driver, else none).
 
     ``"sim"`` observes a driver that knows its plant (a simulated robot); ``"motive:FILE"``
     replays an OptiTrack Motive export (``markers`` base to tip, at ``arc_lengths_m``, the
-    positions of the columns of type ``motive_types``).
+    positions of the columns of type ``motive_types``); ``"natnet://HOST[:PORT][?...]"``
+    streams live from Motive (:class:`~softshape.control.natnet.NatNetSensor`, closed by
+    ``stack``).
 
     Raises
     ------
@@ -143,4 +147,11 @@ def make_sensor(
                 else ""
             )
             raise SoftshapeError(f"--sensor = {spec!r}: {exc}{hint}") from None
-    raise SoftshapeError(f"--sensor = {spec!r}: expected none, sim or motive:FILE.csv")
+    if spec.startswith("natnet://"):
+        sensor = NatNetSensor(spec, robot, markers=markers, arc_lengths_m=arc_lengths_m)
+        if stack is not None:
+            stack.callback(sensor.close)
+        return sensor
+    raise SoftshapeError(
+        f"--sensor = {spec!r}: expected none, sim, motive:FILE.csv or natnet://HOST[:PORT]"
+    )
