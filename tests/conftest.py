@@ -28,3 +28,13 @@ def fea2():
 @pytest.fixture(scope="session")
 def cbha():
     return load_robot("cbha")
+
+
+# the reference firmware compiled with the system C compiler (once per session)
+@pytest.fixture(scope="session")
+def firmware_program(tmp_path_factory):
+    from _support.firmware import build, compiler
+
+    if compiler() is None:
+        pytest.skip("no C compiler (cc, gcc or clang) to build the reference firmware")
+    return build(tmp_path_factory.mktemp("firmware"))

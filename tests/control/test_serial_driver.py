@@ -1,5 +1,6 @@
-"""End-to-end tests of SerialDriver against the fake device on a pseudo-terminal, and of the
-in-memory drivers.
+"""End-to-end tests of SerialDriver against a device on a pseudo-terminal, each against the
+Python fake device and against the reference firmware compiled from C (``firmware/``), and of
+the in-memory drivers.
 
 The fake device's regulators and firmware watchdog run on a simulated clock the test moves,
 so their behaviour does not depend on the machine's load; the link's deadlines are real and
@@ -10,6 +11,7 @@ manager and an autouse fixture checks that no device thread outlives its test.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import sys
@@ -34,6 +36,8 @@ pytest.importorskip("serial", reason="pyserial (extra 'hardware') not installed"
 if not hasattr(os, "openpty"):  # pragma: no cover
     pytest.skip("pseudo-terminals needed", allow_module_level=True)
 
+from _support.firmware import THREAD_NAME as FW_THREAD
+from _support.firmware import FirmwareDevice
 from softshape.control.clock import SimClock
 from softshape.control.fake_device import FakeDevice, regulator_step
 from softshape.control.serial_driver import SerialDriver
@@ -44,8 +48,17 @@ SLOW = 0.5  # [s] ack deadline where the test is not about deadlines
 @pytest.fixture(autouse=True)
 def _no_leaked_device_threads():
     yield
-    alive = [t for t in threading.enumerate() if t.name == "softshape-fake-device"]
+    names = ("softshape-fake-device", FW_THREAD)
+    alive = [t for t in threading.enumerate() if t.name in names]
     assert not alive, f"fake device threads left running: {alive}"
+
+
+@pytest.fixture(params=["python", "firmware"])
+def Device(request):
+    """The device under test: the Python fake, or the reference firmware compiled from C."""
+    if request.param == "python":
+        return FakeDevice
+    return functools.partial(FirmwareDevice, program=request.getfixturevalue("firmware_program"))
 
 
 def _wait_for(condition, timeout_s: float = 10.0) -> bool:
@@ -58,7 +71,7 @@ def _wait_for(condition, timeout_s: float = 10.0) -> bool:
     return True
 
 
-def _drv(dev: FakeDevice, **kw) -> SerialDriver:
+def _drv(dev, **kw) -> SerialDriver:
     kw.setdefault("timeout_s", SLOW)
     kw.setdefault("handshake_timeout_s", 5.0)
     return SerialDriver(dev.port, **kw)
@@ -67,10 +80,8 @@ def _drv(dev: FakeDevice, **kw) -> SerialDriver:
 # ---------------------------------------------------------------------------------- handshake
 
 
-def test_handshake_reports_device_description():
-    with FakeDevice(
-        4, max_pressure_pa=[55e3, 55e3, 150e3, 82.5e3], firmware_version="3.1.4"
-    ) as dev:
+def test_handshake_reports_device_description(Device):
+    with Device(4, max_pressure_pa=[55e3, 55e3, 150e3, 82.5e3], firmware_version="3.1.4") as dev:
         with _drv(dev) as drv:
             assert isinstance(drv, PressureDriver)
             assert drv.n_channels == 4
@@ -82,27 +93,27 @@ def test_handshake_reports_device_description():
         assert dev.received_lines[0] == sp.encode_hello()
 
 
-def test_handshake_rejects_other_protocol_version():
-    with FakeDevice(2, protocol_version=2) as dev:
+def test_handshake_rejects_other_protocol_version(Device):
+    with Device(2, protocol_version=2) as dev:
         with pytest.raises(DriverProtocolError, match="does not speak protocol version 1"):
             _drv(dev)
 
 
-def test_handshake_rejects_channel_count_mismatch():
-    with FakeDevice(2) as dev:
+def test_handshake_rejects_channel_count_mismatch(Device):
+    with Device(2) as dev:
         with pytest.raises(DriverProtocolError, match=r"n_channels = 3: the device .* has 2"):
             _drv(dev, n_channels=3)
 
 
-def test_host_bound_above_device_bound_is_refused():
-    with FakeDevice(2, max_pressure_pa=100e3) as dev:
+def test_host_bound_above_device_bound_is_refused(Device):
+    with Device(2, max_pressure_pa=100e3) as dev:
         with pytest.raises(DriverProtocolError, match=r"max_pressure_pa\[0\] = 120000 Pa"):
             _drv(dev, max_pressure_pa=120e3)
 
 
 @pytest.mark.slow  # about a real-time deadline
-def test_handshake_times_out_on_a_mute_device():
-    with FakeDevice(2, mode="silent") as dev:
+def test_handshake_times_out_on_a_mute_device(Device):
+    with Device(2, mode="silent") as dev:
         t0 = time.perf_counter()
         with pytest.raises(DriverTimeout, match="no answer to HELLO"):
             _drv(dev, handshake_timeout_s=0.3)
@@ -112,9 +123,9 @@ def test_handshake_times_out_on_a_mute_device():
         assert len(dev.received_lines) >= 1  # HELLO was sent (and repeated)
 
 
-def test_residual_pressure_is_reported_at_start():
+def test_residual_pressure_is_reported_at_start(Device):
     residual = np.array([20e3, 0.0, 5.5e3])
-    with FakeDevice(3, accuracy=0.0, residual_pa=residual) as dev:
+    with Device(3, accuracy=0.0, residual_pa=residual) as dev:
         with _drv(dev) as drv:
             np.testing.assert_allclose(drv.initial_pressures_pa, residual, atol=1.0)
             np.testing.assert_allclose(drv.read_pressures(), residual, atol=1.0)
@@ -123,7 +134,7 @@ def test_residual_pressure_is_reported_at_start():
 # ---------------------------------------------------------------------------------- cycles
 
 
-def test_few_hundred_cycles_follow_first_order_dynamics():
+def test_few_hundred_cycles_follow_first_order_dynamics(Device):
     """Measured pressures are the exact first-order step response, on the device's clock.
 
     The device's regulators run on a simulated clock that moves 1 ms between cycles: cycle
@@ -133,7 +144,7 @@ def test_few_hundred_cycles_follow_first_order_dynamics():
     target = np.array([60e3, 30e3, 0.0])
     n = 300
     clock = SimClock()
-    with FakeDevice(3, accuracy=0.0, time_constant_s=tau, clock=clock) as dev, _drv(dev) as drv:
+    with Device(3, accuracy=0.0, time_constant_s=tau, clock=clock) as dev, _drv(dev) as drv:
         meas = np.empty((n, 3))
         seqs = []
         for k in range(n):
@@ -150,12 +161,12 @@ def test_few_hundred_cycles_follow_first_order_dynamics():
     assert meas[0, 0] == 0.0 and meas[-1, 0] > 0.999 * target[0]  # the lag is real
 
 
-def test_steady_state_within_regulator_accuracy():
+def test_steady_state_within_regulator_accuracy(Device):
     accuracy = 0.02
     cmd = np.array([100e3, 40e3, 10e3])
     clock = SimClock()
     with (
-        FakeDevice(3, accuracy=accuracy, time_constant_s=0.5e-3, seed=7, clock=clock) as dev,
+        Device(3, accuracy=accuracy, time_constant_s=0.5e-3, seed=7, clock=clock) as dev,
         _drv(dev) as drv,
     ):
         gains = dev.gains
@@ -180,8 +191,8 @@ def test_regulator_step_closed_form():
     np.testing.assert_allclose(half, regulator_step(p0, r, 0.008, 0.01), rtol=1e-12)
 
 
-def test_read_pressures_does_not_command():
-    with FakeDevice(2, accuracy=0.0, time_constant_s=0.0) as dev, _drv(dev) as drv:
+def test_read_pressures_does_not_command(Device):
+    with Device(2, accuracy=0.0, time_constant_s=0.0) as dev, _drv(dev) as drv:
         drv.set_pressures([12e3, 3e3])
         np.testing.assert_allclose(drv.read_pressures(), [12e3, 3e3], atol=1.0)
         assert len(dev.commands) == 1
@@ -191,9 +202,9 @@ def test_read_pressures_does_not_command():
 
 
 @pytest.mark.slow  # about a real-time deadline
-def test_device_that_stops_answering_raises_timeout_at_the_deadline():
+def test_device_that_stops_answering_raises_timeout_at_the_deadline(Device):
     deadline = 0.02
-    with FakeDevice(2, mode="silent", after=5) as dev:
+    with Device(2, mode="silent", after=5) as dev:
         drv = _drv(dev, timeout_s=deadline, vent_timeout_s=0.05)
         try:
             for _ in range(5):
@@ -215,8 +226,8 @@ def test_device_that_stops_answering_raises_timeout_at_the_deadline():
 
 
 @pytest.mark.slow  # the order of real-time events: margins of 0.45 s and more
-def test_late_ack_of_a_timed_out_command_is_discarded():
-    with FakeDevice(2, mode="late", after=3, late_by_s=0.5, time_constant_s=0.0) as dev:
+def test_late_ack_of_a_timed_out_command_is_discarded(Device):
+    with Device(2, mode="late", after=3, late_by_s=0.5, time_constant_s=0.0) as dev:
         with _drv(dev) as drv:
             for _ in range(3):
                 drv.set_pressures([1e3, 2e3])
@@ -240,8 +251,8 @@ def test_late_ack_of_a_timed_out_command_is_discarded():
         ("wrong-seq", "ACK for seq .* while waiting for the ACK of SET seq"),
     ],
 )
-def test_garbage_answers_raise_protocol_error(mode, match):
-    with FakeDevice(2, mode=mode, after=2, seed=3) as dev, _drv(dev) as drv:
+def test_garbage_answers_raise_protocol_error(Device, mode, match):
+    with Device(2, mode=mode, after=2, seed=3) as dev, _drv(dev) as drv:
         drv.set_pressures([1e3, 1e3])
         drv.set_pressures([1e3, 1e3])
         with pytest.raises(DriverProtocolError, match=match) as info:
@@ -249,8 +260,8 @@ def test_garbage_answers_raise_protocol_error(mode, match):
         assert info.value.line is not None
 
 
-def test_device_fault_raises_driver_fault_and_is_latched():
-    with FakeDevice(3, mode="fault", after=4, time_constant_s=0.0) as dev, _drv(dev) as drv:
+def test_device_fault_raises_driver_fault_and_is_latched(Device):
+    with Device(3, mode="fault", after=4, time_constant_s=0.0) as dev, _drv(dev) as drv:
         for _ in range(4):
             drv.set_pressures([50e3, 20e3, 10e3])
         with pytest.raises(DriverFault, match="OVERPRESSURE") as info:
@@ -262,10 +273,10 @@ def test_device_fault_raises_driver_fault_and_is_latched():
         np.testing.assert_array_equal(dev.setpoints_pa, 0.0)
 
 
-def test_device_watchdog_vents_and_reports():
+def test_device_watchdog_vents_and_reports(Device):
     clock = SimClock()
     with (
-        FakeDevice(2, watchdog_s=0.05, time_constant_s=0.0, clock=clock) as dev,
+        Device(2, watchdog_s=0.05, time_constant_s=0.0, clock=clock) as dev,
         _drv(dev) as drv,
     ):
         assert drv.device_watchdog_s == pytest.approx(0.05)
@@ -293,8 +304,8 @@ def test_device_watchdog_vents_and_reports():
         ([1.0, 2.0, 3.0], SoftshapeError, r"shape \(3,\)"),
     ],
 )
-def test_out_of_range_pressures_are_refused_and_never_sent(cmd, error, match):
-    with FakeDevice(2, max_pressure_pa=100e3) as dev, _drv(dev) as drv:
+def test_out_of_range_pressures_are_refused_and_never_sent(Device, cmd, error, match):
+    with Device(2, max_pressure_pa=100e3) as dev, _drv(dev) as drv:
         drv.set_pressures([0.0, 0.0])
         n_lines = len(dev.received_lines)
         with pytest.raises(error, match=match):
@@ -304,9 +315,9 @@ def test_out_of_range_pressures_are_refused_and_never_sent(cmd, error, match):
         assert dev.commands == [(0, 0)]
 
 
-def test_host_bound_stricter_than_device_is_enforced():
+def test_host_bound_stricter_than_device_is_enforced(Device):
     with (
-        FakeDevice(2, max_pressure_pa=150e3) as dev,
+        Device(2, max_pressure_pa=150e3) as dev,
         _drv(dev, max_pressure_pa=[50e3, 150e3]) as drv,
     ):
         np.testing.assert_array_equal(drv.max_pressure_pa, [50e3, 150e3])
@@ -316,15 +327,15 @@ def test_host_bound_stricter_than_device_is_enforced():
     assert dev.commands == [(50000, 150000)]
 
 
-def test_rounding_never_exceeds_a_fractional_bound():
-    with FakeDevice(1, max_pressure_pa=1500.0) as dev, _drv(dev, max_pressure_pa=1000.5) as drv:
+def test_rounding_never_exceeds_a_fractional_bound(Device):
+    with Device(1, max_pressure_pa=1500.0) as dev, _drv(dev, max_pressure_pa=1000.5) as drv:
         drv.set_pressures([1000.5])
     assert dev.commands == [(1000,)]
 
 
-def test_close_vents_and_is_idempotent():
+def test_close_vents_and_is_idempotent(Device):
     clock = SimClock()
-    with FakeDevice(2, accuracy=0.0, time_constant_s=0.001, clock=clock) as dev:
+    with Device(2, accuracy=0.0, time_constant_s=0.001, clock=clock) as dev:
         drv = _drv(dev)
         drv.set_pressures([40e3, 10e3])
         drv.close()
@@ -343,8 +354,8 @@ def test_close_vents_and_is_idempotent():
         assert drv.vent() is False
 
 
-def test_context_manager_vents_on_exception():
-    with FakeDevice(2) as dev:
+def test_context_manager_vents_on_exception(Device):
+    with Device(2) as dev:
         with pytest.raises(RuntimeError, match="controller crashed"):
             with _drv(dev) as drv:
                 drv.set_pressures([30e3, 30e3])
@@ -353,18 +364,18 @@ def test_context_manager_vents_on_exception():
         np.testing.assert_array_equal(dev.setpoints_pa, 0.0)
 
 
-def test_vent_is_confirmed_in_a_latched_fault_state():
-    with FakeDevice(2, mode="fault", after=0) as dev, _drv(dev) as drv:
+def test_vent_is_confirmed_in_a_latched_fault_state(Device):
+    with Device(2, mode="fault", after=0) as dev, _drv(dev) as drv:
         with pytest.raises(DriverFault):
             drv.set_pressures([1e3, 1e3])
         assert drv.vent() is True
         assert dev.fault is not None and dev.fault[0] == "OVERPRESSURE"
 
 
-def test_vent_counts_an_unsolicited_fault_as_vented():
+def test_vent_counts_an_unsolicited_fault_as_vented(Device):
     clock = SimClock()
     with (
-        FakeDevice(2, watchdog_s=0.05, time_constant_s=0.0, clock=clock) as dev,
+        Device(2, watchdog_s=0.05, time_constant_s=0.0, clock=clock) as dev,
         _drv(dev) as drv,
     ):
         drv.set_pressures([10e3, 0.0])
@@ -381,10 +392,10 @@ def test_missing_pyserial_names_the_extra(monkeypatch):
         SerialDriver("/dev/null")
 
 
-def test_port_is_opened_exclusively():
+def test_port_is_opened_exclusively(Device):
     from softshape.control.drivers import DriverError
 
-    with FakeDevice(2) as dev, _drv(dev):
+    with Device(2) as dev, _drv(dev):
         with pytest.raises(DriverError, match="cannot open serial port"):
             _drv(dev)
 
