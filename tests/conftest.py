@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -36,5 +37,7 @@ def firmware_program(tmp_path_factory):
     from _support.firmware import build, compiler
 
     if compiler() is None:
+        if os.environ.get("CI"):  # CI has one: its absence is a failure there
+            pytest.fail("no C compiler (cc, gcc or clang) to build the reference firmware")
         pytest.skip("no C compiler (cc, gcc or clang) to build the reference firmware")
     return build(tmp_path_factory.mktemp("firmware"))

@@ -234,6 +234,7 @@ static void reject(ssfw_state *st, const char *code, const char *text) {
 /* the pressures of a SET: their count, or -1 if one is not a number */
 static int set_values(const tokens_t *t, int32_t *v) {
     int i, n = t->count - 2;
+    if (n > SSFW_MAX_CHANNELS) return -1;
     for (i = 0; i < n; i++) {
         long x = parse_uint(t->p[i + 2], t->n[i + 2], 7);
         if (x < 0) return -1;
@@ -369,7 +370,9 @@ void ssfw_handle_line(ssfw_state *st, const char *line, size_t n, uint64_t now_u
         return;
     }
     if (tok_is(&t, 0, "HELLO")) {
-        long v = t.count == 3 && tok_is(&t, 1, "softshape") ? parse_uint(t.p[2], t.n[2], 4) : -1;
+        long v = t.count == 3 && tok_is(&t, 1, "softshape") && t.p[2][0] != '0'
+                     ? parse_uint(t.p[2], t.n[2], 4)
+                     : -1;
         text_t m = {{0}, 0, 0};
         if (v < 1) {
             reject(st, "SYNTAX", "HELLO takes 'softshape <protocol version>'");
@@ -402,7 +405,7 @@ void ssfw_handle_line(ssfw_state *st, const char *line, size_t n, uint64_t now_u
             return;
         }
         if (is_set && (nv = set_values(&t, v)) < 0) {
-            reject(st, "SYNTAX", "pressure value not a non-negative integer of at most 7 digits");
+            reject(st, "SYNTAX", "pressures: 1 to 24 non-negative integers of at most 7 digits");
             return;
         }
         if (!st->session) {

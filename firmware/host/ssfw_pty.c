@@ -230,7 +230,12 @@ static void on_line(const char *line, size_t n) {
     if (D.mode == M_SILENT && D.n_set_ok >= D.after) return; /* hung: reads, does nothing */
     if (n >= 4 && memcmp(line, "SET ", 4) == 0) D.n_set_rx++;
     D.now = clock_now();
-    ssfw_handle_line(&D.st, line, n > 0 && line[n - 1] == '\n' ? n - 1 : n, (uint64_t)llround(D.now * 1e6));
+    {
+        unsigned long before = D.st.n_lines;
+        D.st.last_kind = SSFW_LINE_OTHER;
+        ssfw_feed(&D.st, line, n, (uint64_t)llround(D.now * 1e6)); /* as a board would */
+        if (D.st.n_lines == before) return; /* part of an over-long line */
+    }
     if (D.st.last_kind == SSFW_LINE_HELLO) event("H");
     if (D.st.last_kind == SSFW_LINE_SET) {
         char buf[512];
@@ -323,7 +328,6 @@ int main(int argc, char **argv) {
         char body[SSFW_MAX_LINE], line[SSFW_MAX_LINE + 8];
         int k = snprintf(body, sizeof body, "SET 0");
         D.st.hal.write = silent_write;
-        snprintf(line, sizeof line, "HELLO softshape %d*%02X", cfg.protocol_version, 0);
         k = snprintf(line, sizeof line, "HELLO softshape %d", cfg.protocol_version);
         snprintf(line + k, sizeof line - (size_t)k, "*%02X", ssfw_crc8((const uint8_t *)line, (size_t)k));
         ssfw_handle_line(&D.st, line, strlen(line), 0);
