@@ -51,6 +51,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="sim (simulated robot, default), fake (simulated microcontroller on a "
         "pseudo-terminal, needs pyserial) or serial:PORT (e.g. serial:/dev/ttyACM0)",
     )
+    p.add_argument(
+        "--sim-plant",
+        choices=["inline", "process"],
+        default="inline",
+        help="--driver sim: solve the simulated plant in the loop's process (default) or in a "
+        "worker process, so that the loop's timing is its own (real clock only)",
+    )
     p.add_argument("--rate", type=float, default=500.0, help="control rate [Hz] (default 500)")
     p.add_argument(
         "--duration",
@@ -244,6 +251,7 @@ def run(args: argparse.Namespace) -> int:
             stiffness_scale=1.0 + args.mismatch,
             psi_scale=1.0 + args.psi_mismatch,
             seed=args.seed,
+            plant=args.sim_plant,
         )
         markers = None if args.markers is None else [m.strip() for m in args.markers.split(",")]
         s_mm = (

@@ -4,7 +4,7 @@ can be before the controller uses it (design in ``docs/control.md``, section 2).
 Three checks, each on the visible markers of one measurement:
 
 - **envelope**: a marker at arc length ``s`` lies within ``s`` (plus a margin) of the base
-  (:func:`softshape.models.plausibility.envelope_excess_m`);
+  (as :func:`softshape.models.plausibility.envelope_excess_m`);
 - **model**: the mean distance of the markers to the model's prediction (the plan's shape at
   the measurement's time) is at most ``max_model_distance_m``;
 - **speed**: no marker moved faster than ``max_speed_m_s`` since the last accepted
@@ -27,7 +27,6 @@ from ..models.plausibility import (
     PLAUSIBILITY_HINT,
     default_envelope_margin_m,
     describe_distance,
-    envelope_excess_m,
 )
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -113,8 +112,9 @@ class PlausibilityGate:
             positive=True,
         )
         self.max_rejections = as_int(max_rejections, "max_rejections", minimum=1)
-        self._base = np.asarray(robot.base_position_m, dtype=np.float64)
-        self._last_points: np.ndarray | None = None
+        self._base_list = [float(v) for v in np.asarray(robot.base_position_m).reshape(3)]
+        self._last_points: list | None = None
+        self._last_list: list = []
         self._last_time: float | None = None
         self.n_rejected = 0
         self.in_a_row = 0
@@ -142,6 +142,8 @@ class PlausibilityGate:
         *,
         time_s: float,
         predicted_m: np.ndarray | None = None,
+        visible: np.ndarray | None = None,
+        model_distance_m: float | None = None,
     ) -> GateVerdict:
         """Check one measurement and count it (accepted or rejected).
 
@@ -154,20 +156,31 @@ class PlausibilityGate:
         time_s : float
             Capture time [s] (any time base, increasing).
         predicted_m : ndarray, shape (M, 3), optional
-            The model's prediction of the markers [m]; ``None`` skips the model check.
+            The model's prediction of the markers [m]; without it (and without
+            ``model_distance_m``) the model check is skipped.
+        visible : ndarray of bool, shape (M,), optional
+            The visible markers, if already known.
+        model_distance_m : float, optional
+            The mean distance of the visible markers to the prediction [m], if already known
+            (NaN: skip the model check).
 
         Returns
         -------
         GateVerdict
         """
         p = np.asarray(points_m, dtype=np.float64)
-        vis = np.all(np.isfinite(p), axis=1)
-        if not np.any(vis):
+        vis = np.isfinite(p.sum(axis=1)) if visible is None else visible
+        if not vis.any():
             return GateVerdict(accepted=True)
-        verdict = self._verdict(p, np.asarray(arc_lengths_m), vis, float(time_s), predicted_m)
+        if model_distance_m is None:
+            model_distance_m = math.nan
+            if predicted_m is not None:
+                e = p[vis] - np.asarray(predicted_m)[vis]
+                model_distance_m = float(np.sqrt((e * e).sum(axis=1)).mean())
+        verdict = self._verdict(p, np.asarray(arc_lengths_m), vis, float(time_s), model_distance_m)
         if verdict.accepted:
             self.in_a_row = 0
-            self._last_points = p.copy()
+            self._last_points = self._last_list
             self._last_time = float(time_s)
         else:
             self.n_rejected += 1
@@ -178,57 +191,55 @@ class PlausibilityGate:
         return verdict
 
     def _verdict(
-        self,
-        p: np.ndarray,
-        s: np.ndarray,
-        vis: np.ndarray,
-        t: float,
-        predicted: np.ndarray | None,
+        self, p: np.ndarray, s: np.ndarray, vis: np.ndarray, t: float, dist: float
     ) -> GateVerdict:
-        dist = math.nan
-        if predicted is not None:
-            d = np.sqrt(np.sum((p[vis] - np.asarray(predicted)[vis]) ** 2, axis=1))
-            dist = float(np.mean(d))
-        excess = envelope_excess_m(p[vis], s[vis], self._base)
-        worst = int(np.argmax(excess))
-        if excess[worst] > self.envelope_margin_m:
-            k = int(np.flatnonzero(vis)[worst])
-            far = excess[worst] + s[k]
-            return GateVerdict(
-                accepted=False,
-                check="envelope",
-                reason=(
-                    f"marker {k + 1} (arc length {describe_distance(s[k])}) is "
-                    f"{describe_distance(far)} from the base, beyond what the robot can reach"
-                ),
-                model_distance_m=dist,
+        # plain floats: a handful of markers is checked faster than with array operations
+        pts = p.tolist()
+        bx, by, bz = self._base_list
+        seen = vis.tolist()
+        sl = s.tolist()
+        worst, worst_k = -math.inf, -1
+        for k, (x, y, z) in enumerate(pts):
+            if seen[k]:
+                e = math.sqrt((x - bx) ** 2 + (y - by) ** 2 + (z - bz) ** 2) - sl[k]
+                if e > worst:
+                    worst, worst_k = e, k
+        if worst > self.envelope_margin_m:
+            return self._reject(
+                "envelope",
+                f"marker {worst_k + 1} (arc length {describe_distance(sl[worst_k])}) is "
+                f"{describe_distance(worst + sl[worst_k])} from the base, beyond what the robot "
+                "can reach",
+                dist,
             )
         if dist > self.max_model_distance_m:
-            return GateVerdict(
-                accepted=False,
-                check="model",
-                reason=(
-                    f"markers {describe_distance(dist)} from the model (limit "
-                    f"{describe_distance(self.max_model_distance_m)})"
-                ),
-                model_distance_m=dist,
+            return self._reject(
+                "model",
+                f"markers {describe_distance(dist)} from the model (limit "
+                f"{describe_distance(self.max_model_distance_m)})",
+                dist,
             )
-        if self._last_points is not None and self._last_time is not None and t > self._last_time:
-            both = vis & np.all(np.isfinite(self._last_points), axis=1)
-            if np.any(both):
-                v = np.sqrt(np.sum((p[both] - self._last_points[both]) ** 2, axis=1))
-                speed = float(np.max(v)) / (t - self._last_time)
+        last = self._last_points
+        if last is not None and self._last_time is not None and t > self._last_time:
+            v2 = -1.0
+            for (x, y, z), (a, b, c) in zip(pts, last, strict=True):
+                d2 = (x - a) ** 2 + (y - b) ** 2 + (z - c) ** 2
+                if d2 > v2:  # False for NaN: occluded now or then
+                    v2 = d2
+            if v2 >= 0.0:
+                speed = math.sqrt(v2) / (t - self._last_time)
                 if speed > self.max_speed_m_s:
-                    return GateVerdict(
-                        accepted=False,
-                        check="speed",
-                        reason=(
-                            f"a marker moved at {speed:.3g} m/s (limit "
-                            f"{self.max_speed_m_s:.3g} m/s)"
-                        ),
-                        model_distance_m=dist,
+                    return self._reject(
+                        "speed",
+                        f"a marker moved at {speed:.3g} m/s (limit {self.max_speed_m_s:.3g} m/s)",
+                        dist,
                     )
+        self._last_list = pts
         return GateVerdict(accepted=True, model_distance_m=dist)
+
+    @staticmethod
+    def _reject(check: str, reason: str, dist: float) -> GateVerdict:
+        return GateVerdict(accepted=False, check=check, reason=reason, model_distance_m=dist)
 
     def stop_message(self) -> str:
         """The message of a run stopped by the gate."""

@@ -276,8 +276,10 @@ class SimulatedShapeSensor:
         if self.occlusion_probability > 0:
             hidden = self._rng.random(pts.shape[0]) < self.occlusion_probability
             pts[hidden] = np.nan
+        # a plant solved elsewhere returns its latest shape: stamped with its own time
+        stamp = float(getattr(self.sim, "shape_time_s", now))
         m = ShapeMeasurement(
-            time_s=now, points_m=pts, arc_lengths_m=self._s, frame=self._frame, robot=self.robot
+            time_s=stamp, points_m=pts, arc_lengths_m=self._s, frame=self._frame, robot=self.robot
         )
         self._frame += 1
         self.n_frames += 1

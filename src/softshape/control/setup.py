@@ -13,6 +13,7 @@ from ..io.motive import MotiveFormatError
 from .drivers import DriverError
 from .fake_device import FakeDevice
 from .natnet import NatNetSensor
+from .plant_process import ProcessPlantRobot
 from .sensors import MotiveCsvSensor, SimulatedShapeSensor
 from .serial_driver import SerialDriver  # pyserial is imported when a driver opens
 from .simulated import SimulatedRobot
@@ -30,6 +31,7 @@ def make_driver(
     stiffness_scale: float = 1.0,
     psi_scale: float = 1.0,
     seed: int = 0,
+    plant: str = "inline",
 ) -> Any:
     """The pressure driver of ``spec``, closed by ``stack``.
 
@@ -47,6 +49,10 @@ def make_driver(
     stiffness_scale, psi_scale : float
         Mismatch of the simulated plant (``sim`` only).
     seed : int
+    plant : {"inline", "process"}
+        Where the simulated plant is solved (``sim`` only): in the loop's process, or in a
+        worker process (:class:`~softshape.control.plant_process.ProcessPlantRobot`, real
+        clock only).
 
     Raises
     ------
@@ -54,8 +60,15 @@ def make_driver(
         Bad specification, or the port cannot be opened / the device does not answer.
     """
     simulated = bool(getattr(clock, "simulated", False))
+    if plant not in ("inline", "process"):
+        raise SoftshapeError(f"--sim-plant = {plant!r}: expected inline or process")
+    if plant == "process" and (spec != "sim" or simulated):
+        raise SoftshapeError(
+            "--sim-plant process needs --driver sim and the real clock (not --sim-clock)"
+        )
     if spec == "sim":
-        sim = SimulatedRobot(
+        cls = ProcessPlantRobot if plant == "process" else SimulatedRobot
+        sim = cls(
             robot,
             loads=loads,
             stiffness_scale=stiffness_scale,
