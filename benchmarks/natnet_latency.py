@@ -33,13 +33,20 @@ TAKE = Path(__file__).resolve().parents[1] / "tests" / "data" / "motive" / "fing
 def _serve(positions, version, n, port_q, sent_q) -> None:
     srv = NatNetServer(positions[:n], version=version, rate_hz=240.0)
     times: dict[int, float] = {}
-    orig = srv.out.sendto
 
-    def sendto(pkt, dest):  # note the send time of every frame
-        times.setdefault(int.from_bytes(pkt[4:8], "little", signed=True), time.perf_counter())
-        return orig(pkt, dest)
+    class Noting:  # the server's sending socket, noting the send time of every frame
+        def __init__(self, sock) -> None:
+            self.sock = sock
 
-    srv.out.sendto = sendto  # type: ignore[method-assign]
+        def sendto(self, pkt, dest):
+            frame = int.from_bytes(pkt[4:8], "little", signed=True)
+            times.setdefault(frame, time.perf_counter())
+            return self.sock.sendto(pkt, dest)
+
+        def close(self) -> None:
+            self.sock.close()
+
+    srv.out = Noting(srv.out)
     port_q.put(srv.port)
     with srv:
         srv.done.wait(120.0)

@@ -67,9 +67,9 @@ def bare_loop(duration_s: float, rate_hz: float, priority: int | None) -> dict:
         "run": "bare loop",
         "cycles": n,
         "missed_deadlines": missed,
-        "missed_percent": 100.0 * missed / (duration_s * rate_hz),
+        "missed_percent": 100.0 * missed / max(n + missed, 1),  # of the periods elapsed
         "wake_late_p99_s": float(np.percentile(w, 99)),
-        "sched_fifo": note is None and priority is not None,
+        "sched_fifo": old is not None,
         "note": note,
     }
 
@@ -95,7 +95,7 @@ def controller_run(
         "run": f"{name}, plant {plant}",
         "cycles": s.n_cycles,
         "missed_deadlines": s.missed_deadlines,
-        "missed_percent": 100.0 * s.missed_deadlines / (duration_s * rate_hz),
+        "missed_percent": 100.0 * s.missed_deadlines / max(s.n_cycles + s.missed_deadlines, 1),
         "rate_hz": s.rate_hz,
         "latency_p50_s": s.latency_p50_s,
         "latency_p99_s": s.latency_p99_s,

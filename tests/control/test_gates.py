@@ -216,3 +216,20 @@ def test_a_sensor_that_cannot_open_leaves_the_device_vented(fea2, monkeypatch, s
     (dev,) = devices
     assert dev.n_vents >= 1 and not dev.running
     assert dev.received_lines[-1].startswith(b"VENT ")
+
+
+def test_motive_transform_options(capsys):
+    # the take's base marker M1 sits at (120, 35, -80) mm in Motive's frame, the finger's base
+    # at the world origin: the explicit transform equals the default one
+    argv = ["--duration", "0.3", "--sensor", f"motive:{FINGER}", "--no-gravity"]
+    argv += ["--markers", "M1,M2,M3,M4", "--marker-s-mm", "0,30,60,90"]
+    _, default = run_json(capsys, *argv)
+    code, given = run_json(
+        capsys, *argv, "--motive-rotation", "identity", "--motive-translation-mm=-120,-35,80"
+    )
+    assert code == 0 and given["sme_sensor_m"] == default["sme_sensor_m"] is not None
+    # a half turn about Y puts the markers behind the base: a different marker error
+    _, turned = run_json(capsys, *argv, "--motive-rotation", "0,0,1,0")
+    assert turned["sme_sensor_m"] != default["sme_sensor_m"]
+    code = cli_main.main(["run", "--robot", "fea-2", "--quiet", "--motive-rotation", "1,2,3"])
+    assert code == 2 and "--motive-rotation" in capsys.readouterr().err

@@ -19,6 +19,7 @@ from ..control.controller import Controller
 from ..control.gates import PlausibilityGate
 from ..control.setup import make_driver, make_sensor
 from ..control.trajectory import Trajectory, demo_trajectory
+from ..io.motive import Y_UP_TO_Z_UP, rotation_matrix
 from ..models.robot import load_robot
 from ._common import add_load_options, add_robot_option, loads_from_args, motive_types
 from ._output import console, dump_json, fmt, output_file, table
@@ -84,6 +85,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="Marker",
         help="Motive column types to read, comma-separated (default Marker; e.g. 'Rigid Body "
         "Marker' or 'Rigid Body' for a take without labelled markers)",
+    )
+    p.add_argument(
+        "--motive-rotation",
+        default=None,
+        help="rotation from Motive's axes to the robot's world (motive and natnet sensors): "
+        "identity, y-up-to-z-up or a quaternion w,x,y,z (default: Motive's +Y onto the "
+        "robot's up axis)",
+    )
+    p.add_argument(
+        "--motive-translation-mm",
+        default=None,
+        help="Motive's origin in the world frame, x,y,z [mm] (default: the marker at arc "
+        "length 0, if any, on the robot's base)",
     )
     p.add_argument(
         "--gate-mm",
@@ -169,6 +183,21 @@ def _floats(text: str, name: str, scale: float = 1.0) -> np.ndarray:
     if not vals:
         raise SoftshapeError(f"{name} = {text!r}: expected at least one number")
     return np.asarray(vals)
+
+
+def _motive_rotation(text: str | None) -> np.ndarray | None:
+    if text is None:
+        return None
+    named = {"identity": np.eye(3), "y-up-to-z-up": Y_UP_TO_Z_UP}
+    if text.strip().lower() in named:
+        return np.array(named[text.strip().lower()])
+    q = _floats(text, "--motive-rotation")
+    if q.size != 4:
+        raise SoftshapeError(
+            f"--motive-rotation = {text!r}: expected identity, y-up-to-z-up or a quaternion "
+            "w,x,y,z (four numbers)"
+        )
+    return rotation_matrix(q, name="--motive-rotation")
 
 
 def _gate(args: argparse.Namespace, robot: Any) -> PlausibilityGate | bool:
@@ -264,6 +293,12 @@ def run(args: argparse.Namespace) -> int:
             markers=markers,
             arc_lengths_m=s_mm,
             motive_types=motive_types(args.motive_types),
+            rotation=_motive_rotation(args.motive_rotation),
+            translation_m=(
+                None
+                if args.motive_translation_mm is None
+                else _floats(args.motive_translation_mm, "--motive-translation-mm", 1e-3)
+            ),
             seed=args.seed + 1,
             stack=stack,
         )

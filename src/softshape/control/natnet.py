@@ -27,7 +27,7 @@ from urllib.parse import parse_qs, urlsplit
 import numpy as np
 
 from .._validation import SoftshapeError, as_array, as_finite_float
-from ..io.motive import motive_to_world, rotation_matrix
+from ..io.motive import rotation_matrix
 from .clock import RealClock
 from .sensors import ShapeMeasurement, _as_arc_lengths, motive_rotation_for
 
@@ -56,6 +56,8 @@ DEFAULT_COMMAND_PORT = 1510
 DEFAULT_DATA_PORT = 1511
 DEFAULT_MULTICAST = "239.255.42.99"
 _MAX_PACKET = 65507  # largest UDP payload [bytes]
+_I32 = struct.Struct("<i")
+_I16 = struct.Struct("<h")
 _KEEPALIVE_S = 1.0  # interval of the unicast keep-alive [s]
 
 
@@ -72,7 +74,8 @@ class NatNetFrame:
     frame : int
         Frame number of the server.
     marker_sets : dict of str to ndarray, shape (M, 3)
-        Marker positions of every marker set, in stream order [m] (Motive frame).
+        Marker positions of every marker set, in stream order [m] (Motive frame; float32,
+        read-only views of the packet).
     rigid_bodies : dict of int to ndarray, shape (3,)
         Position of every rigid body by streaming id [m]; NaN when not tracked.
     """
@@ -88,17 +91,24 @@ class _Reader:
     def __init__(self, data: bytes, offset: int = 0) -> None:
         self.data, self.pos = data, offset
 
-    def take(self, n: int) -> bytes:
-        if n < 0 or self.pos + n > len(self.data):
+    def _need(self, n: int) -> int:
+        pos = self.pos
+        if n < 0 or pos + n > len(self.data):
             raise NatNetError(
-                f"NatNet packet of {len(self.data)} bytes ends at byte {self.pos}: {n} more needed"
+                f"NatNet packet of {len(self.data)} bytes ends at byte {pos}: {n} more needed"
             )
-        out = self.data[self.pos : self.pos + n]
-        self.pos += n
-        return out
+        self.pos = pos + n
+        return pos
+
+    def take(self, n: int) -> bytes:
+        pos = self._need(n)
+        return self.data[pos : pos + n]
+
+    def skip(self, n: int) -> None:
+        self._need(n)
 
     def i32(self) -> int:
-        return struct.unpack("<i", self.take(4))[0]
+        return _I32.unpack_from(self.data, self._need(4))[0]
 
     def count(self, what: str, item_bytes: int) -> int:
         n = self.i32()
@@ -107,7 +117,8 @@ class _Reader:
         return n
 
     def floats(self, n: int) -> np.ndarray:
-        return np.frombuffer(self.take(4 * n), dtype="<f4").astype(np.float64)
+        """``n`` float32 values (a read-only view of the packet)."""
+        return np.frombuffer(self.data, dtype="<f4", count=n, offset=self._need(4 * n))
 
     def cstring(self) -> str:
         end = self.data.find(b"\0", self.pos)
@@ -158,7 +169,7 @@ def parse_frame(packet: bytes, version: tuple[int, int]) -> NatNetFrame:
     n_other = r.count("unlabelled markers", 12)
     if sized:
         r.i32()
-    r.take(12 * n_other)
+    r.skip(12 * n_other)
     bodies: dict[int, np.ndarray] = {}
     n_bodies = r.count("rigid bodies", 38)
     if sized:
@@ -166,8 +177,8 @@ def parse_frame(packet: bytes, version: tuple[int, int]) -> NatNetFrame:
     for _ in range(n_bodies):
         rb_id = r.i32()
         pos = r.floats(3)
-        r.take(16 + 4)  # quaternion, mean marker error
-        (params,) = struct.unpack("<h", r.take(2))
+        r.skip(16 + 4)  # quaternion, mean marker error
+        (params,) = _I16.unpack_from(packet, r._need(2))
         bodies[rb_id] = pos if params & 0x01 else np.full(3, np.nan)
     return NatNetFrame(frame=frame, marker_sets=sets, rigid_bodies=bodies)
 
@@ -323,6 +334,7 @@ class NatNetSensor:
         self.rotation = (
             motive_rotation_for(robot) if rotation is None else rotation_matrix(rotation)
         )
+        self._rot_t = np.ascontiguousarray(self.rotation.T)
         self._given_t = (
             None
             if translation_m is None
@@ -507,6 +519,16 @@ class NatNetSensor:
         return n
 
     def _select(self, f: NatNetFrame) -> np.ndarray:
+        sel = self._selectors
+        if len(sel) == 1 and sel[0][0] == "set" and sel[0][2] is None:  # the common case
+            q = f.marker_sets.get(sel[0][1])
+            if q is None or q.shape[0] != self._n:
+                return np.full((self._n, 3), np.nan)
+            p = q.astype(np.float64)
+            zero = ~p.any(axis=1)
+            if zero.any():
+                p[zero] = np.nan
+            return p
         rows = []
         for kind, key, k in self._selectors:  # type: ignore[union-attr]
             if kind == "rb":
@@ -516,15 +538,14 @@ class NatNetSensor:
             if p is None:
                 p = np.full((1 if k is not None else self._n, 3), np.nan)
             rows.append(p[k : k + 1] if k is not None else p)
-        p = np.concatenate(rows, axis=0)
+        p = np.concatenate(rows, axis=0).astype(np.float64)
         if p.shape[0] != self._n:  # a marker set changed size: not this robot any more
             return np.full((self._n, 3), np.nan)
-        p = p.copy()
-        p[np.all(p == 0.0, axis=1)] = np.nan
+        p[~p.any(axis=1)] = np.nan  # (0, 0, 0): occluded
         return p
 
     def _world(self, p: np.ndarray) -> np.ndarray:
-        w = motive_to_world(p, rotation=self.rotation)
+        w = p @ self._rot_t  # motive_to_world, the rotation checked once
         if self.translation_m is None:
             base = np.flatnonzero(self._s <= 1e-9 * self.robot.length_m)
             if base.size == 0:

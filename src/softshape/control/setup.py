@@ -115,6 +115,8 @@ def make_sensor(
     markers: list[str] | None = None,
     arc_lengths_m: np.ndarray | None = None,
     motive_types: tuple[str, ...] = ("Marker",),
+    rotation: object = None,
+    translation_m: object = None,
     seed: int = 0,
     stack: contextlib.ExitStack | None = None,
 ) -> Any:
@@ -124,7 +126,8 @@ def make_sensor(
     replays an OptiTrack Motive export (``markers`` base to tip, at ``arc_lengths_m``, the
     positions of the columns of type ``motive_types``); ``"natnet://HOST[:PORT][?...]"``
     streams live from Motive (:class:`~softshape.control.natnet.NatNetSensor`, closed by
-    ``stack``).
+    ``stack``). ``rotation`` and ``translation_m`` are the Motive-to-world transform of both
+    (defaults: the sensors').
 
     Raises
     ------
@@ -150,6 +153,8 @@ def make_sensor(
                 markers=markers,
                 arc_lengths_m=arc_lengths_m,
                 types=motive_types,
+                rotation=rotation,
+                translation_m=translation_m,
             )
         except OSError as exc:
             raise SoftshapeError(f"--sensor = {spec!r}: {exc}") from None
@@ -161,7 +166,14 @@ def make_sensor(
             )
             raise SoftshapeError(f"--sensor = {spec!r}: {exc}{hint}") from None
     if spec.startswith("natnet://"):
-        sensor = NatNetSensor(spec, robot, markers=markers, arc_lengths_m=arc_lengths_m)
+        sensor = NatNetSensor(
+            spec,
+            robot,
+            markers=markers,
+            arc_lengths_m=arc_lengths_m,
+            rotation=rotation,
+            translation_m=translation_m,
+        )
         if stack is not None:
             stack.callback(sensor.close)
         return sensor
