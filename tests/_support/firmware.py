@@ -17,6 +17,7 @@ import subprocess
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -126,6 +127,7 @@ class FirmwareDevice:
         self._sync_n = 0
         self._sync = threading.Condition(self._lock)
         self._proc: subprocess.Popen | None = None
+        self._stdin: Any = None
         self._thread: threading.Thread | None = None
         self.port: str | None = None
 
@@ -138,6 +140,7 @@ class FirmwareDevice:
             self._args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0
         )
         assert self._proc.stdout is not None
+        self._stdin = self._proc.stdin
         while True:
             line = self._proc.stdout.readline()
             if not line:
@@ -149,20 +152,21 @@ class FirmwareDevice:
         return self.port  # type: ignore[return-value]
 
     def stop(self) -> None:
-        if self._proc is not None:
+        proc = self._proc
+        if proc is not None:
             try:
-                self._proc.stdin.close()  # type: ignore[union-attr]
+                proc.stdin.close()  # type: ignore[union-attr]
             except OSError:
                 pass
             try:
-                self._proc.wait(5.0)
+                proc.wait(5.0)
             except subprocess.TimeoutExpired:  # pragma: no cover - defensive
-                self._proc.kill()
-                self._proc.wait()
-            self._proc = None
-        if self._thread is not None:
+                proc.kill()
+                proc.wait()
+        if self._thread is not None:  # it ends with the program's output
             self._thread.join(5.0)
             self._thread = None
+        self._proc = None
 
     def __enter__(self) -> FirmwareDevice:
         self.start()
@@ -185,8 +189,8 @@ class FirmwareDevice:
         kind, _, rest = line.partition(" ")
         if kind == "T?":
             try:
-                self._proc.stdin.write(f"T {self._now()!r}\n".encode())  # type: ignore[union-attr]
-            except (OSError, ValueError):
+                self._stdin.write(f"T {self._now()!r}\n".encode())
+            except (OSError, ValueError):  # the program is being stopped
                 pass
             return False
         with self._lock:
@@ -228,7 +232,7 @@ class FirmwareDevice:
         with self._lock:
             self._sync_n += 1
             k = self._sync_n
-        self._proc.stdin.write(f"Y {k}\n".encode())  # type: ignore[union-attr]
+        self._stdin.write(f"Y {k}\n".encode())
         with self._lock:
             if not self._sync.wait_for(lambda: self._sync_seen >= k, timeout_s):
                 raise RuntimeError("the firmware program did not answer a synchronisation")
