@@ -123,3 +123,18 @@ class FitStatus(IntEnum):
     EVALUATION_LIMIT = 1
     #: the least-squares solver failed (improper input or a linear-algebra error)
     SOLVER_FAILED = 2
+
+
+class ContactStatus(IntEnum):
+    """Outcome of a contact statics solve (:func:`softshape.mechanics.solve_contact_statics`)."""
+
+    #: contact equilibrium: no penetration, compressive contact forces, closed gaps
+    CONVERGED = 0
+    #: the budget of Newton iterations on the contact forces was spent
+    ITERATION_LIMIT = 1
+    #: Newton on the contact forces stalled (no step reduced the gaps)
+    NOT_CONVERGED = 2
+    #: a rod solve (with or without contact forces) failed
+    ROD_FAILED = 3
+    #: the iteration ended but the rod still penetrates an obstacle beyond the tolerance
+    PENETRATION = 4

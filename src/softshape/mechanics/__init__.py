@@ -1,6 +1,8 @@
 """softshape.mechanics: rod statics of pressurised soft robots (Kirchhoff rod, dead loads)."""
 
+from .contact import Contact, ContactSolution, solve_contact_statics
 from .loads import Loads, PointLoad
+from .obstacles import Cylinder, Obstacle, Plane, Prism, Sphere
 from .rod import (
     RodChamber,
     RodSection,
@@ -12,7 +14,15 @@ from .rod import (
 )
 
 __all__ = [
+    "Contact",
+    "ContactSolution",
+    "Cylinder",
     "Loads",
+    "Obstacle",
+    "Plane",
+    "Prism",
+    "Sphere",
+    "solve_contact_statics",
     "PointLoad",
     "RodChamber",
     "RodSection",

@@ -7,16 +7,19 @@ and returns a :class:`Robot`.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
+from .._validation import SoftshapeError
 from ..mechanics.loads import Loads
+from ..mechanics.obstacles import Obstacle
 from ..mechanics.rod import RodSolution
 from ..robots.files import load_robot_description
 from ..robots.files import robot_from_dict as _description_from_dict
 from ..robots.robot import RobotDescription
+from .contact import forward_contact
 from .forward import forward
 from .inverse import InverseResult, inverse
 from .shape import Shape
@@ -49,6 +52,7 @@ class Robot(RobotDescription):
         tol_m: float | None = None,
         initial: Shape | RodSolution | None = None,
         jacobian: bool = False,
+        obstacles: Sequence[Obstacle] | Obstacle | None = None,
     ) -> Shape:
         """Shape of the robot under chamber pressures and loads.
 
@@ -73,6 +77,13 @@ class Robot(RobotDescription):
         jacobian : bool
             Rod model: also compute the pressure Jacobians (``shape.tip_jacobian``,
             ``shape.shape_jacobian(s)``).
+        obstacles : Sphere, Cylinder, Plane, Prism or a sequence of them, optional
+            Rigid obstacles in the world frame: the rod statics with frictionless unilateral
+            contact (no penetration, compressive normal forces only), rod model only. The
+            shape then carries ``contacts``, ``obstacle_forces_n`` and ``max_penetration_m``,
+            and its ``status`` is a :class:`~softshape.ContactStatus`. The robot touches at its
+            section radius (else ``half_thickness_m``) from the centreline. Not with
+            ``jacobian=True``. See ``docs/contact.md``.
 
         Returns
         -------
@@ -80,6 +91,16 @@ class Robot(RobotDescription):
             ``success=False`` with a message (``status`` a :class:`~softshape.RodStatus`)
             when the rod solve failed.
         """
+        if obstacles is not None:
+            if jacobian:
+                raise SoftshapeError(
+                    "jacobian=True with obstacles: pressure Jacobians of a contact solve are "
+                    "not available"
+                )
+            return forward_contact(
+                self, pressures_pa, obstacles=obstacles, loads=loads, model=model,
+                tol_m=tol_m, initial=initial,
+            )
         return forward(
             self,
             pressures_pa,

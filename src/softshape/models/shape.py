@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .._status import RodStatus
+from .._status import ContactStatus, RodStatus
 from .._validation import SoftshapeError, as_array
 from ..mechanics.rod import RodSolution, StationCurveMixin, StationJacobians
 
@@ -64,7 +64,16 @@ class Shape(StationCurveMixin):
     jacobians : StationJacobians, optional
         Pressure derivatives (tip pose and stations).
     solution : object, optional
-        The model's full result (e.g. the :class:`~softshape.mechanics.RodSolution`).
+        The model's full result (e.g. the :class:`~softshape.mechanics.RodSolution`, or the
+        :class:`~softshape.mechanics.contact.ContactSolution` of a solve with obstacles).
+    contacts : tuple of Contact
+        With obstacles (``robot.forward(P, obstacles=...)``): the contact stations, each with
+        ``s_m``, ``position_m``, ``normal``, ``force_n`` (on the robot) and ``obstacle``;
+        ``status`` is then a :class:`~softshape.ContactStatus`.
+    obstacle_forces_n : ndarray, shape (n_obstacles, 3), optional
+        With obstacles: the total force the robot exerts on each obstacle [N].
+    max_penetration_m : float
+        With obstacles: the largest penetration into any obstacle [m] (0 without).
 
     Examples
     --------
@@ -94,6 +103,9 @@ class Shape(StationCurveMixin):
     nfev: int = 0
     jacobians: StationJacobians | None = field(default=None, repr=False)
     solution: Any = field(default=None, repr=False)
+    contacts: tuple = ()
+    obstacle_forces_n: np.ndarray | None = field(default=None, repr=False)
+    max_penetration_m: float = 0.0
     _cache: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
@@ -124,7 +136,9 @@ class Shape(StationCurveMixin):
             )
         set_(self, "model", str(self.model))
         set_(self, "success", bool(self.success))
-        set_(self, "status", RodStatus(int(self.status)))
+        # a contact solve reports a ContactStatus; every other model a RodStatus
+        if not isinstance(self.status, ContactStatus):
+            set_(self, "status", RodStatus(int(self.status)))
         set_(self, "message", str(self.message))
         set_(self, "residual", float(self.residual))
         set_(self, "nit", int(self.nit))
