@@ -114,6 +114,7 @@ def test_contact_under_gravity_balances_the_weight(spec):
         np.testing.assert_allclose(np.cross(c.force_n, c.normal), 0.0, atol=1e-12)
 
 
+@pytest.mark.slow  # hundreds of rod solves (finite-difference compliance of 50 stations)
 def test_wrapping_stretch_is_compressive_and_does_not_penetrate(spec):
     """Natural curvature well above the cylinder's: a stretch lies on it near the base."""
     R = 0.03
@@ -153,19 +154,22 @@ def test_obstacle_containing_the_base_is_refused(spec):
     with pytest.raises(SoftshapeError, match=r"obstacles\[0\] contains the base"):
         solve_contact_statics(spec, [10e3], NO_G, [Sphere((0.0, 0.0, 0.0), 0.01)])
     with pytest.raises(SoftshapeError, match="overlaps the clamped base"):
-        solve_contact_statics(spec, [10e3], NO_G, [Plane((0, -0.001, 0), (0, 1, 0))],
-                              radius_m=0.004)
+        solve_contact_statics(
+            spec, [10e3], NO_G, [Plane((0, -0.001, 0), (0, 1, 0))], radius_m=0.004
+        )
     with pytest.raises(SoftshapeError, match="expected a sequence"):
         solve_contact_statics(spec, [10e3], NO_G, 3.0)
 
 
 def test_base_resting_on_the_surface_is_allowed(spec):
     # the finger's surface touches the table at the clamp: a finger clamped against an object
-    cs = solve_contact_statics(spec, [20e3], NO_G, [Plane((0, 0.004, 0), (0, -1, 0))],
-                               radius_m=0.004)
+    cs = solve_contact_statics(
+        spec, [20e3], NO_G, [Plane((0, 0.004, 0), (0, -1, 0))], radius_m=0.004
+    )
     assert cs.success and cs.contacts == ()
 
 
+@pytest.mark.slow  # the continuation halves its step down to its limit
 def test_a_buckling_push_is_reported_not_hidden(spec):
     """Pressed far onto a plane, the sliding tip's force buckles the rod as a dead load."""
     cs = solve_contact_statics(spec, [40e3], NO_G, [Plane((0, -0.04, 0), (0, 1, 0))])

@@ -14,7 +14,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-
 from scipy.optimize import nnls
 
 from .._status import ContactStatus
@@ -185,7 +184,7 @@ class _Problem:
         return _gaps(self.obs, sol.at(self.s_check), self.radius)
 
 
-def _compliance(prob: _Problem, st: "_State", sol: RodSolution, g: np.ndarray, fresh: bool):
+def _compliance(prob: _Problem, st: _State, sol: RodSolution, g: np.ndarray, fresh: bool):
     """Finite-difference compliance ``d gap_i / d force_j`` [m/N] of the candidate stations.
 
     Columns are probed only for candidates that have none yet (or all, when ``fresh``); the
@@ -235,8 +234,7 @@ def _lcp_step(jac: np.ndarray, g: np.ndarray, lam: np.ndarray) -> np.ndarray:
     return x
 
 
-
-def _violation(prob: _Problem, st: "_State", sol: RodSolution) -> tuple[float, np.ndarray]:
+def _violation(prob: _Problem, st: _State, sol: RodSolution) -> tuple[float, np.ndarray]:
     """Largest violation [m] of the contact conditions and the candidates' gaps."""
     g = prob.active_gaps(sol, st.active)
     dense, _n = prob.dense_gaps(sol)
@@ -244,6 +242,7 @@ def _violation(prob: _Problem, st: "_State", sol: RodSolution) -> tuple[float, n
     loaded = st.lam > 0.0
     closed = float(np.max(np.abs(g[loaded]), initial=0.0))
     return max(pen, closed, max(0.0, -float(np.min(g, initial=0.0)))), g
+
 
 def solve_contact_statics(
     spec: RodSpec,
@@ -313,12 +312,26 @@ def solve_contact_statics(
     sol = solve_statics(spec, P, loads, tol_m=0.1 * tol, initial=initial)
     prob.nfev += 1
     if not sol.success:
-        return _result(prob, sol, _State(), 0, 1, ContactStatus.ROD_FAILED,
-                       f"the rod solve without contact failed: {sol.message}")
+        return _result(
+            prob,
+            sol,
+            _State(),
+            0,
+            1,
+            ContactStatus.ROD_FAILED,
+            f"the rod solve without contact failed: {sol.message}",
+        )
     gaps, _n = prob.dense_gaps(sol)
     if not (gaps < -tol).any():
-        return _result(prob, sol, _State(), 0, 1, ContactStatus.CONVERGED,
-                       "no contact: the rod does not reach any obstacle")
+        return _result(
+            prob,
+            sol,
+            _State(),
+            0,
+            1,
+            ContactStatus.CONVERGED,
+            "no contact: the rod does not reach any obstacle",
+        )
     st, sol, status, message = _active_set(prob, _State(), sol, gaps, max_iter)
     if status != ContactStatus.CONVERGED:
         # the path matters: pressurise (and load) the rod progressively from where it first
@@ -353,8 +366,12 @@ def _active_set(prob: _Problem, st: _State, sol: RodSolution, gaps: np.ndarray, 
         st.normals = prob.active_normals(sol, st.active)
         sol = prob.solve(st.active, st.lam, st.normals, sol)
         if not sol.success:
-            return st, sol, ContactStatus.ROD_FAILED, (
-                f"a rod solve with contact forces failed: {sol.message}")
+            return (
+                st,
+                sol,
+                ContactStatus.ROD_FAILED,
+                (f"a rod solve with contact forces failed: {sol.message}"),
+            )
         viol, g = _violation(prob, st, sol)
         moved = True
         if viol <= prob.tol:
@@ -375,22 +392,36 @@ def _active_set(prob: _Problem, st: _State, sol: RodSolution, gaps: np.ndarray, 
                 jac = _compliance(prob, st, sol, g, fresh=attempt == 1)
                 target = _lcp_step(jac, g, st.lam)
             except _Unstable as exc:
-                return st, sol, ContactStatus.NOT_CONVERGED, (
-                    f"the contact forces did not converge: {exc}")
+                return (
+                    st,
+                    sol,
+                    ContactStatus.NOT_CONVERGED,
+                    (f"the contact forces did not converge: {exc}"),
+                )
             trial, sol_t = _line_search(prob, st, sol, target, viol)
             if trial is not None:
                 break
         if trial is None:
             if moved and viol <= prob.tol:
                 continue
-            return st, sol, ContactStatus.NOT_CONVERGED, (
-                "the contact forces did not converge (no Newton step lowered the "
-                f"violation of {1e3 * viol:.4g} mm)")
+            return (
+                st,
+                sol,
+                ContactStatus.NOT_CONVERGED,
+                (
+                    "the contact forces did not converge (no Newton step lowered the "
+                    f"violation of {1e3 * viol:.4g} mm)"
+                ),
+            )
         st.lam, sol = trial, sol_t
         dense, _n = prob.dense_gaps(sol)
         _add_candidates(prob, st, sol, dense, margin)
-    return st, sol, ContactStatus.ITERATION_LIMIT, (
-        f"no contact equilibrium within max_iter = {max_iter} iterations")
+    return (
+        st,
+        sol,
+        ContactStatus.ITERATION_LIMIT,
+        (f"no contact equilibrium within max_iter = {max_iter} iterations"),
+    )
 
 
 def _line_search(prob, st, sol, target, viol):
@@ -451,10 +482,19 @@ def _prune(st) -> None:
     st.lam = st.lam[keep]
     st.normals = st.normals[keep]
 
+
 def _continuation(spec, P, loads, obs, prob, initial, max_iter):
     """Active-set solves along ``alpha * (P, loads)``, alpha from 0 to 1 in adaptive steps."""
-    sub = _Problem(spec, P * 0.0, loads.scaled(0.0), obs, prob.radius, prob.tol, prob.rod_tol,
-                   len(prob.s_check))
+    sub = _Problem(
+        spec,
+        P * 0.0,
+        loads.scaled(0.0),
+        obs,
+        prob.radius,
+        prob.tol,
+        prob.rod_tol,
+        len(prob.s_check),
+    )
     sol = solve_statics(spec, P * 0.0, loads.scaled(0.0), tol_m=prob.rod_tol, initial=initial)
     prob.nfev += 1
     st = _State()
@@ -463,15 +503,22 @@ def _continuation(spec, P, loads, obs, prob, initial, max_iter):
     total = 0
     while alpha < 1.0:
         a_try = min(1.0, alpha + step)
-        sub = _Problem(spec, P * a_try, loads.scaled(a_try), obs, prob.radius, prob.tol,
-                       prob.rod_tol, len(prob.s_check))
+        sub = _Problem(
+            spec,
+            P * a_try,
+            loads.scaled(a_try),
+            obs,
+            prob.radius,
+            prob.tol,
+            prob.rod_tol,
+            len(prob.s_check),
+        )
         trial = _State(list(st.active), st.lam.copy(), st.normals.copy())
         sol_t = sub.solve(trial.active, trial.lam, trial.normals, sol)
         ok = sol_t.success
         if ok:
             gaps, _n = sub.dense_gaps(sol_t)
-            trial, sol_t, status, message = _active_set(sub, trial, sol_t, gaps,
-                                                        max_iter - total)
+            trial, sol_t, status, message = _active_set(sub, trial, sol_t, gaps, max_iter - total)
             ok = status == ContactStatus.CONVERGED
         prob.nfev += sub.nfev
         total += trial.nit
@@ -485,9 +532,15 @@ def _continuation(spec, P, loads, obs, prob, initial, max_iter):
             if step < 1.0 / 1024 or total >= max_iter:
                 st.nit = total
                 status = ContactStatus.NOT_CONVERGED if total < max_iter else status
-                return st, sol, status, (
-                    f"{message} (contact continuation stopped at {100 * alpha:.1f} % of the "
-                    "pressures and loads)")
+                return (
+                    st,
+                    sol,
+                    status,
+                    (
+                        f"{message} (contact continuation stopped at {100 * alpha:.1f} % of the "
+                        "pressures and loads)"
+                    ),
+                )
     st.nit = total
     return st, sol, ContactStatus.CONVERGED, _summary(st)
 
@@ -512,16 +565,34 @@ def _result(prob, sol, st, nit, sets, status, message) -> ContactSolution:
     for j, (s, k) in enumerate(active):
         f = lam[j] * normals[j]
         surface = pts[j] - (ag[j] + prob.radius) * normals[j]
-        contacts.append(Contact(s_m=float(s), position_m=surface, normal=normals[j].copy(),
-                                force_n=f, obstacle=int(k), gap_m=float(ag[j])))
+        contacts.append(
+            Contact(
+                s_m=float(s),
+                position_m=surface,
+                normal=normals[j].copy(),
+                force_n=f,
+                obstacle=int(k),
+                gap_m=float(ag[j]),
+            )
+        )
         f_obs[k] -= f
     success = bool(status == ContactStatus.CONVERGED and sol.success and residual <= prob.tol)
     if status == ContactStatus.CONVERGED and not success:
         status = ContactStatus.PENETRATION
-        message = (f"the rod penetrates an obstacle by {1e3 * pen:.4f} mm "
-                   f"(tolerance {1e3 * prob.tol:.4f} mm)")
+        message = (
+            f"the rod penetrates an obstacle by {1e3 * pen:.4f} mm "
+            f"(tolerance {1e3 * prob.tol:.4f} mm)"
+        )
     return ContactSolution(
-        rod=sol, contacts=tuple(contacts), obstacle_forces_n=f_obs, max_penetration_m=pen,
-        success=success, status=status, message=message, residual_m=residual, nit=nit,
-        nfev=prob.nfev, active_sets=sets,
+        rod=sol,
+        contacts=tuple(contacts),
+        obstacle_forces_n=f_obs,
+        max_penetration_m=pen,
+        success=success,
+        status=status,
+        message=message,
+        residual_m=residual,
+        nit=nit,
+        nfev=prob.nfev,
+        active_sets=sets,
     )

@@ -185,8 +185,9 @@ class Prism(Obstacle):
             )
         if np.allclose(poly[0], poly[-1]):
             poly = poly[:-1]
-        area = 0.5 * float(np.sum(poly[:, 0] * np.roll(poly[:, 1], -1) - np.roll(poly[:, 0], -1) * poly[:, 1]))
-        if not abs(area) > 0.0:
+        nxt = np.roll(poly, -1, axis=0)
+        area = 0.5 * float(np.sum(poly[:, 0] * nxt[:, 1] - nxt[:, 0] * poly[:, 1]))
+        if not abs(area) > 1e-300:
             raise SoftshapeError("Prism.polygon_m encloses no area: expected a closed outline")
         poly.flags.writeable = False
         object.__setattr__(self, "polygon_m", poly)
@@ -216,8 +217,8 @@ class Prism(Obstacle):
         edge_n = np.stack([e[:, 1], -e[:, 0]], axis=1) / np.linalg.norm(e, axis=1)[:, None]
         area = np.sum(a[:, 0] * b[:, 1] - b[:, 0] * a[:, 1])
         edge_n = edge_n if area > 0 else -edge_n  # outward for either orientation
-        r, n2 = _outward(np.where(inside[:, None], -d2, d2), edge_n[k])
+        _r, n2 = _outward(np.where(inside[:, None], -d2, d2), edge_n[k])
         normal = np.zeros((q.shape[0], 3))
         normal[:, :2] = n2
         signed = np.where(inside, -dist, dist)
-        return signed.reshape(shape), normal.reshape(shape + (3,))
+        return signed.reshape(shape), normal.reshape((*shape, 3))

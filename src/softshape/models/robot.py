@@ -98,8 +98,13 @@ class Robot(RobotDescription):
                     "not available"
                 )
             return forward_contact(
-                self, pressures_pa, obstacles=obstacles, loads=loads, model=model,
-                tol_m=tol_m, initial=initial,
+                self,
+                pressures_pa,
+                obstacles=obstacles,
+                loads=loads,
+                model=model,
+                tol_m=tol_m,
+                initial=initial,
             )
         return forward(
             self,
