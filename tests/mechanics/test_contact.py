@@ -114,7 +114,6 @@ def test_contact_under_gravity_balances_the_weight(spec):
         np.testing.assert_allclose(np.cross(c.force_n, c.normal), 0.0, atol=1e-12)
 
 
-@pytest.mark.slow  # hundreds of rod solves (finite-difference compliance of 50 stations)
 def test_wrapping_stretch_is_compressive_and_does_not_penetrate(spec):
     """Natural curvature well above the cylinder's: a stretch lies on it near the base."""
     R = 0.03

@@ -18,6 +18,7 @@ from scipy.optimize import nnls
 
 from .._status import ContactStatus
 from .._validation import SoftshapeError, as_finite_float
+from ._compliance import point_force_compliance
 from ._solver import RodSolution, solve_statics
 from ._spec import RodSpec
 from .loads import Loads, PointLoad
@@ -184,30 +185,14 @@ class _Problem:
         return _gaps(self.obs, sol.at(self.s_check), self.radius)
 
 
-def _compliance(prob: _Problem, st: _State, sol: RodSolution, g: np.ndarray, fresh: bool):
-    """Finite-difference compliance ``d gap_i / d force_j`` [m/N] of the candidate stations.
-
-    Columns are probed only for candidates that have none yet (or all, when ``fresh``); the
-    rows of a new candidate under the older forces follow from the symmetry of the
-    compliance (Maxwell-Betti reciprocity of a conservative, stable rod).
-    """
-    n = len(st.active)
-    old = 0 if (fresh or st.jac is None) else st.jac.shape[0]
-    jac = np.zeros((n, n))
-    if old:
-        jac[:old, :old] = st.jac
-    for j in range(old, n):
-        h = 1e-4 * prob.force_scale + 1e-4 * abs(st.lam[j])
-        lam_h = st.lam.copy()
-        lam_h[j] += h
-        sol_h = prob.solve(st.active, lam_h, st.normals, sol)
-        if not sol_h.success:
-            raise _Unstable(sol_h.message)
-        jac[:, j] = (prob.active_gaps(sol_h, st.active) - g) / h
-    jac[old:, :old] = jac[:old, old:].T
-    jac[old:, old:] = 0.5 * (jac[old:, old:] + jac[old:, old:].T)
-    st.jac = jac
-    return jac
+def _compliance(prob: _Problem, st: _State, sol: RodSolution) -> np.ndarray:
+    """Compliance ``d gap_i / d force_j`` [m/N] of the candidate stations (linearised rod)."""
+    s = np.array([a[0] for a in st.active])
+    try:
+        jac = point_force_compliance(prob.spec, sol, s, st.normals)
+    except np.linalg.LinAlgError:
+        raise _Unstable("the rod has no unique linear response (an unstable equilibrium)") from None
+    return 0.5 * (jac + jac.T)
 
 
 class _Unstable(Exception):
@@ -222,14 +207,20 @@ def _lcp_step(jac: np.ndarray, g: np.ndarray, lam: np.ndarray) -> np.ndarray:
     non-negative least-squares problem on a square root of ``J``.
     """
     c = g - jac @ lam
-    # close stations make the compliance nearly singular (a smooth Green's function) and its
-    # finite differences add noise: floor its eigenvalues at a small fraction of the largest
-    w, v = np.linalg.eigh(jac)
-    if not w[-1] > 0.0:
+    # close stations make the compliance nearly singular (a smooth Green's function): floor
+    # its spectrum at a small fraction of its scale (a Cholesky factor when that suffices; the
+    # eigen-decomposition is many times slower with a multi-threaded BLAS on a busy machine)
+    scale = float(np.trace(jac)) / len(g)
+    if not scale > 0.0:
         raise _Unstable("the contact compliance is not positive (an unstable rod)")
-    w = np.maximum(w, 1e-9 * w[-1])
-    chol_t = np.sqrt(w)[:, None] * v.T  # A with A'A = J
-    b = -(v.T @ c) / np.sqrt(w)
+    try:
+        chol_t = np.linalg.cholesky(jac + 1e-9 * scale * np.eye(len(g))).T  # A'A = J
+        b = -np.linalg.solve(chol_t.T, c)
+    except np.linalg.LinAlgError:
+        w, v = np.linalg.eigh(jac)
+        w = np.maximum(w, 1e-9 * w[-1])
+        chol_t = np.sqrt(w)[:, None] * v.T
+        b = -(v.T @ c) / np.sqrt(w)
     x, _r = nnls(chol_t, b, maxiter=50 * len(g) + 50)
     return x
 
@@ -349,8 +340,6 @@ class _State:
     normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     nit: int = 0
     sets: int = 0
-    jac: np.ndarray | None = None
-    last_viol: float | None = None
 
 
 def _active_set(prob: _Problem, st: _State, sol: RodSolution, gaps: np.ndarray, max_iter: int):
@@ -383,24 +372,16 @@ def _active_set(prob: _Problem, st: _State, sol: RodSolution, gaps: np.ndarray, 
         if st.nit >= max_iter:
             break
         st.nit += 1
-        trial = sol_t = None
-        # the chord compliance while it converges fast, a fresh one when it slows or fails
-        slow = st.last_viol is not None and viol > 0.25 * st.last_viol
-        st.last_viol = viol
-        for attempt in range(1 if slow else 0, 2):
-            try:
-                jac = _compliance(prob, st, sol, g, fresh=attempt == 1)
-                target = _lcp_step(jac, g, st.lam)
-            except _Unstable as exc:
-                return (
-                    st,
-                    sol,
-                    ContactStatus.NOT_CONVERGED,
-                    (f"the contact forces did not converge: {exc}"),
-                )
-            trial, sol_t = _line_search(prob, st, sol, target, viol)
-            if trial is not None:
-                break
+        try:
+            target = _lcp_step(_compliance(prob, st, sol), g, st.lam)
+        except _Unstable as exc:
+            return (
+                st,
+                sol,
+                ContactStatus.NOT_CONVERGED,
+                (f"the contact forces did not converge: {exc}"),
+            )
+        trial, sol_t = _line_search(prob, st, sol, target, viol)
         if trial is None:
             if moved and viol <= prob.tol:
                 continue
@@ -529,7 +510,7 @@ def _continuation(spec, P, loads, obs, prob, initial, max_iter):
             step = min(2.0 * step, 0.5)
         else:
             step *= 0.5
-            if step < 1.0 / 1024 or total >= max_iter:
+            if step < 1.0 / 64 or total >= max_iter:
                 st.nit = total
                 status = ContactStatus.NOT_CONVERGED if total < max_iter else status
                 return (
