@@ -11,6 +11,8 @@ from enum import IntEnum
 
 __all__ = [
     "CalibrationStatus",
+    "ContactGraspStatus",
+    "ContactStatus",
     "FitStatus",
     "GraspStatus",
     "InverseStatus",
@@ -138,3 +140,18 @@ class ContactStatus(IntEnum):
     ROD_FAILED = 3
     #: the iteration ended but the rod still penetrates an obstacle beyond the tolerance
     PENETRATION = 4
+
+
+class ContactGraspStatus(IntEnum):
+    """Outcome of a grasp with contact (:func:`softshape.planning.contact_grasp.press_grasp`)."""
+
+    #: both fingers press on the object and the grasp holds it (or no hold check was asked)
+    HOLDS = 0
+    #: the friction cones cannot resist the object's weight and the stated disturbance
+    SLIPS = 1
+    #: a finger's contact solve failed (see the finger's message)
+    CONTACT_FAILED = 2
+    #: the requested grip force is beyond the chambers' pressure bounds
+    GRIP_UNREACHABLE = 3
+    #: the shape-matching grasp plan itself failed (no pressures to press with)
+    PLAN_FAILED = 4

@@ -56,7 +56,8 @@ def test_c_clip_on_a_cylinder_matches_the_tip_force_root_search(spec):
     P, R = [40e3], 0.045
     assert spec.intrinsic_curvature(P)[0, 0] > 1 / R
     centre = np.array([0.0, -R, 0.0])
-    cs = solve_contact_statics(spec, P, NO_G, [Cylinder(centre, R)])
+    # a gap tolerance of 1e-9 m: the force is then known to ~1e-7 N (tip compliance ~0.02 m/N)
+    cs = solve_contact_statics(spec, P, NO_G, [Cylinder(centre, R)], tol_m=1e-9)
     assert cs.success, cs.message
     assert len(cs.contacts) == 1
     c = cs.contacts[0]
@@ -88,7 +89,7 @@ def test_no_contact_below_the_wrap_pressure(spec):
 def test_finger_pressed_onto_a_plane_matches_the_tip_force_root_search(spec):
     P, y_table = [30e3], -0.03
     table = Plane((0.0, y_table, 0.0), (0.0, 1.0, 0.0))
-    cs = solve_contact_statics(spec, P, NO_G, [table])
+    cs = solve_contact_statics(spec, P, NO_G, [table], tol_m=1e-9)
     assert cs.success, cs.message
     assert [c.s_m for c in cs.contacts] == [pytest.approx(spec.length_m)]
 

@@ -243,7 +243,7 @@ def solve_contact_statics(
     *,
     radius_m: float = 0.0,
     tol_m: float | None = None,
-    initial: RodSolution | None = None,
+    initial: RodSolution | ContactSolution | None = None,
     max_iter: int = 200,
     n_check: int = 200,
 ) -> ContactSolution:
@@ -265,8 +265,9 @@ def solve_contact_statics(
         Default 0 (the centreline touches).
     tol_m : float, optional
         Allowed gap of an active contact and allowed penetration [m]. Default ``1e-6 L``.
-    initial : RodSolution, optional
-        Warm start of the rod solves.
+    initial : RodSolution or ContactSolution, optional
+        Warm start: of the rod solves, and with a ``ContactSolution`` (of nearby pressures or
+        loads) also of the contacts and their forces.
     max_iter : int, optional
         Budget of Newton iterations on the contact forces, over all active sets.
     n_check : int, optional
@@ -300,6 +301,9 @@ def solve_contact_statics(
             )
     P = np.asarray(pressures_pa, dtype=float)
     prob = _Problem(spec, P, loads, obs, radius, tol, 0.1 * tol, int(n_check))
+    seed = initial if isinstance(initial, ContactSolution) else None
+    if seed is not None:
+        initial = seed.rod
     sol = solve_statics(spec, P, loads, tol_m=0.1 * tol, initial=initial)
     prob.nfev += 1
     if not sol.success:
@@ -323,7 +327,23 @@ def solve_contact_statics(
             ContactStatus.CONVERGED,
             "no contact: the rod does not reach any obstacle",
         )
-    st, sol, status, message = _active_set(prob, _State(), sol, gaps, max_iter)
+    status = ContactStatus.NOT_CONVERGED
+    if seed is not None and seed.contacts and len(seed.obstacle_forces_n) == len(obs):
+        # a nearby contact solution: start from its contacts and forces
+        st = _State(
+            [(c.s_m, c.obstacle) for c in seed.contacts],
+            np.array([float(np.linalg.norm(c.force_n)) for c in seed.contacts]),
+            np.array([c.normal for c in seed.contacts]),
+        )
+        sol_seed = prob.solve(st.active, st.lam, st.normals, seed.rod)
+        if sol_seed.success:
+            st, sol_s, status, message = _active_set(prob, st, sol_seed, gaps, max_iter)
+            if status == ContactStatus.CONVERGED:
+                sol = sol_s
+    if status != ContactStatus.CONVERGED:
+        st, sol_d, status, message = _active_set(prob, _State(), sol, gaps, min(max_iter, 12))
+        if status == ContactStatus.CONVERGED:
+            sol = sol_d
     if status != ContactStatus.CONVERGED:
         # the path matters: pressurise (and load) the rod progressively from where it first
         # touches, carrying the active set along
@@ -365,7 +385,7 @@ def _active_set(prob: _Problem, st: _State, sol: RodSolution, gaps: np.ndarray, 
         moved = True
         if viol <= prob.tol:
             n_now = prob.active_normals(sol, st.active)
-            moved = np.max(np.abs(n_now - st.normals), initial=0.0) > 1e-7
+            moved = np.max(np.abs(n_now - st.normals), initial=0.0) > 1e-6  # rad
             if not moved:
                 _prune(st)
                 return st, sol, ContactStatus.CONVERGED, _summary(st)
@@ -408,7 +428,7 @@ def _active_set(prob: _Problem, st: _State, sol: RodSolution, gaps: np.ndarray, 
 def _line_search(prob, st, sol, target, viol):
     """The first of the halved steps towards ``target`` that lowers the violation."""
     step = target - st.lam
-    for _ in range(10):
+    for _ in range(6):
         trial = np.maximum(st.lam + step, 0.0)
         sol_t = prob.solve(st.active, trial, st.normals, sol)
         if sol_t.success:

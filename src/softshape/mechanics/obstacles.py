@@ -168,6 +168,10 @@ class Prism(Obstacle):
     The shape of a grasped object seen from above (a grasp contour) as an obstacle for the
     planar fingers, which bend in the x-y plane.
 
+    The distance is to the polygon itself; the normal is blended along each edge between the
+    mean normals of its end vertices, so that it turns continuously along a finely sampled
+    smooth outline (the sampled object it approximates).
+
     Parameters
     ----------
     polygon_m : array_like, shape (M, 2)
@@ -212,12 +216,17 @@ class Prism(Obstacle):
         with np.errstate(divide="ignore", invalid="ignore"):
             x_cross = a[None, :, 0] + (q[:, 1:2] - ya[None]) * e[None, :, 0] / (yb - ya)[None]
         inside = np.sum(straddles & (x_cross > q[:, 0:1]), axis=1) % 2 == 1
-        d2 = q - c
-        # the outward normal at the closest point: away from the polygon outside, towards it inside
+        # outward normals: of each edge, and at each vertex the mean of its two edges'; along
+        # an edge the normal is blended linearly between its vertices' (continuous along the
+        # outline, so that a contact sliding over a fine polygon does not see it faceted)
         edge_n = np.stack([e[:, 1], -e[:, 0]], axis=1) / np.linalg.norm(e, axis=1)[:, None]
         area = np.sum(a[:, 0] * b[:, 1] - b[:, 0] * a[:, 1])
         edge_n = edge_n if area > 0 else -edge_n  # outward for either orientation
-        _r, n2 = _outward(np.where(inside[:, None], -d2, d2), edge_n[k])
+        vert_n = edge_n + np.roll(edge_n, 1, axis=0)
+        vert_n /= np.linalg.norm(vert_n, axis=1)[:, None]
+        tk = t[rows, k][:, None]
+        blend = (1.0 - tk) * vert_n[k] + tk * np.roll(vert_n, -1, axis=0)[k]
+        _r, n2 = _outward(blend, edge_n[k])
         normal = np.zeros((q.shape[0], 3))
         normal[:, :2] = n2
         signed = np.where(inside, -dist, dist)
