@@ -1,0 +1,458 @@
+"""The object in a camera photograph: colour segmentation, clean-up, choice of the object.
+
+:func:`segment_photo` finds the object's pixels in a photograph of an object on a table (or
+any background that is not the object's colour):
+
+1. The image (gray, colour, 8- or 16-bit, float, with or without alpha) is cropped to the
+   region of interest and block-averaged down to a working size (speed; the outline is traced
+   with sub-pixel accuracy at that size).
+2. The background's colours are estimated from a band along the image border (up to three
+   clusters of CIE L*a*b* colours), and every pixel gets its colour distance to the nearest
+   of them, in CIE 1976 Delta E units with the lightness difference weighted by 0.5 for
+   colour images (so that shading, highlights and soft shadows, which change mostly the
+   lightness, count less than a change of hue or chroma); gray images use the lightness
+   difference alone.
+3. Pixels farther than the threshold (default: Otsu's on the distances, at least
+   :data:`MIN_THRESHOLD`) are the foreground; it is opened (thin stems, speckle), its holes
+   filled (highlights inside the object) and split into 8-connected components.
+4. The object is the component under ``seed_px``, else the largest component not touching the
+   image border; several components of similar size, only components cut by the border, or
+   none at all are errors saying so.
+
+An alpha channel with transparent pixels is taken as the segmentation itself (opaque = object),
+and ``mask`` gives one directly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy import ndimage
+
+from softshape._validation import as_finite_float
+
+from .contour import ContourError
+
+__all__ = ["MIN_THRESHOLD", "Segmentation", "segment_photo", "to_rgb"]
+
+#: Smallest automatic threshold [Delta E]: below it colour differences are noise and JPEG.
+MIN_THRESHOLD = 8.0
+#: Weight of the lightness difference in the colour distance of colour images.
+LIGHTNESS_WEIGHT = 0.5
+#: Components at least this fraction of the largest one's area are "of similar size".
+SIMILAR_SIZE = 0.5
+#: Fewest pixels an object may span in a photograph (largest side of its bounding box).
+MIN_PHOTO_OBJECT_PX = 16
+
+
+@dataclass(frozen=True, eq=False)
+class Segmentation:
+    """The object's pixels in a photograph, at the working resolution.
+
+    Attributes
+    ----------
+    mask : ndarray of bool, shape (h, w)
+        The object (holes filled), in the working image.
+    field : ndarray of float, shape (h, w)
+        What was thresholded: the colour distance to the background [Delta E], smoothed by one
+        working pixel (or the alpha / mask values, level 0.5).
+    level : float
+        The threshold on ``field`` (the outline is its iso-line).
+    factor : int
+        Block size of the downscaling: one working pixel is ``factor x factor`` pixels.
+    offset_px : tuple of int
+        ``(column, row)`` of the region of interest's corner in the original image [px].
+    shape_px : tuple of int
+        ``(height, width)`` of the original image [px].
+    kind : str
+        ``"colour distance"``, ``"alpha"`` or ``"mask"``.
+    notes : tuple of str
+        What was decided, in words (threshold, background, components set aside).
+    """
+
+    mask: np.ndarray
+    field: np.ndarray
+    level: float
+    factor: int
+    offset_px: tuple[int, int]
+    shape_px: tuple[int, int]
+    kind: str
+    notes: tuple[str, ...] = field(default=())
+
+    def to_original_px(self, rc: np.ndarray) -> np.ndarray:
+        """Working-image ``(row, col)`` positions to original-image ``(x, y)`` pixels, ``(M, 2)``.
+
+        The centre of working pixel ``(r, c)`` is the centre of its block of original pixels.
+        """
+        f = self.factor
+        col = self.offset_px[0] + (rc[:, 1] + 0.5) * f - 0.5
+        row = self.offset_px[1] + (rc[:, 0] + 0.5) * f - 0.5
+        return np.column_stack([col, row])
+
+
+def to_rgb(arr: np.ndarray, label: str) -> tuple[np.ndarray, np.ndarray | None, bool]:
+    """An image array as float RGB in [0, 1], its alpha (or None) and whether it is gray.
+
+    Accepts ``(H, W)``, ``(H, W, 1|2|3|4)`` of bool, unsigned/signed integers (scaled by the
+    dtype's range: 8- and 16-bit images alike) or floats (taken as 0-1 when within it, else
+    scaled by their maximum).
+    """
+    a = np.asarray(arr)
+    if a.dtype == bool:
+        a = a.astype(np.float64)
+    if not np.issubdtype(a.dtype, np.number):
+        raise ContourError(f"image {label}: dtype {a.dtype} is not numeric")
+    if a.ndim == 2:
+        a = a[:, :, None]
+    if a.ndim != 3 or a.shape[2] not in (1, 2, 3, 4):
+        raise ContourError(
+            f"image {label} has shape {np.shape(arr)}: expected (H, W) gray, (H, W, 2) gray + "
+            "alpha, (H, W, 3) colour or (H, W, 4) colour + alpha"
+        )
+    if np.issubdtype(a.dtype, np.integer):
+        info = np.iinfo(a.dtype)
+        x = (a.astype(np.float32) - info.min) / float(info.max - info.min)
+    else:
+        x = a.astype(np.float32)
+        if not np.all(np.isfinite(x)):
+            raise ContourError(f"image {label} contains non-finite values (NaN or inf)")
+        lo, hi = float(x.min()), float(x.max())
+        if lo < 0 or hi > 1:
+            x = (x - min(lo, 0.0)) / max(hi - min(lo, 0.0), 1e-30)
+    alpha = None
+    if x.shape[2] in (2, 4):
+        alpha = x[:, :, -1]
+        x = x[:, :, :-1]
+    gray = x.shape[2] == 1 or bool(
+        np.array_equal(x[:, :, 0], x[:, :, 1]) and np.array_equal(x[:, :, 1], x[:, :, 2])
+    )
+    if x.shape[2] == 1:
+        x = np.repeat(x, 3, axis=2)
+    return x, alpha, gray
+
+
+def _block_mean(x: np.ndarray, f: int) -> np.ndarray:
+    if f == 1:
+        return x
+    h, w = (x.shape[0] // f) * f, (x.shape[1] // f) * f
+    x = x[:h, :w]
+    return x.reshape(h // f, f, w // f, f, *x.shape[2:]).mean(axis=(1, 3))
+
+
+def _border_band(h: int, w: int) -> np.ndarray:
+    b = max(2, round(0.02 * min(h, w)))
+    band = np.zeros((h, w), dtype=bool)
+    band[:b, :] = band[-b:, :] = True
+    band[:, :b] = band[:, -b:] = True
+    return band
+
+
+def _background_colours(lab: np.ndarray, band: np.ndarray, k: int = 3) -> np.ndarray:
+    """Up to ``k`` cluster centres (Lab) of the border band's colours (a few k-means steps)."""
+    px = lab[band].reshape(-1, 3)
+    if len(px) > 20000:
+        px = px[:: len(px) // 20000]
+    centres = np.array([np.median(px, axis=0)])
+    for _ in range(k - 1):  # farthest-point seeding, then Lloyd steps
+        d = np.min(np.linalg.norm(px[:, None, :] - centres[None], axis=2), axis=1)
+        if d.max() < MIN_THRESHOLD:
+            break
+        centres = np.vstack([centres, px[int(np.argmax(d))]])
+    for _ in range(8):
+        lab_of = np.argmin(np.linalg.norm(px[:, None, :] - centres[None], axis=2), axis=1)
+        keep = [j for j in range(len(centres)) if np.any(lab_of == j)]
+        centres = np.array([np.median(px[lab_of == j], axis=0) for j in keep])
+    return centres
+
+
+def _distance_to_background(lab: np.ndarray, centres: np.ndarray, gray: bool) -> np.ndarray:
+    wl = 1.0 if gray else LIGHTNESS_WEIGHT
+    d = None
+    for c in centres:
+        dl = wl * (lab[:, :, 0] - c[0])
+        di = dl * dl
+        if not gray:
+            di = di + (lab[:, :, 1] - c[1]) ** 2 + (lab[:, :, 2] - c[2]) ** 2
+        d = di if d is None else np.minimum(d, di)
+    return np.sqrt(d)
+
+
+def _otsu(values: np.ndarray) -> float:
+    hist, edges = np.histogram(values, bins=256)
+    mids = 0.5 * (edges[:-1] + edges[1:])
+    w0 = np.cumsum(hist).astype(float)
+    w1 = w0[-1] - w0
+    m0 = np.cumsum(hist * mids)
+    mu0 = m0 / np.where(w0 > 0, w0, 1)
+    mu1 = (m0[-1] - m0) / np.where(w1 > 0, w1, 1)
+    var = w0 * w1 * (mu0 - mu1) ** 2
+    return float(mids[int(np.argmax(var))])
+
+
+def _disk(r: int) -> np.ndarray:
+    y, x = np.mgrid[-r : r + 1, -r : r + 1]
+    return x * x + y * y <= r * r + r
+
+
+def segment_photo(
+    image: np.ndarray,
+    *,
+    label: str = "the image",
+    threshold: float | None = None,
+    seed_px: tuple[float, float] | None = None,
+    roi_px: tuple[int, int, int, int] | None = None,
+    mask: np.ndarray | None = None,
+    max_side_px: int = 1000,
+    exclude_px: list[np.ndarray] | None = None,
+) -> Segmentation:
+    """Segment the object in a photograph (see the module notes for the method).
+
+    Parameters
+    ----------
+    image : ndarray, shape (H, W) or (H, W, 1|2|3|4)
+        The photograph, any numeric dtype (see :func:`to_rgb`).
+    label : str
+        How messages name the image (its path).
+    threshold : float, optional
+        Colour distance separating object and background [Delta E: CIE 1976 L*a*b*,
+        lightness weighted by 0.5 in colour images]; typical values 10 (faint) to 40
+        (strong contrast). Default: Otsu's threshold of the distances, at least
+        :data:`MIN_THRESHOLD`.
+    seed_px : (x, y), optional
+        A pixel of the object (column, row of the original image): its component is the
+        object, whatever its size.
+    roi_px : (x0, y0, x1, y1), optional
+        Region of interest in original pixels (half-open); the border rules apply to it.
+    mask : ndarray of bool, shape (H, W), optional
+        A segmentation given directly (true on the object); the colour steps are skipped.
+    max_side_px : int
+        Working size: the image is block-averaged by the smallest integer factor that brings
+        its longer side to at most this.
+    exclude_px : list of ndarray (4, 2), optional
+        Quadrilaterals (x, y original pixels) to set aside, e.g. fiducial markers.
+
+    Raises
+    ------
+    ContourError
+        No object, several objects of similar size (named, with a hint to ``seed_px``), the
+        object cut by the border, a seed outside any object, an object under
+        :data:`MIN_PHOTO_OBJECT_PX` px, a bad ROI or mask.
+    """
+    h0, w0 = np.shape(image)[:2]
+    x0, y0, x1, y1 = 0, 0, w0, h0
+    if roi_px is not None:
+        x0, y0, x1, y1 = _check_roi(roi_px, w0, h0)
+    notes: list[str] = []
+    if mask is not None:
+        m = np.asarray(mask)
+        if m.shape[:2] != (h0, w0):
+            raise ContourError(
+                f"mask has shape {m.shape[:2]}: expected the image's {(h0, w0)} (rows, columns)"
+            )
+        m = m[..., 0] if m.ndim == 3 else m
+        fld_full = (m > (0.5 * m.max() if m.dtype != bool and m.max() > 0 else 0)).astype(
+            np.float32
+        )
+        kind = "mask"
+    else:
+        rgb, alpha, gray = to_rgb(image, label)
+        if alpha is not None and np.any(alpha < 0.5) and np.any(alpha >= 0.5):
+            fld_full = alpha.astype(np.float32)
+            kind = "alpha"
+        else:
+            kind = "colour distance"
+    longer = max(x1 - x0, y1 - y0)
+    f = max(1, math.ceil(longer / max_side_px))
+    if kind == "colour distance":
+        work = _block_mean(rgb[y0:y1, x0:x1], f)
+        if min(work.shape[:2]) < 8:
+            raise ContourError(
+                f"no object found in {label}: the image (or region) is only "
+                f"{y1 - y0} x {x1 - x0} px"
+            )
+        from skimage.color import rgb2lab  # the vision extra (checked by the caller)
+
+        lab = rgb2lab(work)
+        band = _border_band(*work.shape[:2])
+        centres = _background_colours(lab, band)
+        dist = _distance_to_background(lab, centres, gray)
+        dist = ndimage.gaussian_filter(dist, 1.0)
+        if threshold is None:
+            t = max(_otsu(dist), MIN_THRESHOLD)
+            notes.append(f"threshold {t:.1f} Delta E (Otsu)")
+        else:
+            t = as_finite_float(threshold, "threshold", unit="Delta E", positive=True)
+            notes.append(f"threshold {t:.1f} Delta E (given)")
+        notes.append(
+            f"background: {len(centres)} colour(s) from the image border"
+            + ("" if not gray else " (gray image: lightness only)")
+        )
+        fld = dist
+        if not np.any(dist > t):
+            raise ContourError(
+                f"no object found in {label}: no pixel differs from the background by more "
+                f"than the threshold {t:.1f} Delta E (largest difference "
+                f"{float(dist.max()):.1f}); lower --threshold or check the photo"
+            )
+    else:
+        fld = _block_mean(fld_full[y0:y1, x0:x1], f)
+        t = 0.5
+        notes.append(f"object from the {kind} (opaque / true pixels)")
+    seg = Segmentation(
+        mask=np.zeros(fld.shape, bool),
+        field=fld,
+        level=t,
+        factor=f,
+        offset_px=(x0, y0),
+        shape_px=(h0, w0),
+        kind=kind,
+    )
+    fg = fld > t
+    r_open = max(1, round(0.004 * min(fg.shape)))
+    fg = ndimage.binary_opening(fg, structure=_disk(r_open))
+    fg = ndimage.binary_fill_holes(fg)
+    if exclude_px:
+        fg &= ~_quads_mask(exclude_px, seg, fg.shape)
+    comp = _choose_component(fg, seg, label, seed_px, threshold_given=threshold is not None)
+    if f > 1:
+        notes.append(f"worked at 1/{f} of the resolution ({fld.shape[1]} x {fld.shape[0]} px)")
+    return Segmentation(
+        mask=comp,
+        field=fld,
+        level=t,
+        factor=f,
+        offset_px=(x0, y0),
+        shape_px=(h0, w0),
+        kind=kind,
+        notes=tuple(notes),
+    )
+
+
+def _check_roi(roi: Any, w: int, h: int) -> tuple[int, int, int, int]:
+    try:
+        x0, y0, x1, y1 = (int(round(float(v))) for v in roi)
+    except (TypeError, ValueError):
+        raise ContourError(f"roi = {roi!r}: expected four pixel numbers x0,y0,x1,y1") from None
+    if not (0 <= x0 < x1 <= w and 0 <= y0 < y1 <= h):
+        raise ContourError(
+            f"roi = ({x0}, {y0}, {x1}, {y1}) px: expected 0 <= x0 < x1 <= {w} and "
+            f"0 <= y0 < y1 <= {h} (the image is {w} x {h} px)"
+        )
+    return x0, y0, x1, y1
+
+
+def _quads_mask(quads: list[np.ndarray], seg: Segmentation, shape: tuple[int, int]) -> np.ndarray:
+    """Working-image mask of the quadrilaterals (original x, y px), each grown by 40 %."""
+    from skimage.draw import polygon
+
+    out = np.zeros(shape, dtype=bool)
+    for q in quads:
+        q = np.asarray(q, dtype=float).reshape(4, 2)
+        c = q.mean(axis=0)
+        q = c + 1.4 * (q - c)
+        col = (q[:, 0] - seg.offset_px[0] + 0.5) / seg.factor - 0.5
+        row = (q[:, 1] - seg.offset_px[1] + 0.5) / seg.factor - 0.5
+        rr, cc = polygon(row, col, shape=shape)
+        out[rr, cc] = True
+    return out
+
+
+def _choose_component(
+    fg: np.ndarray,
+    seg: Segmentation,
+    label: str,
+    seed_px: tuple[float, float] | None,
+    *,
+    threshold_given: bool,
+) -> np.ndarray:
+    lab_img, n = ndimage.label(fg, structure=np.ones((3, 3), dtype=bool))
+    sizes = np.bincount(lab_img.ravel(), minlength=n + 1)
+    sizes[0] = 0
+    where = seg.to_original_px
+
+    def name(j: int) -> str:
+        rows, cols = np.nonzero(lab_img == j)
+        c = where(np.array([[rows.mean(), cols.mean()]]))[0]
+        hpx = (rows.max() - rows.min() + 1) * seg.factor
+        wpx = (cols.max() - cols.min() + 1) * seg.factor
+        return f"at ({c[0]:.0f}, {c[1]:.0f}) px, {wpx} x {hpx} px"
+
+    if n == 0:
+        raise ContourError(
+            f"no object found in {label}: nothing stands out from the background after "
+            "clean-up" + ("" if threshold_given else "; try a lower --threshold")
+        )
+    edge = np.zeros(n + 1, dtype=bool)
+    for line in (lab_img[0, :], lab_img[-1, :], lab_img[:, 0], lab_img[:, -1]):
+        edge[np.unique(line)] = True
+    edge[0] = False
+    if seed_px is not None:
+        j = _seed_component(lab_img, seg, seed_px, label)
+    else:
+        inner = [j for j in range(1, n + 1) if not edge[j] and sizes[j] > 0]
+        if not inner:
+            j = int(np.argmax(sizes))
+            raise ContourError(
+                f"object in {label} is cut by the image border: the only object found "
+                f"({name(j)}) touches the border; frame the whole object with a margin of "
+                "background, or give --roi"
+            )
+        inner.sort(key=lambda j: -sizes[j])
+        big = sizes[inner[0]]
+        similar = [j for j in inner if sizes[j] >= SIMILAR_SIZE * big]
+        if len(similar) > 1:
+            listed = "; ".join(f"#{i + 1} {name(j)}" for i, j in enumerate(similar[:5]))
+            more = f" (and {len(similar) - 5} more)" if len(similar) > 5 else ""
+            raise ContourError(
+                f"{len(similar)} objects of similar size in {label}: {listed}{more}; give "
+                "--seed-px X,Y (a pixel of the object to grasp) to choose one"
+            )
+        j = inner[0]
+    comp = lab_img == j
+    rows = np.flatnonzero(comp.any(axis=1))
+    cols = np.flatnonzero(comp.any(axis=0))
+    span = (max(rows[-1] - rows[0], cols[-1] - cols[0]) + 1) * seg.factor
+    if span < MIN_PHOTO_OBJECT_PX:
+        raise ContourError(
+            f"object in {label} is only {span} px across ({name(j)}): too small to trace an "
+            f"outline (at least {MIN_PHOTO_OBJECT_PX} px); take the photo closer"
+        )
+    if edge[j]:
+        raise ContourError(
+            f"object in {label} is cut by the image border ({name(j)}): frame the whole "
+            "object with a margin of background, or give --roi"
+        )
+    return comp
+
+
+def _seed_component(
+    lab_img: np.ndarray, seg: Segmentation, seed_px: Any, label: str
+) -> int:
+    try:
+        sx, sy = (float(v) for v in seed_px)
+    except (TypeError, ValueError):
+        raise ContourError(f"seed_px = {seed_px!r}: expected two pixel numbers X,Y") from None
+    h, w = seg.shape_px
+    if not (0 <= sx < w and 0 <= sy < h):
+        raise ContourError(
+            f"seed_px = ({sx:g}, {sy:g}): outside the image ({w} x {h} px; x is the column, "
+            "y the row from the top)"
+        )
+    c = int((sx - seg.offset_px[0] + 0.5) / seg.factor)
+    r = int((sy - seg.offset_px[1] + 0.5) / seg.factor)
+    if not (0 <= r < lab_img.shape[0] and 0 <= c < lab_img.shape[1]):
+        raise ContourError(f"seed_px = ({sx:g}, {sy:g}): outside the region of interest")
+    j = int(lab_img[r, c])
+    if j == 0:
+        near = ndimage.distance_transform_edt(lab_img == 0, return_indices=True)[1]
+        rr, cc = near[0][r, c], near[1][r, c]
+        q = seg.to_original_px(np.array([[rr, cc]], dtype=float))[0]
+        raise ContourError(
+            f"seed_px = ({sx:g}, {sy:g}) in {label} is not on an object (its colour is within "
+            f"the threshold {seg.level:.1f} of the background); the nearest object pixel is "
+            f"({q[0]:.0f}, {q[1]:.0f}) px"
+        )
+    return j
