@@ -42,7 +42,7 @@ def _periodic_spline(contour: Contour, **kw: object) -> tuple:
     return tck
 
 
-def estimate_noise_m(contour: Contour, *, knot_every: int = 4) -> float:
+def estimate_noise_m(contour: Contour, *, knot_every: int = 8) -> float:
     """Edge noise of a contour [m]: RMS distance of its vertices from a coarse smooth fit.
 
     The fit is the least-squares periodic cubic spline with a knot every ``knot_every``
@@ -77,7 +77,8 @@ def fair_contour(
     noise_m : float, optional
         Expected RMS distance of the vertices from the true outline [m]. The spline's
         smoothing condition is ``sum |p_i - c(u_i)|^2 <= n noise_m^2`` (cubic, periodic).
-        Default: :func:`estimate_noise_m`. ``0`` interpolates the vertices.
+        Default: :func:`estimate_noise_m`, or ``0`` (interpolate the vertices) when that is
+        under 1 % of the vertex spacing (an exact outline).
     spacing_m : float, optional
         Arc-length spacing of the result [m]; default ``min(0.2 mm, length / 600)``.
 
@@ -93,6 +94,8 @@ def fair_contour(
     n = len(p)
     if noise_m is None:
         noise_m = estimate_noise_m(contour)
+        if noise_m < 0.01 * float(np.median(contour.segment_lengths_m)):
+            noise_m = 0.0  # an exact outline (a drawn or analytic one): interpolate it
     noise = as_finite_float(noise_m, "noise_m", unit="m", nonnegative=True)
     L = contour.length_m
     h = _MAX_SPACING_M if spacing_m is None else as_finite_float(spacing_m, "spacing_m", unit="m", positive=True)
@@ -121,7 +124,7 @@ def _signed_area(p: np.ndarray) -> float:
     return 0.5 * float(np.dot(q[:, 0], np.roll(q[:, 1], -1)) - np.dot(np.roll(q[:, 0], -1), q[:, 1]))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Bridge:
     """A concave stretch of a contour bridged by a straight chord.
 
@@ -136,6 +139,8 @@ class Bridge:
         Length of the bridge [m].
     depth_m : float
         Largest distance of the stretch from the chord [m].
+    ends_m : ndarray, shape (2, 2)
+        The chord's two ends [m].
     """
 
     s_start_m: float
@@ -143,6 +148,7 @@ class Bridge:
     stretch_m: float
     chord_m: float
     depth_m: float
+    ends_m: np.ndarray
 
 
 def _hull_indices(p: np.ndarray) -> np.ndarray:
@@ -219,7 +225,7 @@ def convex_envelope(
         s0 = float(s[a])
         s1 = s0 + float((s[b] - s[a]) % L)
         if depth >= min_depth_m:
-            bridges.append(Bridge(s0, s1, s1 - s0, chord, depth))
+            bridges.append(Bridge(s0, s1, s1 - s0, chord, depth, np.array([pa, pb])))
     env = np.vstack(pieces)
     keep = np.concatenate([[True], np.any(np.diff(env, axis=0) != 0, axis=1)])
     env = env[keep]

@@ -34,6 +34,7 @@ from ..mechanics.loads import Loads
 from ..models.inverse import InverseResult
 from ..models.robot import Robot, load_robot
 from .contour import Contour, contour_from_points
+from .fairing import Bridge, convex_envelope, fair_contour
 from .objects import builtin_object
 
 __all__ = ["FingerPlan", "GraspError", "GraspPlan", "plan_grasp"]
@@ -88,6 +89,7 @@ class FingerPlan:
     status: GraspStatus
     message: str
     inverse: InverseResult = field(repr=False)
+    bridges: tuple[Bridge, ...] = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,6 +103,7 @@ class GraspPlan:
     width_m: float
     fingers: tuple[FingerPlan, FingerPlan]
     gravity: bool
+    envelope: Contour | None = field(default=None, repr=False)
 
     @property
     def success(self) -> bool:
@@ -149,6 +152,7 @@ class GraspPlan:
                     "success": f.success,
                     "status": int(f.status),
                     "message": f.message,
+                    "bridged_m": [[b.s_start_m, b.s_end_m] for b in f.bridges],
                 }
                 for f in self.fingers
             ],
@@ -187,7 +191,7 @@ def plan_grasp(
     gravity: bool = False,
     method: str = "ph-eb",
     n_points: int = 200,
-    smooth_m: float | None = None,
+    noise_m: float | None = None,
 ) -> GraspPlan:
     """Plan a two-finger enclosure grasp of an object with a planar soft finger robot.
 
@@ -209,11 +213,12 @@ def plan_grasp(
         Inverse method for each finger.
     n_points : int
         Points of the desired and predicted shapes in the plan.
-    smooth_m : float, optional
-        Gaussian smoothing along the contour [m] used for the clamp tangent, the inward normal
-        and the curvature check (the pixel staircase of an image contour would otherwise tilt
-        the clamp tangent by degrees); the desired shape itself follows the contour as given.
-        Default: six times the median vertex spacing; ``0`` for none.
+    noise_m : float, optional
+        Edge noise of the contour [m]: it becomes a smooth closed curve by a periodic
+        smoothing spline with this noise (:func:`~softshape.planning.fairing.fair_contour`;
+        default: estimated from the contour itself, near zero for exact outlines), and its
+        concave stretches are bridged (:func:`~softshape.planning.fairing.convex_envelope`).
+        Every length, tangent and curvature of the plan is measured on that curve.
 
     Returns
     -------
@@ -229,20 +234,19 @@ def plan_grasp(
     """
     n_points = as_int(n_points, "n_points", minimum=2)
     contour = _as_contour(contour_or_object)
-    if smooth_m is None:
-        smooth_m = 6.0 * float(np.median(contour.segment_lengths_m))
-    smooth_m = as_finite_float(smooth_m, "smooth_m", unit="m", nonnegative=True)
-    smoothed = contour.smooth(smooth_m) if smooth_m > 0 else contour
+    if noise_m is not None:
+        noise_m = as_finite_float(noise_m, "noise_m", unit="m", nonnegative=True)
+    env, bridges = convex_envelope(fair_contour(contour, noise_m=noise_m))
     robot = load_robot(robot)
     if not robot.is_planar:
         raise GraspError(
             f"robot {robot.name!r} is not a planar finger: grasp planning needs fingers that "
             "bend in the grasp plane (e.g. fea-1, fea-2)"
         )
-    pts2 = np.asarray(contour.points_m)
-    centroid = np.asarray(contour.centroid_m)
+    pts2 = np.asarray(env.points_m)
+    centroid = np.asarray(env.centroid_m)
     if approach is None:
-        a = np.asarray(contour.principal_axis, dtype=float)
+        a = np.asarray(env.principal_axis, dtype=float)
         proj = (pts2 - centroid) @ a
         if abs(proj.max()) < abs(proj.min()):
             a = -a
@@ -271,18 +275,18 @@ def plan_grasp(
                 f"{object_width * 1e3:.1f} mm)"
             )
     L = robot.length_m
-    if L > 0.5 * contour.length_m:
+    if L > 0.5 * env.length_m:
         raise GraspError(
             f"finger length {L * 1e3:.1f} mm exceeds half the contour length "
-            f"({contour.length_m * 500:.1f} mm of {contour.name!r}): the two fingers would "
+            f"({env.length_m * 500:.1f} mm of {contour.name!r}): the two fingers would "
             "overlap; use a larger object or shorter fingers"
         )
     fingers = []
     for side in (1, -1):
         fingers.append(
             _plan_finger(
-                contour,
-                smoothed,
+                env,
+                bridges,
                 robot,
                 a=a,
                 b=b,
@@ -302,6 +306,7 @@ def plan_grasp(
         width_m=w,
         fingers=(fingers[0], fingers[1]),
         gravity=gravity,
+        envelope=env,
     )
 
 
@@ -327,8 +332,8 @@ def _base_on_contour(
 
 
 def _plan_finger(
-    contour: Contour,
-    smoothed: Contour,
+    env: Contour,
+    bridges: tuple[Bridge, ...],
     robot: Robot,
     *,
     a: np.ndarray,
@@ -341,21 +346,19 @@ def _plan_finger(
     n_points: int,
 ) -> FingerPlan:
     L = robot.length_m
-    s0 = _base_on_contour(contour, a=a, b=b, centroid=centroid, offset=offset)
-    # the same place on the smoothed contour (smoothing shrinks it slightly)
-    s0_sm = float(np.asarray(smoothed.closest_s(np.asarray(contour.point_at(s0))[None]))[0])
-    t = np.asarray(smoothed.tangent_at(s0_sm))
+    s0 = _base_on_contour(env, a=a, b=b, centroid=centroid, offset=offset)
+    t = np.asarray(env.tangent_at(s0))
     # run around this finger's side: away from the axis first
     direction = 1 if float(t @ b) * side > 0 else -1
-    arc = contour.arc(s0, L, direction=direction, n=max(400, n_points))
+    arc = env.arc(s0, L, direction=direction, n=max(400, n_points, math.ceil(L / 2e-4)))
     ht = float(robot.half_thickness_m)
     if ht > 0:
-        sarc = s0_sm + direction * np.linspace(0.0, L, arc.shape[0])
-        arc = arc + ht * np.asarray(smoothed.normal_at(sarc))
+        sarc = s0 + direction * np.linspace(0.0, L, arc.shape[0])
+        arc = arc + ht * np.asarray(env.normal_at(sarc))
     desired = np.column_stack([arc, np.zeros(arc.shape[0])])
     base = desired[0]
     tan3 = np.array([*(direction * t), 0.0])
-    inward = np.array([*(-np.asarray(smoothed.normal_at(s0_sm))), 0.0])
+    inward = np.array([*(-np.asarray(env.normal_at(s0))), 0.0])
     # rigid motion robot frame -> object frame: tangent to tangent, bending to inward normal
     f_obj = _frame(tan3, inward)
     f_rob = _frame(np.asarray(robot.base_tangent), _bending_direction(robot))
@@ -378,8 +381,9 @@ def _plan_finger(
     cps = to_object(res.target_fit.control_points.reshape(-1, 3)).reshape(-1, 6, 3)
     msg = res.message
     status = GraspStatus.PLANNED if res.success else GraspStatus.INVERSE_FAILED
-    # the contour's own curvature along the finger, against each section's reach
-    kap = _arc_curvature(smoothed, s0_sm, direction, L)
+    # the envelope's curvature along the finger, against each section's reach
+    kap = _arc_curvature(env, s0, direction, L)
+    mine = _bridges_along(bridges, env, s0, direction, L)
     br = robot.section_breaks_m
     reach = robot.max_curvatures_1_m
     sl = np.linspace(0.0, L, kap.size)
@@ -400,6 +404,8 @@ def _plan_finger(
             f"the contour's curvature is beyond the finger's reach ({res.message}); the "
             "object may be too small for this finger"
         )
+    if mine:
+        msg = f"{msg}; " + "; ".join(mine)
     return FingerPlan(
         side=side,
         base_position_m=base,
@@ -416,22 +422,49 @@ def _plan_finger(
         status=status,
         message=msg,
         inverse=res,
+        bridges=tuple(b for b, _ in _mine_raw(bridges, env, s0, direction, L)),
     )
 
 
 def _arc_curvature(contour: Contour, s0: float, direction: int, length: float) -> np.ndarray:
-    """Curvature magnitude of the contour along the finger's arc (bending towards the object).
+    """Curvature of the (convex) envelope along the finger's arc [1/m], shape (200,).
 
-    Convex parts (positive signed curvature of the counter-clockwise contour) are what the
-    finger must bend to follow; concave parts bend it the other way (reported as large).
+    The envelope turns one way only; the small negative values its spline shows at the ends
+    of a bridge are rounding and count as straight.
     """
     kv = np.asarray(contour.curvature())
     sv = np.asarray(contour.s_m)
     L = contour.length_m
     s = np.mod(s0 + direction * np.linspace(0.0, length, 200), L)
     k = np.interp(s, np.concatenate([sv, [L]]), np.concatenate([kv, kv[:1]]))
-    # a one-sided finger cannot follow concave parts: count them as beyond reach
-    return np.where(k >= 0, k, np.inf)
+    return np.maximum(k, 0.0)
+
+
+def _mine_raw(
+    bridges: tuple[Bridge, ...], env: Contour, s0: float, direction: int, length: float
+) -> list[tuple[Bridge, tuple[float, float]]]:
+    """The bridges under the finger, with where they lie along it [m from the base]."""
+    out = []
+    Le = env.length_m
+    for br in bridges:
+        ends = np.asarray(env.closest_s(br.ends_m))
+        along = np.mod(direction * (ends - s0), Le)
+        lo, hi = float(along.min()), float(along.max())
+        if hi - lo > 0.5 * Le:  # the bridge wraps past the base
+            lo, hi = hi - Le, lo
+        if hi > 0 and lo < length:
+            out.append((br, (max(lo, 0.0), min(hi, length))))
+    return out
+
+
+def _bridges_along(
+    bridges: tuple[Bridge, ...], env: Contour, s0: float, direction: int, length: float
+) -> list[str]:
+    return [
+        f"concave stretch of {br.stretch_m * 1e3:.1f} mm bridged ({br.depth_m * 1e3:.1f} mm deep, "
+        f"{lo * 1e3:.0f}-{hi * 1e3:.0f} mm along the finger)"
+        for br, (lo, hi) in _mine_raw(bridges, env, s0, direction, length)
+    ]
 
 
 def _resample(points: np.ndarray, s: np.ndarray) -> np.ndarray:
