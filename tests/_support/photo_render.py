@@ -1,8 +1,8 @@
 """Photo-like test images of objects with known outlines: shading, a specular highlight, a
 soft cast shadow, a textured table, camera blur, sensor noise and JPEG compression.
 
-Pixel ``(row r, column c)`` has its centre at ``(x, y) = (c, r)``; the true outline is an
-ellipse ``((x - cx) cos t + (y - cy) sin t)^2 / a^2 + (-(x - cx) sin t + (y - cy) cos t)^2 / b^2 = 1``.
+Pixel ``(row r, column c)`` has its centre at ``(x, y) = (c, r)``; the true outline is the
+ellipse of semi-axes ``a, b`` centred at ``(cx, cy)``, its ``a`` axis tilted by ``tilt_rad``.
 """
 
 from __future__ import annotations

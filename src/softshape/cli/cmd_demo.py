@@ -16,7 +16,8 @@ from ..curves import CurveWarning
 from ..models.inverse import target_points
 from ..models.robot import load_robot
 from ..planning.grasp import plan_grasp
-from ..plotting.shapes import plot_grasp, plot_inverse, pyplot
+from ..plotting.grasp import plot_grasp
+from ..plotting.shapes import plot_inverse, pyplot
 from ..robots import builtin_robot_names
 from ._output import console, fmt, output_folder, table
 

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 
+from .._status import GraspStatus
 from .._validation import SoftshapeError
-from ..planning import builtin_object, contour_from_csv, contour_from_depth, contour_from_image
+from ..planning import builtin_object, contour_from_csv, contour_from_depth
 from ..planning.grasp import GraspPlan, plan_grasp
-from ..plotting.shapes import plot_grasp
+from ..planning.photo import contour_from_photo
+from ..plotting.grasp import plot_grasp
 from ._output import console, dump_json, fmt, output_file, table
 
 
@@ -15,11 +17,28 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("grasp", help="grasp shapes and pressures from an object's contour")
     src = p.add_argument_group("object (one of)")
     src.add_argument("--object", default=None, help="built-in object: ball, mango")
-    src.add_argument("--image", default=None, help="silhouette image (PNG/JPEG)")
+    src.add_argument(
+        "--image", default=None, help="photograph or silhouette of the object (PNG/JPEG/TIFF)"
+    )
     src.add_argument("--depth", default=None, help="depth image (16-bit PNG in mm, or .npy)")
     src.add_argument("--contour", default=None, help="CSV of contour points (x_mm,y_mm or x_m,y_m)")
     p.add_argument("--mm-per-px", type=float, default=None, help="image scale [mm/px]")
-    p.add_argument("--threshold", type=float, default=None, help="image threshold (default Otsu)")
+    p.add_argument(
+        "--marker-mm",
+        type=float,
+        default=None,
+        help="side of a printed ArUco/AprilTag marker in the photo [mm]: measures the scale",
+    )
+    p.add_argument(
+        "--threshold",
+        type=float,
+        default=None,
+        help="colour distance to the background separating the object [Delta E, CIE Lab; "
+        "typically 10-40] (default Otsu)",
+    )
+    p.add_argument("--seed-px", default=None, help="X,Y: a pixel of the object to grasp")
+    p.add_argument("--roi", default=None, help="X0,Y0,X1,Y1: region of interest [px]")
+    p.add_argument("--mask", default=None, help="segmentation image (non-zero on the object)")
     p.add_argument(
         "--depth-window-mm", default=None, help="near,far depth window of the object [mm]"
     )
@@ -38,7 +57,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def load_contour(args: argparse.Namespace):
+def _numbers(text: str | None, option: str, count: int) -> tuple[float, ...] | None:
+    if text is None:
+        return None
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) != count:
+        names = {2: "X,Y", 4: "X0,Y0,X1,Y1"}[count]
+        raise SoftshapeError(f"{option} = {text!r}: expected {count} numbers {names} [px]")
+    return vals
+
+
+def load_contour(args: argparse.Namespace, notes: list[str] | None = None):
     """The object's contour from exactly one of --object, --image, --depth, --contour."""
     given = [k for k in ("object", "image", "depth", "contour") if getattr(args, k)]
     if len(given) > 1:
@@ -50,10 +82,27 @@ def load_contour(args: argparse.Namespace):
         return builtin_object(args.object)
     if kind == "contour":
         return contour_from_csv(args.contour)
+    if kind == "image":
+        if args.mm_per_px is None and args.marker_mm is None:
+            raise SoftshapeError(
+                "--image needs the scale: --mm-per-px (at the object) or --marker-mm (the side "
+                "of a printed fiducial marker lying next to the object)"
+            )
+        photo = contour_from_photo(
+            args.image,
+            mm_per_px=args.mm_per_px,
+            marker_mm=args.marker_mm,
+            threshold=args.threshold,
+            seed_px=_numbers(args.seed_px, "--seed-px", 2),
+            roi_px=_numbers(args.roi, "--roi", 4),
+            mask=args.mask,
+        )
+        if notes is not None:
+            notes.append(photo.scale_note)
+            notes.extend(photo.notes)
+        return photo.contour
     if args.mm_per_px is None:
         raise SoftshapeError(f"--{kind} needs --mm-per-px (the image scale at the object)")
-    if kind == "image":
-        return contour_from_image(args.image, mm_per_px=args.mm_per_px, threshold=args.threshold)
     if args.depth_window_mm is None:
         raise SoftshapeError("--depth needs --depth-window-mm near,far (the object's depths)")
     try:
@@ -66,7 +115,8 @@ def load_contour(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
-    contour = load_contour(args)
+    notes: list[str] = []
+    contour = load_contour(args, notes)
     plan = plan_grasp(
         contour,
         args.robot,
@@ -80,6 +130,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(dump_json(plan.to_dict()))
         return 0 if plan.success else 1
+    for n in notes:
+        console().print(n)
     print_plan(plan)
     if args.plot:
         console().print(f"wrote {args.plot}")
@@ -97,7 +149,7 @@ def print_plan(plan: GraspPlan) -> None:
                 " / ".join(fmt(p / 1e3) for p in f.pressures_pa),
                 fmt(f.sme_m * 1e3),
                 fmt(f.max_error_m * 1e3),
-                "ok" if f.success else "NOT REACHED",
+                "ok" if f.success else _status_words(f),
             ]
         )
     con.print(
@@ -108,5 +160,11 @@ def print_plan(plan: GraspPlan) -> None:
         )
     )
     for f in plan.fingers:
-        if not f.success:
+        if not f.success or f.bridges:
             con.print(f"finger {f.side:+d}: {f.message}")
+
+
+def _status_words(f) -> str:
+    return "NOT REACHED: " + (
+        "curvature beyond reach" if f.status == GraspStatus.UNREACHABLE else "inverse failed"
+    )

@@ -97,6 +97,7 @@ def contour_from_csv(
         raise ContourError(
             f"contour CSV {path}: {len(pts)} point row(s): a contour needs at least 3"
         )
+    _check_closed(np.asarray(pts, dtype=float), path, units)
     try:
         return contour_from_points(
             pts,
@@ -107,6 +108,22 @@ def contour_from_csv(
         )
     except ContourError as exc:
         raise ContourError(f"contour CSV {path}: {exc}") from None
+
+
+def _check_closed(pts: np.ndarray, path: Path, units: str) -> None:
+    """An outline whose closing gap dwarfs its spacing is an open curve: say so."""
+    if len(pts) < 4 or np.array_equal(pts[0], pts[-1]):
+        return  # a repeated first point closes the outline explicitly
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    gap = float(np.linalg.norm(pts[-1] - pts[0]))
+    med = float(np.median(seg[seg > 0])) if np.any(seg > 0) else 0.0
+    if med > 0 and gap > 5 * med and gap > 0.2 * (seg.sum() + gap):
+        raise ContourError(
+            f"contour CSV {path}: the points do not come back to the start: the gap from the "
+            f"last point to the first is {gap:.4g} {units}, {gap / med:.0f} times the median "
+            "spacing, so this looks like an open curve; give the object's closed outline (or "
+            "repeat the first point at the end to close it with a straight edge)"
+        )
 
 
 def _is_number(s: str) -> bool:
@@ -152,9 +169,12 @@ def _read_array(path_or_array: Any, what: str) -> tuple[np.ndarray, str]:
                 with warnings.catch_warnings():  # imageio's legacy plugins, tried on junk files
                     warnings.simplefilter("ignore", DeprecationWarning)
                     arr = sk.io.imread(str(path))
-            except Exception as exc:  # imageio raises many types for corrupt/unknown files
+            except Exception:  # imageio raises many types for corrupt/unknown files
+                head = path.read_bytes()[:8]
                 raise ContourError(
-                    f"{what} {label}: cannot read as an image ({type(exc).__name__}: {exc})"
+                    f"{what} {label}: cannot read as an image ({path.stat().st_size} bytes, "
+                    f"starting {head!r}): expected a PNG, JPEG, TIFF or BMP file, or a .npy "
+                    "array"
                 ) from None
         return np.asarray(arr), label
     return np.asarray(path_or_array), "the array"
@@ -306,8 +326,11 @@ def contour_from_image(
     mm_per_px : float
         Scale in the object's plane [mm/px], positive.
     threshold : float, optional
-        Gray level separating object and background, in the image's own units (e.g. 0-255
-        for 8-bit images); default: Otsu's threshold.
+        Gray level separating object and background, in the units of the gray image the
+        threshold is applied to: the image's own values for a gray image (0-255 for 8-bit,
+        0-65535 for 16-bit), but 0-1 for a colour image (converted to gray luminance in
+        0-1 first); default: Otsu's threshold. For photographs use
+        :func:`softshape.planning.photo.contour_from_photo` (a colour distance in Delta E).
     invert : bool, optional
         ``False``: the object is lighter than the threshold; ``True``: darker. Default
         (``None``): the background is the phase covering most of the image border, the object

@@ -98,7 +98,11 @@ def fair_contour(
             noise_m = 0.0  # an exact outline (a drawn or analytic one): interpolate it
     noise = as_finite_float(noise_m, "noise_m", unit="m", nonnegative=True)
     L = contour.length_m
-    h = _MAX_SPACING_M if spacing_m is None else as_finite_float(spacing_m, "spacing_m", unit="m", positive=True)
+    h = (
+        _MAX_SPACING_M
+        if spacing_m is None
+        else as_finite_float(spacing_m, "spacing_m", unit="m", positive=True)
+    )
     h = min(h, L / _MIN_POINTS)
     tck = _periodic_spline(contour, s=n * noise * noise)
     m_out = max(_MIN_POINTS, math.ceil(L / h))
@@ -121,7 +125,9 @@ def fair_contour(
 
 def _signed_area(p: np.ndarray) -> float:
     q = p - p[0]
-    return 0.5 * float(np.dot(q[:, 0], np.roll(q[:, 1], -1)) - np.dot(np.roll(q[:, 0], -1), q[:, 1]))
+    return 0.5 * float(
+        np.dot(q[:, 0], np.roll(q[:, 1], -1)) - np.dot(np.roll(q[:, 0], -1), q[:, 1])
+    )
 
 
 @dataclass(frozen=True, eq=False)

@@ -183,7 +183,7 @@ def contour_from_photo(
         raise ContourError(f"no object found in {label}: the image is empty")
     m = None
     if mask is not None:
-        m, mlabel = _read_array(mask, "mask")
+        m, _ = _read_array(mask, "mask")
         m = np.asarray(m)
         if m.ndim == 3:
             m = m[..., :3].max(axis=2) if m.shape[2] >= 3 else m[..., 0]

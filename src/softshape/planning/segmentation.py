@@ -333,7 +333,7 @@ def segment_photo(
 
 def _check_roi(roi: Any, w: int, h: int) -> tuple[int, int, int, int]:
     try:
-        x0, y0, x1, y1 = (int(round(float(v))) for v in roi)
+        x0, y0, x1, y1 = (round(float(v)) for v in roi)
     except (TypeError, ValueError):
         raise ContourError(f"roi = {roi!r}: expected four pixel numbers x0,y0,x1,y1") from None
     if not (0 <= x0 < x1 <= w and 0 <= y0 < y1 <= h):
@@ -428,9 +428,7 @@ def _choose_component(
     return comp
 
 
-def _seed_component(
-    lab_img: np.ndarray, seg: Segmentation, seed_px: Any, label: str
-) -> int:
+def _seed_component(lab_img: np.ndarray, seg: Segmentation, seed_px: Any, label: str) -> int:
     try:
         sx, sy = (float(v) for v in seed_px)
     except (TypeError, ValueError):

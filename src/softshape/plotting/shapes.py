@@ -10,17 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from .._validation import optional_import
+from ._mpl import pyplot
 
-__all__ = ["plane_axes", "plot_inverse", "plot_shapes", "pyplot"]
-
-
-def pyplot(purpose: str = "plots") -> Any:
-    """``matplotlib.pyplot`` with a non-interactive backend unless one was chosen, or an
-    ImportError naming the ``plot`` extra."""
-    mpl = optional_import("matplotlib", extra="plot", purpose=purpose)
-    mpl.use("Agg", force=False)
-    return optional_import("matplotlib.pyplot", extra="plot", package="matplotlib", purpose=purpose)
+__all__ = ["plane_axes", "plot_grasp", "plot_inverse", "plot_shapes", "pyplot"]
 
 
 def plane_axes(robot: Any) -> tuple[np.ndarray, np.ndarray, str, str]:
@@ -157,51 +149,5 @@ def plot_inverse(robot: Any, result: Any, target_pts: np.ndarray, *, out: str | 
     )
 
 
-def plot_grasp(plan: Any, *, out: str | Path | None = None, ax: Any = None) -> Any:
-    """The paper's Fig. 8: object contour, desired shapes, PH control points, model shapes (mm)."""
-    plt = pyplot()
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(6.4, 5.6))
-    else:
-        fig = ax.figure
-    c = np.asarray(plan.contour.points_m) * 1e3
-    c = np.vstack([c, c[:1]])
-    ax.fill(c[:, 0], c[:, 1], color="0.9", zorder=0)
-    ax.plot(c[:, 0], c[:, 1], color="0.3", lw=1.0, label=f"object contour ({plan.object_name})")
-    for i, f in enumerate(plan.fingers):
-        lab = (lambda s: s) if i == 0 else (lambda s: None)
-        d = f.desired_m * 1e3
-        p = f.predicted_m * 1e3
-        cp = f.control_points_m.reshape(-1, 3) * 1e3
-        ax.plot(d[:, 0], d[:, 1], color="tab:red", lw=3, alpha=0.6, label=lab("desired shape"))
-        ax.plot(
-            cp[:, 0],
-            cp[:, 1],
-            ls="--",
-            color="tab:blue",
-            lw=0.8,
-            marker="o",
-            ms=4,
-            label=lab("PH control points"),
-        )
-        ax.plot(p[:, 0], p[:, 1], color="k", lw=1.2, label=lab("model shape (PH-EB pressures)"))
-        ax.plot(*f.base_position_m[:2] * 1e3, marker="s", color="k", ms=6)
-        kpa = "/".join(f"{x / 1e3:.1f}" for x in f.pressures_pa)
-        ax.annotate(
-            f"{kpa} kPa\nSME {f.sme_m * 1e3:.2f} mm",
-            f.predicted_m[-1, :2] * 1e3,
-            fontsize=7,
-            xytext=(4, 4),
-            textcoords="offset points",
-        )
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [mm]")
-    ax.set_ylabel("y [mm]")
-    ax.grid(True, lw=0.3)
-    ax.legend(loc="best", fontsize=7)
-    ax.set_title(f"{plan.robot_name} grasping the {plan.object_name}", fontsize=10)
-    if out is not None:
-        fig.tight_layout()
-        fig.savefig(out, dpi=130)
-        plt.close(fig)
-    return fig
+# the grasp figure has its own module; this name stays importable from here
+from .grasp import plot_grasp  # noqa: E402
