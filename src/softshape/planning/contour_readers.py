@@ -117,7 +117,7 @@ def _check_closed(pts: np.ndarray, path: Path, units: str) -> None:
     seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     gap = float(np.linalg.norm(pts[-1] - pts[0]))
     med = float(np.median(seg[seg > 0])) if np.any(seg > 0) else 0.0
-    if med > 0 and gap > 5 * med and gap > 0.2 * (seg.sum() + gap):
+    if med > 0 and gap > 3 * med and gap > 0.25 * (seg.sum() + gap):
         raise ContourError(
             f"contour CSV {path}: the points do not come back to the start: the gap from the "
             f"last point to the first is {gap:.4g} {units}, {gap / med:.0f} times the median "
