@@ -190,8 +190,8 @@ def convex_envelope(
     contour : Contour
         A densely sampled contour (e.g. from :func:`fair_contour`).
     min_depth_m : float, optional
-        Bridges whose stretch lies less than this from the chord everywhere are made but not
-        reported (the hull also skips vertices of a convex curve's rounding) [m].
+        Stretches that lie less than this from their chord everywhere are ripples, kept as
+        they are (a chord would put a corner in the curve) [m].
 
     Returns
     -------
@@ -221,17 +221,19 @@ def convex_envelope(
             continue
         pa, pb = p[a], p[b]
         chord = float(np.linalg.norm(pb - pa))
-        m = max(1, math.ceil(chord / h))
-        f = np.arange(m)[:, None] / m
-        pieces.append(pa + f * (pb - pa))
         idx = (a + np.arange(1, gap)) % n
         d = pb - pa
         nrm = np.array([d[1], -d[0]]) / chord  # outward for a CCW hull edge
         depth = float(np.max(-(p[idx] - pa) @ nrm))
+        if depth < min_depth_m:  # a ripple, not a dent: keep the curve (no corner)
+            pieces.append(p[np.concatenate([[a], idx])])
+            continue
+        m = max(1, math.ceil(chord / h))
+        f = np.arange(m)[:, None] / m
+        pieces.append(pa + f * (pb - pa))
         s0 = float(s[a])
         s1 = s0 + float((s[b] - s[a]) % L)
-        if depth >= min_depth_m:
-            bridges.append(Bridge(s0, s1, s1 - s0, chord, depth, np.array([pa, pb])))
+        bridges.append(Bridge(s0, s1, s1 - s0, chord, depth, np.array([pa, pb])))
     env = np.vstack(pieces)
     keep = np.concatenate([[True], np.any(np.diff(env, axis=0) != 0, axis=1)])
     env = env[keep]

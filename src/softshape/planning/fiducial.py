@@ -104,7 +104,7 @@ def find_marker(rgb: np.ndarray, *, marker_mm: float, label: str = "the image") 
             )
         side = float(np.mean(sides))
         q = np.asarray(corners[0], dtype=float).reshape(4, 2)
-        return Marker(name, int(ids[0][0]), q, side, side_mm / side)
+        return Marker(name, int(np.asarray(ids).ravel()[0]), q, side, side_mm / side)
     raise ContourError(
         f"no fiducial marker found in {label} (looked for ArUco 4x4, 5x5, 6x6 and AprilTag "
         "36h11): print one with a white margin, keep it flat in the object's plane and in "

@@ -429,15 +429,20 @@ def _plan_finger(
 def _arc_curvature(contour: Contour, s0: float, direction: int, length: float) -> np.ndarray:
     """Curvature of the (convex) envelope along the finger's arc [1/m], shape (200,).
 
-    The envelope turns one way only; the small negative values its spline shows at the ends
-    of a bridge are rounding and count as straight.
+    The turning of the envelope's chords over 1 mm steps of arc length (a section does not
+    feel a sub-millimetre corner, and the dense envelope's vertex spacing is uneven at its
+    bridges); the envelope turns one way only, so negative values are rounding.
     """
-    kv = np.asarray(contour.curvature())
-    sv = np.asarray(contour.s_m)
-    L = contour.length_m
-    s = np.mod(s0 + direction * np.linspace(0.0, length, 200), L)
-    k = np.interp(s, np.concatenate([sv, [L]]), np.concatenate([kv, kv[:1]]))
-    return np.maximum(k, 0.0)
+    ds = 1e-3
+    m = max(8, math.ceil(length / ds) + 2)
+    sa = s0 + direction * np.linspace(-ds, length + ds, m + 1)
+    p = np.asarray(contour.point_at(sa))
+    d = np.diff(p, axis=0)
+    ang = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    step = (length + 2 * ds) / m
+    k = direction * np.diff(ang) / step
+    sk = np.linspace(-ds, length + ds, m + 1)[1:-1]
+    return np.maximum(np.interp(np.linspace(0.0, length, 200), sk, k), 0.0)
 
 
 def _mine_raw(

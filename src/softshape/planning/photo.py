@@ -206,7 +206,7 @@ def contour_from_photo(
         max_side_px=max_side_px,
         exclude_px=None if marker is None else [marker.corners_px],
     )
-    rc = _trace(seg)
+    rc = rc_iso = _trace(seg)
     if seg.kind == "colour distance":
         rc, width = _refine(seg, rc)
     else:
@@ -218,10 +218,14 @@ def contour_from_photo(
             "size): the outline cannot be placed to a pixel; focus on the object and hold "
             "the camera still"
         )
-    xy_px = seg.to_original_px(rc)
     h0 = seg.shape_px[0]
     s = scale * 1e-3
-    xy = np.column_stack([xy_px[:, 0] * s, (h0 - 1 - xy_px[:, 1]) * s])
+
+    def to_m(xy_px: np.ndarray) -> np.ndarray:
+        return np.column_stack([xy_px[:, 0] * s, (h0 - 1 - xy_px[:, 1]) * s])
+
+    xy_px = seg.to_original_px(rc)
+    xy = to_m(xy_px)
     span = float(max(np.ptp(xy_px[:, 0]), np.ptp(xy_px[:, 1])))
     check_size(
         float(max(np.ptp(xy[:, 0]), np.ptp(xy[:, 1]))),
@@ -230,8 +234,14 @@ def contour_from_photo(
     )
     try:
         p = normalise_polygon(xy)
-    except ContourError as exc:
-        raise ContourError(f"{label}: {exc}") from None
+    except ContourError:
+        # the edge refinement folded the outline somewhere (texture, a leaf at the rim):
+        # keep the iso-line of the threshold, which never self-intersects
+        xy_px = seg.to_original_px(rc_iso)
+        try:
+            p = normalise_polygon(to_m(xy_px))
+        except ContourError as exc:
+            raise ContourError(f"{label}: {exc}") from None
     c = Contour(p, name=name, source=source).resample(spacing_m=s * seg.factor)
     return PhotoContour(
         contour=c,

@@ -279,8 +279,20 @@ def segment_photo(
         band = _border_band(*work.shape[:2])
         centres = _background_colours(lab, band)
         dist = _distance_to_background(lab, centres, gray)
+        if seed_px is not None and not gray:
+            # a seed in a cluttered scene: the object is what has the seed's colour
+            r, c = _seed_rc(seed_px, x0, y0, f, work.shape[:2])
+            patch = lab[max(r - 2, 0) : r + 3, max(c - 2, 0) : c + 3].reshape(-1, 3)
+            dist = -_distance_to_background(lab, np.median(patch, axis=0)[None], gray)
+            notes.append("object: the colour around --seed-px (distance to it, negated)")
         dist = ndimage.gaussian_filter(dist, 1.0)
-        if threshold is None:
+        if seed_px is not None and not gray and threshold is None:
+            t = -max(_otsu(-dist), MIN_THRESHOLD)
+            notes.append(f"threshold {-t:.1f} Delta E from the seed's colour (Otsu)")
+        elif seed_px is not None and not gray:
+            t = -as_finite_float(threshold, "threshold", unit="Delta E", positive=True)
+            notes.append(f"threshold {-t:.1f} Delta E from the seed's colour (given)")
+        elif threshold is None:
             t = max(_otsu(dist), MIN_THRESHOLD)
             notes.append(f"threshold {t:.1f} Delta E (Otsu)")
         else:
@@ -291,7 +303,7 @@ def segment_photo(
             + ("" if not gray else " (gray image: lightness only)")
         )
         fld = dist
-        if not np.any(dist > t):
+        if t > 0 and not np.any(dist > t):
             raise ContourError(
                 f"no object found in {label}: no pixel differs from the background by more "
                 f"than the threshold {t:.1f} Delta E (largest difference "
@@ -329,6 +341,21 @@ def segment_photo(
         kind=kind,
         notes=tuple(notes),
     )
+
+
+def _seed_rc(seed: Any, x0: int, y0: int, f: int, shape: tuple[int, int]) -> tuple[int, int]:
+    try:
+        sx, sy = (float(v) for v in seed)
+    except (TypeError, ValueError):
+        raise ContourError(f"seed_px = {seed!r}: expected two pixel numbers X,Y") from None
+    r = int((sy - y0 + 0.5) / f)
+    c = int((sx - x0 + 0.5) / f)
+    if not (0 <= r < shape[0] and 0 <= c < shape[1]):
+        raise ContourError(
+            f"seed_px = ({sx:g}, {sy:g}): outside the image or its region of interest "
+            "(x is the column, y the row from the top)"
+        )
+    return r, c
 
 
 def _check_roi(roi: Any, w: int, h: int) -> tuple[int, int, int, int]:
@@ -371,6 +398,18 @@ def _choose_component(
     lab_img, n = ndimage.label(fg, structure=np.ones((3, 3), dtype=bool))
     sizes = np.bincount(lab_img.ravel(), minlength=n + 1)
     sizes[0] = 0
+    # specks (under 0.1 % of the image and under a 16 px square) are not objects
+    tiny = (sizes < 1e-3 * fg.size) & (sizes * seg.factor**2 < MIN_PHOTO_OBJECT_PX**2)
+    tiny[0] = False
+    if tiny.any():
+        lab_img[tiny[lab_img]] = 0
+        sizes[tiny] = 0
+        if not np.any(sizes):
+            raise ContourError(
+                f"object in {label} is too small: only specks under {MIN_PHOTO_OBJECT_PX} px "
+                "across stand out from the background; take the photo closer (or lower "
+                "--threshold if the object is faint)"
+            )
     where = seg.to_original_px
 
     def name(j: int) -> str:

@@ -1,0 +1,160 @@
+"""Photographs to contours and grasps: rendered photos with known outlines, real photos, bad input."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _support.photo_render import Ellipse, distance_to, paste_marker, render
+
+import softshape
+from softshape.planning import ContourError
+from softshape.planning.fairing import convex_envelope, fair_contour
+from softshape.planning.grasp import plan_grasp
+from softshape.planning.photo import contour_from_photo
+
+PHOTOS = Path(__file__).resolve().parents[1] / "data" / "photos"
+
+
+@pytest.fixture(autouse=True)
+def _quiet():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", softshape.curves.CurveWarning)
+        yield
+
+
+# rendered photos: (shape, ellipse, blur, seed); objects 200-700 px across, tilts, JPEG 90
+CASES = [
+    ((480, 640), Ellipse(288.3, 225.8, 150, 110, 0.3), 0.7, 1),
+    ((900, 1200), Ellipse(540.3, 423.2, 300, 260, -0.4), 0.7, 3),
+    ((600, 800), Ellipse(360.3, 282.2, 200, 120, 0.7), 1.0, 6),
+    ((1200, 1600), Ellipse(720.3, 564.2, 350, 300, 0.2), 1.0, 7),
+]
+
+
+@pytest.mark.parametrize(("shape", "ell", "blur", "seed"), CASES)
+def test_rendered_photo_outline_and_lengths(shape, ell, blur, seed):
+    img = render(shape, ell, seed=seed, blur_px=blur)
+    pc = contour_from_photo(img, mm_per_px=0.25)
+    d = distance_to(ell, pc.outline_px)
+    assert np.sqrt(np.mean(d**2)) < 0.5  # outline within 0.5 px RMS
+    # stretches of the faired curve: their length against the true ellipse's between the
+    # same ends (projected onto the ellipse)
+    f = fair_contour(pc.contour)
+    h = shape[0]
+    pts = np.asarray(f.points_m) / 0.25e-3
+    xy = np.column_stack([pts[:, 0], (h - 1) - pts[:, 1]])
+    true = ell.points(40000)
+    tcum = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(true, axis=0), axis=1))])
+    per = ell.perimeter()
+    from scipy.spatial import cKDTree
+
+    _, idx = cKDTree(true).query(xy)
+    s_true = tcum[idx]
+    s_fair = np.asarray(f.s_m) / 0.25e-3
+    n = len(xy)
+    for k0 in range(0, n, n // 7):
+        k1 = (k0 + n // 3) % n
+        lf = (s_fair[k1] - s_fair[k0]) % (f.length_m / 0.25e-3)
+        lt = (s_true[k0] - s_true[k1]) % per  # the image's y runs down: order reversed
+        assert abs(lf / lt - 1) < 2e-3, (k0, lf, lt)
+
+
+def test_fiducial_marker_gives_the_scale():
+    pytest.importorskip("cv2")
+    ell = Ellipse(420.3, 300.2, 150, 120, 0.2)
+    img = render((600, 800), ell, seed=2, jpeg_quality=None)
+    paste_marker(img, marker_id=3, side_px=120, x0=620, y0=420)
+    pc = contour_from_photo(img, marker_mm=30.0)
+    assert pc.marker is not None and pc.marker.marker_id == 3
+    assert abs(pc.mm_per_px / 0.25 - 1) < 0.01
+    assert "marker 3" in pc.scale_note
+    # the marker is not taken for the object
+    d = distance_to(ell, pc.outline_px)
+    assert np.sqrt(np.mean(d**2)) < 0.5
+
+
+def test_dent_is_bridged_and_reported(fea1):
+    t = np.linspace(0, 2 * np.pi, 1500, endpoint=False)
+    r = 0.045 - 0.002 * np.exp(-(((t - 2.4) / 0.08) ** 2))  # a 2 mm dent under finger +1
+    pts = np.column_stack([r * np.cos(t), r * np.sin(t)])
+    c = softshape.planning.contour_from_points(pts, units="m")
+    env, bridges = convex_envelope(fair_contour(c))
+    assert len(bridges) == 1 and 1.0e-3 < bridges[0].depth_m < 2.1e-3
+    plan = plan_grasp(c, fea1, approach=0.0)
+    text = plan.fingers[0].message + plan.fingers[1].message
+    assert "concave stretch of" in text and "bridged" in text
+    assert "inf" not in text and "radius 0.0" not in text
+
+
+def test_bad_photos():
+    ell = Ellipse(200.3, 150.2, 80, 60, 0.0)
+    img = render((300, 400), ell, seed=4)
+    with pytest.raises(ContourError, match="exactly one of mm_per_px"):
+        contour_from_photo(img)
+    with pytest.raises(ContourError, match="blurred over"):
+        contour_from_photo(render((300, 400), ell, seed=4, blur_px=8.0), mm_per_px=0.5)
+    cut = render((300, 400), Ellipse(30.3, 150.2, 80, 60, 0.0), seed=4)
+    with pytest.raises(ContourError, match="cut by the image border"):
+        contour_from_photo(cut, mm_per_px=0.5)
+    two = np.minimum(
+        render((300, 600), Ellipse(150.3, 150.2, 80, 60), seed=5, jpeg_quality=None),
+        render((300, 600), Ellipse(440.3, 150.2, 78, 62), seed=5, jpeg_quality=None),
+    )
+    with pytest.raises(ContourError, match=r"2 objects of similar size.*--seed-px"):
+        contour_from_photo(two, mm_per_px=0.5)
+    one = contour_from_photo(two, mm_per_px=0.5, seed_px=(440, 150))
+    assert abs(0.5 * (one.outline_px[:, 0].min() + one.outline_px[:, 0].max()) - 440.3) < 5
+    with pytest.raises(ContourError, match="no object found"):
+        contour_from_photo(np.full((200, 200, 3), 128, np.uint8), mm_per_px=0.5)
+    with pytest.raises(ContourError, match="too small"):
+        contour_from_photo(render((300, 400), Ellipse(200.3, 150.2, 5, 4), seed=4), mm_per_px=0.5)
+    with pytest.raises(ContourError, match="roi"):
+        contour_from_photo(img, mm_per_px=0.5, roi_px=(0, 0, 900, 10))
+
+
+def test_gray_16bit_and_alpha_images():
+    ell = Ellipse(200.3, 150.2, 80, 60, 0.3)
+    # no cast shadow: a gray image has no chroma to tell a shadow from a dark object
+    rgb = render((300, 400), ell, seed=8, jpeg_quality=None, shadow=False)
+    gray16 = (rgb.astype(np.uint32).sum(axis=2) * (65535 // 765)).astype(np.uint16)
+    pc = contour_from_photo(gray16, mm_per_px=0.5)
+    assert np.sqrt(np.mean(distance_to(ell, pc.outline_px) ** 2)) < 0.5
+    yy, xx = np.mgrid[0:300, 0:400]
+    u, v = ell.local(xx, yy)
+    alpha = np.where(u * u + v * v <= 1, 255, 0).astype(np.uint8)
+    rgba = np.dstack([rgb, alpha])
+    pa = contour_from_photo(rgba, mm_per_px=0.5)
+    assert "alpha" in " ".join(pa.notes)
+    assert np.sqrt(np.mean(distance_to(ell, pa.outline_px) ** 2)) < 1.0
+
+
+# real photographs (tests/data/photos/README.md): what the reader finds in each
+REAL = {
+    # name: (seed_px, expected bbox x0, y0, x1, y1 read off the photo by eye, or an error)
+    "apple.jpg": ((190, 170), (81, 118, 333, 310)),
+    "persimmon.jpg": ((190, 260), (143, 152, 320, 308)),
+    "coins.png": ((331, 45), (302, 17, 360, 73)),
+    "coins.png-noseed": (None, "14 objects of similar size"),
+    "coffee.jpg": (None, "cut by the image border"),
+    "lime.jpg": (None, "2 objects of similar size"),
+    "peach.jpg": (None, "2 objects of similar size"),
+    "guava.jpg": (None, "5 objects of similar size"),
+}
+
+
+@pytest.mark.parametrize("key", sorted(REAL))
+def test_real_photographs(key):
+    name = key.removesuffix("-noseed")
+    seed, want = REAL[key]
+    if isinstance(want, str):
+        with pytest.raises(ContourError, match=want):
+            contour_from_photo(PHOTOS / name, mm_per_px=0.3, seed_px=seed)
+        return
+    pc = contour_from_photo(PHOTOS / name, mm_per_px=0.3, seed_px=seed)
+    o = pc.outline_px
+    got = (o[:, 0].min(), o[:, 1].min(), o[:, 0].max(), o[:, 1].max())
+    # the box of the outline, checked by eye on the photo with the outline drawn over it
+    np.testing.assert_allclose(got, want, atol=6)
