@@ -65,10 +65,14 @@ class PhotoContour:
 def _trace(seg: Segmentation) -> np.ndarray:
     """Sub-pixel outer outline of ``seg.mask`` as working-image ``(row, col)``, shape (M, 2)."""
     sk = _skimage()
-    comp = seg.mask
+    rows = np.flatnonzero(seg.mask.any(axis=1))
+    cols = np.flatnonzero(seg.mask.any(axis=0))
+    r0, c0 = max(rows[0] - 4, 0), max(cols[0] - 4, 0)
+    box = (slice(r0, rows[-1] + 5), slice(c0, cols[-1] + 5))
+    comp = seg.mask[box]
     eight = np.ones((3, 3), dtype=bool)
     near = ndimage.binary_dilation(comp, structure=eight)
-    fld = np.asarray(seg.field, dtype=float)
+    fld = np.asarray(seg.field[box], dtype=float)
     lo = float(min(fld.min(), seg.level)) - 1.0
     hi = float(max(fld.max(), seg.level)) + 1.0
     f = np.where(near, fld, lo)
@@ -80,7 +84,7 @@ def _trace(seg: Segmentation) -> np.ndarray:
     if not closed:  # pragma: no cover - a component away from the border always gives one
         raise ContourError("no closed outline found")
     areas = [abs(signed_area(c[:-1])) for c in closed]
-    return closed[int(np.argmax(areas))][:-1] - 1.0
+    return closed[int(np.argmax(areas))][:-1] - 1.0 + np.array([r0, c0], dtype=float)
 
 
 def _normals(rc: np.ndarray) -> np.ndarray:

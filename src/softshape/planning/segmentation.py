@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
-from softshape._validation import as_finite_float
+from softshape._validation import as_finite_float, as_int
 
 from .contour import ContourError
 
@@ -93,14 +93,18 @@ class Segmentation:
         return np.column_stack([col, row])
 
 
-def to_rgb(arr: np.ndarray, label: str) -> tuple[np.ndarray, np.ndarray | None, bool]:
+def to_rgb(
+    arr: np.ndarray, label: str, *, dtype: Any = None
+) -> tuple[np.ndarray, np.ndarray | None, bool]:
     """An image array as float RGB in [0, 1], its alpha (or None) and whether it is gray.
 
     Accepts ``(H, W)``, ``(H, W, 1|2|3|4)`` of bool, unsigned/signed integers (scaled by the
     dtype's range: 8- and 16-bit images alike) or floats (taken as 0-1 when within it, else
-    scaled by their maximum).
+    scaled by their maximum). ``dtype``: the original image's dtype when ``arr`` is its block
+    average (float), for the scaling of integer images.
     """
     a = np.asarray(arr)
+    src = a.dtype if dtype is None else np.dtype(dtype)
     if a.dtype == bool:
         a = a.astype(np.float64)
     if not np.issubdtype(a.dtype, np.number):
@@ -112,8 +116,8 @@ def to_rgb(arr: np.ndarray, label: str) -> tuple[np.ndarray, np.ndarray | None, 
             f"image {label} has shape {np.shape(arr)}: expected (H, W) gray, (H, W, 2) gray + "
             "alpha, (H, W, 3) colour or (H, W, 4) colour + alpha"
         )
-    if np.issubdtype(a.dtype, np.integer):
-        info = np.iinfo(a.dtype)
+    if np.issubdtype(src, np.integer):
+        info = np.iinfo(src)
         x = (a.astype(np.float32) - info.min) / float(info.max - info.min)
     else:
         x = a.astype(np.float32)
@@ -135,11 +139,26 @@ def to_rgb(arr: np.ndarray, label: str) -> tuple[np.ndarray, np.ndarray | None, 
 
 
 def _block_mean(x: np.ndarray, f: int) -> np.ndarray:
+    """Mean over ``f x f`` blocks (the last partial rows/columns dropped), float32.
+
+    Integer images are summed as integers.
+    """
+    x = np.asarray(x)
     if f == 1:
         return x
     h, w = (x.shape[0] // f) * f, (x.shape[1] // f) * f
     x = x[:h, :w]
-    return x.reshape(h // f, f, w // f, f, *x.shape[2:]).mean(axis=(1, 3))
+    if x.dtype in (np.uint8, np.bool_) and f <= 16:
+        acc = np.uint16  # 16 x 16 x 255 < 65536
+    elif np.issubdtype(x.dtype, np.integer) or x.dtype == bool:
+        acc = np.uint32 if f <= 256 else np.float64
+    else:
+        acc = np.float32
+    s = np.zeros((h // f, w // f, *x.shape[2:]), dtype=acc)
+    for i in range(f):  # f^2 strided additions: much faster than a reshaped reduction
+        for j in range(f):
+            s += x[i::f, j::f]
+    return (s / np.float32(f * f)).astype(np.float32)
 
 
 def _border_band(h: int, w: int) -> np.ndarray:
@@ -153,8 +172,8 @@ def _border_band(h: int, w: int) -> np.ndarray:
 def _background_colours(lab: np.ndarray, band: np.ndarray, k: int = 3) -> np.ndarray:
     """Up to ``k`` cluster centres (Lab) of the border band's colours (a few k-means steps)."""
     px = lab[band].reshape(-1, 3)
-    if len(px) > 20000:
-        px = px[:: len(px) // 20000]
+    if len(px) > 5000:
+        px = px[:: len(px) // 5000]
     centres = np.array([np.median(px, axis=0)])
     for _ in range(k - 1):  # farthest-point seeding, then Lloyd steps
         d = np.min(np.linalg.norm(px[:, None, :] - centres[None], axis=2), axis=1)
@@ -245,6 +264,8 @@ def segment_photo(
     x0, y0, x1, y1 = 0, 0, w0, h0
     if roi_px is not None:
         x0, y0, x1, y1 = _check_roi(roi_px, w0, h0)
+    max_side_px = as_int(max_side_px, "max_side_px", minimum=16, error=ContourError)
+    f = max(1, math.ceil(max(x1 - x0, y1 - y0) / max_side_px))
     notes: list[str] = []
     if mask is not None:
         m = np.asarray(mask)
@@ -253,21 +274,23 @@ def segment_photo(
                 f"mask has shape {m.shape[:2]}: expected the image's {(h0, w0)} (rows, columns)"
             )
         m = m[..., 0] if m.ndim == 3 else m
-        fld_full = (m > (0.5 * m.max() if m.dtype != bool and m.max() > 0 else 0)).astype(
-            np.float32
-        )
+        on = m > (0.5 * m.max() if m.dtype != bool and m.max() > 0 else 0)
+        fld = _block_mean(on[y0:y1, x0:x1].astype(np.uint8), f)
         kind = "mask"
     else:
-        rgb, alpha, gray = to_rgb(image, label)
+        raw = np.asarray(image)
+        if raw.dtype == bool:
+            raw = raw.astype(np.uint8)
+        if not np.issubdtype(raw.dtype, np.number):
+            raise ContourError(f"image {label}: dtype {raw.dtype} is not numeric")
+        small = _block_mean(raw[y0:y1, x0:x1], f)
+        work, alpha, gray = to_rgb(small, label, dtype=raw.dtype)
         if alpha is not None and np.any(alpha < 0.5) and np.any(alpha >= 0.5):
-            fld_full = alpha.astype(np.float32)
+            fld = alpha.astype(np.float32)
             kind = "alpha"
         else:
             kind = "colour distance"
-    longer = max(x1 - x0, y1 - y0)
-    f = max(1, math.ceil(longer / max_side_px))
     if kind == "colour distance":
-        work = _block_mean(rgb[y0:y1, x0:x1], f)
         if min(work.shape[:2]) < 8:
             raise ContourError(
                 f"no object found in {label}: the image (or region) is only "
@@ -310,7 +333,6 @@ def segment_photo(
                 f"{float(dist.max()):.1f}); lower --threshold or check the photo"
             )
     else:
-        fld = _block_mean(fld_full[y0:y1, x0:x1], f)
         t = 0.5
         notes.append(f"object from the {kind} (opaque / true pixels)")
     seg = Segmentation(
