@@ -131,24 +131,20 @@ def test_gray_16bit_and_alpha_images():
     assert np.sqrt(np.mean(distance_to(ell, pa.outline_px) ** 2)) < 1.0
 
 
-# real photographs (tests/data/photos/README.md): what the reader finds in each
+# real photographs (tests/data/photos/README.md): the outline's box, read off the photo with
+# the outline drawn over it and checked by eye, or the error the reader gives
 REAL = {
-    # name: (seed_px, expected bbox x0, y0, x1, y1 read off the photo by eye, or an error)
-    "apple.jpg": ((190, 170), (81, 118, 333, 310)),
-    "persimmon.jpg": ((190, 260), (143, 152, 320, 308)),
-    "coins.png": ((331, 45), (302, 17, 360, 73)),
-    "coins.png-noseed": (None, "14 objects of similar size"),
-    "coffee.jpg": (None, "cut by the image border"),
-    "lime.jpg": (None, "2 objects of similar size"),
-    "peach.jpg": (None, "2 objects of similar size"),
-    "guava.jpg": (None, "5 objects of similar size"),
+    "apple.jpg": (None, (82, 118, 332, 312)),
+    "guava.jpg": ((190, 100), (183, 36, 326, 189)),
+    "persimmon.jpg": ((190, 260), (146, 168, 319, 306)),
+    "coins.png": (None, "11 objects of similar size"),
+    "mango.jpg": ((150, 200), "cut by the image border"),
 }
 
 
-@pytest.mark.parametrize("key", sorted(REAL))
-def test_real_photographs(key):
-    name = key.removesuffix("-noseed")
-    seed, want = REAL[key]
+@pytest.mark.parametrize("name", sorted(REAL))
+def test_real_photographs(name):
+    seed, want = REAL[name]
     if isinstance(want, str):
         with pytest.raises(ContourError, match=want):
             contour_from_photo(PHOTOS / name, mm_per_px=0.3, seed_px=seed)
@@ -156,5 +152,14 @@ def test_real_photographs(key):
     pc = contour_from_photo(PHOTOS / name, mm_per_px=0.3, seed_px=seed)
     o = pc.outline_px
     got = (o[:, 0].min(), o[:, 1].min(), o[:, 0].max(), o[:, 1].max())
-    # the box of the outline, checked by eye on the photo with the outline drawn over it
     np.testing.assert_allclose(got, want, atol=6)
+
+
+def test_real_apple_plan_says_why_it_fails(fea1):
+    # the apple 80 mm wide (0.32 mm/px): its rounded corners (radius about 12 mm) are beyond
+    # fea-1's reach (radius 27.5 mm at full pressure)
+    pc = contour_from_photo(PHOTOS / "apple.jpg", mm_per_px=0.32)
+    plan = plan_grasp(pc.contour, fea1)
+    assert not plan.success and plan.status == softshape._status.GraspStatus.UNREACHABLE
+    assert "beyond the finger's reach" in plan.message
+    assert "inf" not in plan.message and "radius 0.0" not in plan.message

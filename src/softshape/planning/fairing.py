@@ -46,9 +46,12 @@ def estimate_noise_m(contour: Contour, *, knot_every: int = 8) -> float:
     """Edge noise of a contour [m]: RMS distance of its vertices from a coarse smooth fit.
 
     The fit is the least-squares periodic cubic spline with a knot every ``knot_every``
-    vertices: it follows any outline that bends over many vertices (a roundish object traced
-    at one vertex per pixel) and none of the pixel-scale scatter, so the residual is the
-    scatter. For an exact analytic contour the result is near zero.
+    vertices: it follows an outline that bends over many vertices (a roundish object traced
+    at one vertex per pixel) and none of the scatter of the tracing, which is correlated over
+    several pixels (edge refinement, JPEG blocks, texture), so the residual is the scatter.
+    With the default of 8 the faired curve keeps shapes of a few pixels' detail (lengths
+    within 0.2 % on rendered test photos) but not all ripples of a few pixels' wavelength:
+    its pointwise curvature is noisy, which the planner averages over 5 mm of finger.
     """
     n = contour.n_points
     m = max(8, round(n / knot_every))
@@ -77,8 +80,9 @@ def fair_contour(
     noise_m : float, optional
         Expected RMS distance of the vertices from the true outline [m]. The spline's
         smoothing condition is ``sum |p_i - c(u_i)|^2 <= n noise_m^2`` (cubic, periodic).
-        Default: :func:`estimate_noise_m`, or ``0`` (interpolate the vertices) when that is
-        under 1 % of the vertex spacing (an exact outline).
+        Default: :func:`estimate_noise_m`, or ``0`` (interpolate the vertices) when even a
+        fit with a knot every 4 vertices leaves under 1 % of the vertex spacing (an exact
+        outline).
     spacing_m : float, optional
         Arc-length spacing of the result [m]; default ``min(0.2 mm, length / 600)``.
 
@@ -93,9 +97,11 @@ def fair_contour(
     p = np.asarray(contour.points_m)
     n = len(p)
     if noise_m is None:
-        noise_m = estimate_noise_m(contour)
-        if noise_m < 0.01 * float(np.median(contour.segment_lengths_m)):
-            noise_m = 0.0  # an exact outline (a drawn or analytic one): interpolate it
+        spacing = float(np.median(contour.segment_lengths_m))
+        if estimate_noise_m(contour, knot_every=4) < 0.01 * spacing:
+            noise_m = 0.0  # an exact outline (an analytic or drawn one): interpolate it
+        else:
+            noise_m = estimate_noise_m(contour)
     noise = as_finite_float(noise_m, "noise_m", unit="m", nonnegative=True)
     L = contour.length_m
     h = (

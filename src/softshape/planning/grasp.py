@@ -429,19 +429,20 @@ def _plan_finger(
 def _arc_curvature(contour: Contour, s0: float, direction: int, length: float) -> np.ndarray:
     """Curvature of the (convex) envelope along the finger's arc [1/m], shape (200,).
 
-    The turning of the envelope's chords over 1 mm steps of arc length (a section does not
-    feel a sub-millimetre corner, and the dense envelope's vertex spacing is uneven at its
-    bridges); the envelope turns one way only, so negative values are rounding.
+    The turning of the envelope's chords over 5 mm steps of arc length: a finger section
+    (tens of millimetres long) does not follow ripples a few millimetres long, and the
+    outline of a photographed object carries such ripples (a curvature of tens of 1/m at the
+    pixel scale, from edge noise); the envelope turns one way only, so negative values are
+    rounding.
     """
-    ds = 1e-3
-    m = max(8, math.ceil(length / ds) + 2)
-    sa = s0 + direction * np.linspace(-ds, length + ds, m + 1)
-    p = np.asarray(contour.point_at(sa))
-    d = np.diff(p, axis=0)
-    ang = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
-    step = (length + 2 * ds) / m
-    k = direction * np.diff(ang) / step
-    sk = np.linspace(-ds, length + ds, m + 1)[1:-1]
+    ds, h = 5e-3, 2.5e-4
+    w = round(ds / h)
+    u = np.arange(-w, math.ceil(length / h) + w + 1) * h  # along the finger [m]
+    p = np.asarray(contour.point_at(s0 + direction * u))
+    c = p[w:] - p[:-w]  # chords of 5 mm
+    ang = np.unwrap(np.arctan2(c[:, 1], c[:, 0]))
+    k = direction * (ang[w:] - ang[:-w]) / ds  # turning between chords 5 mm apart
+    sk = u[w : w + len(k)]  # the middle of the two chords
     return np.maximum(np.interp(np.linspace(0.0, length, 200), sk, k), 0.0)
 
 

@@ -6,18 +6,20 @@ any background that is not the object's colour):
 1. The image (gray, colour, 8- or 16-bit, float, with or without alpha) is cropped to the
    region of interest and block-averaged down to a working size (speed; the outline is traced
    with sub-pixel accuracy at that size).
-2. The background's colours are estimated from a band along the image border (up to three
-   clusters of CIE L*a*b* colours), and every pixel gets its colour distance to the nearest
-   of them, in CIE 1976 Delta E units with the lightness difference weighted by 0.5 for
-   colour images (so that shading, highlights and soft shadows, which change mostly the
-   lightness, count less than a change of hue or chroma); gray images use the lightness
-   difference alone.
+2. The background's colours are estimated from a band along the image border (up to four
+   clusters of CIE L*a*b* colours, one per side to start with), and every pixel gets its
+   colour distance to the nearest of them, in CIE 1976 Delta E units with the lightness
+   difference weighted by 0.5 for colour images (shading, highlights and soft shadows change
+   mostly the lightness, so they count less than a change of hue or chroma); gray images use
+   the lightness difference alone.
 3. Pixels farther than the threshold (default: Otsu's on the distances, at least
    :data:`MIN_THRESHOLD`) are the foreground; it is opened (thin stems, speckle), its holes
    filled (highlights inside the object) and split into 8-connected components.
 4. The object is the component under ``seed_px``, else the largest component not touching the
    image border; several components of similar size, only components cut by the border, or
-   none at all are errors saying so.
+   none at all are errors saying so. When the seed's component fails (cut by the border in a
+   cluttered scene, or the seed not on any), the object is taken as the pixels close to the
+   seed's own colour instead (same threshold rule) before giving up.
 
 An alpha channel with transparent pixels is taken as the segmentation itself (opaque = object),
 and ``mask`` gives one directly.
@@ -26,7 +28,7 @@ and ``mask`` gives one directly.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -161,30 +163,35 @@ def _block_mean(x: np.ndarray, f: int) -> np.ndarray:
     return (s / np.float32(f * f)).astype(np.float32)
 
 
-def _border_band(h: int, w: int) -> np.ndarray:
-    b = max(2, round(0.02 * min(h, w)))
-    band = np.zeros((h, w), dtype=bool)
-    band[:b, :] = band[-b:, :] = True
-    band[:, :b] = band[:, -b:] = True
-    return band
+def _band_width(h: int, w: int) -> int:
+    return max(2, round(0.02 * min(h, w)))
 
 
-def _background_colours(lab: np.ndarray, band: np.ndarray, k: int = 3) -> np.ndarray:
-    """Up to ``k`` cluster centres (Lab) of the border band's colours (a few k-means steps)."""
-    px = lab[band].reshape(-1, 3)
-    if len(px) > 5000:
-        px = px[:: len(px) // 5000]
-    centres = np.array([np.median(px, axis=0)])
-    for _ in range(k - 1):  # farthest-point seeding, then Lloyd steps
-        d = np.min(np.linalg.norm(px[:, None, :] - centres[None], axis=2), axis=1)
-        if d.max() < MIN_THRESHOLD:
-            break
-        centres = np.vstack([centres, px[int(np.argmax(d))]])
-    for _ in range(8):
-        lab_of = np.argmin(np.linalg.norm(px[:, None, :] - centres[None], axis=2), axis=1)
-        keep = [j for j in range(len(centres)) if np.any(lab_of == j)]
-        centres = np.array([np.median(px[lab_of == j], axis=0) for j in keep])
-    return centres
+def _background_colours(lab: np.ndarray, b: int) -> np.ndarray:
+    """Cluster centres (Lab) of the colours of the border band ``b`` pixels wide.
+
+    Started from the median colour of each of the four sides (a table lit from one side, or
+    two surfaces meeting in the picture, give different sides), merged when closer than
+    half of :data:`MIN_THRESHOLD`, then a few k-median steps; clusters of under 2 % of the
+    band are dropped (noise, a stray object at the border), so that a single odd pixel never
+    becomes "background".
+    """
+    sides = [lab[:b, :], lab[-b:, :], lab[:, :b], lab[:, -b:]]
+    px = np.concatenate([s.reshape(-1, 3) for s in sides])
+    if len(px) > 20000:
+        px = px[:: len(px) // 20000]
+    centres: list[np.ndarray] = []
+    for s in sides:
+        c = np.median(s.reshape(-1, 3), axis=0)
+        if all(np.linalg.norm(c - q) >= 0.5 * MIN_THRESHOLD for q in centres):
+            centres.append(c)
+    cen = np.array(centres)
+    for _ in range(6):
+        lab_of = np.argmin(np.linalg.norm(px[:, None, :] - cen[None], axis=2), axis=1)
+        share = np.bincount(lab_of, minlength=len(cen)) / len(px)
+        keep = [j for j in range(len(cen)) if share[j] >= 0.02] or [int(np.argmax(share))]
+        cen = np.array([np.median(px[lab_of == j], axis=0) for j in keep])
+    return cen
 
 
 def _distance_to_background(lab: np.ndarray, centres: np.ndarray, gray: bool) -> np.ndarray:
@@ -290,79 +297,98 @@ def segment_photo(
             kind = "alpha"
         else:
             kind = "colour distance"
-    if kind == "colour distance":
-        if min(work.shape[:2]) < 8:
-            raise ContourError(
-                f"no object found in {label}: the image (or region) is only "
-                f"{y1 - y0} x {x1 - x0} px"
-            )
-        from skimage.color import rgb2lab  # the vision extra (checked by the caller)
-
-        lab = rgb2lab(work)
-        band = _border_band(*work.shape[:2])
-        centres = _background_colours(lab, band)
-        dist = _distance_to_background(lab, centres, gray)
-        if seed_px is not None and not gray:
-            # a seed in a cluttered scene: the object is what has the seed's colour
-            r, c = _seed_rc(seed_px, x0, y0, f, work.shape[:2])
-            patch = lab[max(r - 2, 0) : r + 3, max(c - 2, 0) : c + 3].reshape(-1, 3)
-            dist = -_distance_to_background(lab, np.median(patch, axis=0)[None], gray)
-            notes.append("object: the colour around --seed-px (distance to it, negated)")
-        dist = ndimage.gaussian_filter(dist, 1.0)
-        if seed_px is not None and not gray and threshold is None:
-            t = -max(_otsu(-dist), MIN_THRESHOLD)
-            notes.append(f"threshold {-t:.1f} Delta E from the seed's colour (Otsu)")
-        elif seed_px is not None and not gray:
-            t = -as_finite_float(threshold, "threshold", unit="Delta E", positive=True)
-            notes.append(f"threshold {-t:.1f} Delta E from the seed's colour (given)")
-        elif threshold is None:
-            t = max(_otsu(dist), MIN_THRESHOLD)
-            notes.append(f"threshold {t:.1f} Delta E (Otsu)")
-        else:
-            t = as_finite_float(threshold, "threshold", unit="Delta E", positive=True)
-            notes.append(f"threshold {t:.1f} Delta E (given)")
-        notes.append(
-            f"background: {len(centres)} colour(s) from the image border"
-            + ("" if not gray else " (gray image: lightness only)")
-        )
-        fld = dist
-        if t > 0 and not np.any(dist > t):
-            raise ContourError(
-                f"no object found in {label}: no pixel differs from the background by more "
-                f"than the threshold {t:.1f} Delta E (largest difference "
-                f"{float(dist.max()):.1f}); lower --threshold or check the photo"
-            )
-    else:
-        t = 0.5
+    if kind != "colour distance":
         notes.append(f"object from the {kind} (opaque / true pixels)")
-    seg = Segmentation(
+        seg = _segment_field(fld, 0.5, kind, f, (x0, y0), (h0, w0), tuple(notes))
+        return _pick(seg, label, seed_px, exclude_px, threshold_given=True)
+    if min(work.shape[:2]) < 8:
+        raise ContourError(
+            f"no object found in {label}: the image (or region) is only {y1 - y0} x {x1 - x0} px"
+        )
+    from skimage.color import rgb2lab  # the vision extra (checked by the caller)
+
+    lab = rgb2lab(work)
+    centres = _background_colours(lab, _band_width(*work.shape[:2]))
+    notes.append(
+        f"background: {len(centres)} colour(s) from the image border"
+        + ("" if not gray else " (gray image: lightness only)")
+    )
+    dist = ndimage.gaussian_filter(_distance_to_background(lab, centres, gray), 0.7)
+    t = _threshold(dist, threshold, notes, "")
+    if t > float(dist.max()):
+        raise ContourError(
+            f"no object found in {label}: no pixel differs from the background by more "
+            f"than the threshold {t:.1f} Delta E (largest difference "
+            f"{float(dist.max()):.1f}); lower --threshold or check the photo"
+        )
+    seg = _segment_field(dist, t, kind, f, (x0, y0), (h0, w0), tuple(notes))
+    if seed_px is None or gray:
+        return _pick(seg, label, seed_px, exclude_px, threshold_given=threshold is not None)
+    try:
+        return _pick(seg, label, seed_px, exclude_px, threshold_given=threshold is not None)
+    except ContourError as first:
+        # a cluttered scene (the seed's region runs into other things, or the seed is on
+        # something the background colours cover): the object is what has the seed's colour
+        r, c = _seed_rc(seed_px, x0, y0, f, work.shape[:2])
+        patch = lab[max(r - 2, 0) : r + 3, max(c - 2, 0) : c + 3].reshape(-1, 3)
+        near = _distance_to_background(lab, np.median(patch, axis=0)[None], gray)
+        near = -ndimage.gaussian_filter(near, 0.7)
+        notes2 = [*notes[:1], f"background colours failed ({first}); using the seed's colour"]
+        t2 = -_threshold(-near, threshold, notes2, " from the seed's colour")
+        seg2 = _segment_field(near, t2, kind, f, (x0, y0), (h0, w0), tuple(notes2))
+        return _pick(seg2, label, seed_px, exclude_px, threshold_given=threshold is not None)
+
+
+def _threshold(dist: np.ndarray, threshold: Any, notes: list[str], what: str) -> float:
+    if threshold is None:
+        t = max(_otsu(dist), MIN_THRESHOLD)
+        notes.append(f"threshold {t:.1f} Delta E{what} (Otsu)")
+    else:
+        t = as_finite_float(threshold, "threshold", unit="Delta E", positive=True)
+        notes.append(f"threshold {t:.1f} Delta E{what} (given)")
+    return t
+
+
+def _segment_field(
+    fld: np.ndarray,
+    t: float,
+    kind: str,
+    f: int,
+    offset: tuple[int, int],
+    shape: tuple[int, int],
+    notes: tuple[str, ...],
+) -> Segmentation:
+    if f > 1:
+        notes = (*notes, f"worked at 1/{f} of the resolution ({fld.shape[1]} x {fld.shape[0]} px)")
+    return Segmentation(
         mask=np.zeros(fld.shape, bool),
         field=fld,
         level=t,
         factor=f,
-        offset_px=(x0, y0),
-        shape_px=(h0, w0),
+        offset_px=offset,
+        shape_px=shape,
         kind=kind,
+        notes=notes,
     )
-    fg = fld > t
+
+
+def _pick(
+    seg: Segmentation,
+    label: str,
+    seed_px: Any,
+    exclude_px: list[np.ndarray] | None,
+    *,
+    threshold_given: bool,
+) -> Segmentation:
+    """Foreground of ``seg.field > seg.level``, cleaned; the object's component in ``mask``."""
+    fg = seg.field > seg.level
     r_open = max(1, round(0.004 * min(fg.shape)))
     fg = ndimage.binary_opening(fg, structure=_disk(r_open))
     fg = ndimage.binary_fill_holes(fg)
     if exclude_px:
         fg &= ~_quads_mask(exclude_px, seg, fg.shape)
-    comp = _choose_component(fg, seg, label, seed_px, threshold_given=threshold is not None)
-    if f > 1:
-        notes.append(f"worked at 1/{f} of the resolution ({fld.shape[1]} x {fld.shape[0]} px)")
-    return Segmentation(
-        mask=comp,
-        field=fld,
-        level=t,
-        factor=f,
-        offset_px=(x0, y0),
-        shape_px=(h0, w0),
-        kind=kind,
-        notes=tuple(notes),
-    )
+    comp = _choose_component(fg, seg, label, seed_px, threshold_given=threshold_given)
+    return replace(seg, mask=comp)
 
 
 def _seed_rc(seed: Any, x0: int, y0: int, f: int, shape: tuple[int, int]) -> tuple[int, int]:
