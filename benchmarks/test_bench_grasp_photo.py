@@ -13,8 +13,8 @@ import warnings
 
 import numpy as np
 import pytest
-from _support.photo_render import Ellipse, render
 
+from _support.photo_render import Ellipse, render
 from softshape.curves import CurveWarning
 from softshape.planning.grasp import plan_grasp
 from softshape.planning.photo import contour_from_photo

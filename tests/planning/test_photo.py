@@ -1,4 +1,5 @@
-"""Photographs to contours and grasps: rendered photos with known outlines, real photos, bad input."""
+"""Photographs to contours and grasps: rendered photos with known outlines, real photos,
+bad input, placement search."""
 
 from __future__ import annotations
 
@@ -7,13 +8,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _support.photo_render import Ellipse, distance_to, paste_marker, render
 
 import softshape
+from _support.photo_render import Ellipse, distance_to, paste_marker, render
 from softshape.planning import ContourError
 from softshape.planning.fairing import convex_envelope, fair_contour
 from softshape.planning.grasp import plan_grasp
 from softshape.planning.photo import contour_from_photo
+from softshape.planning.placement import search_grasp
 
 PHOTOS = Path(__file__).resolve().parents[1] / "data" / "photos"
 
@@ -28,9 +30,14 @@ def _quiet():
 # rendered photos: (shape, ellipse, blur, seed); objects 200-700 px across, tilts, JPEG 90
 CASES = [
     ((480, 640), Ellipse(288.3, 225.8, 150, 110, 0.3), 0.7, 1),
-    ((900, 1200), Ellipse(540.3, 423.2, 300, 260, -0.4), 0.7, 3),
     ((600, 800), Ellipse(360.3, 282.2, 200, 120, 0.7), 1.0, 6),
-    ((1200, 1600), Ellipse(720.3, 564.2, 350, 300, 0.2), 1.0, 7),
+    # the large ones work at 1/2 of the resolution (the reader's working size)
+    pytest.param(
+        (900, 1200), Ellipse(540.3, 423.2, 300, 260, -0.4), 0.7, 3, marks=pytest.mark.slow
+    ),
+    pytest.param(
+        (1200, 1600), Ellipse(720.3, 564.2, 350, 300, 0.2), 1.0, 7, marks=pytest.mark.slow
+    ),
 ]
 
 
@@ -81,7 +88,7 @@ def test_dent_is_bridged_and_reported(fea1):
     r = 0.045 - 0.002 * np.exp(-(((t - 2.4) / 0.08) ** 2))  # a 2 mm dent under finger +1
     pts = np.column_stack([r * np.cos(t), r * np.sin(t)])
     c = softshape.planning.contour_from_points(pts, units="m")
-    env, bridges = convex_envelope(fair_contour(c))
+    _, bridges = convex_envelope(fair_contour(c))
     assert len(bridges) == 1 and 1.0e-3 < bridges[0].depth_m < 2.1e-3
     plan = plan_grasp(c, fea1, approach=0.0)
     text = plan.fingers[0].message + plan.fingers[1].message
@@ -163,3 +170,30 @@ def test_real_apple_plan_says_why_it_fails(fea1):
     assert not plan.success and plan.status == softshape._status.GraspStatus.UNREACHABLE
     assert "beyond the finger's reach" in plan.message
     assert "inf" not in plan.message and "radius 0.0" not in plan.message
+
+
+def test_placement_search_beats_the_default_rule_on_the_mango(fea2):
+    rule = plan_grasp("mango", fea2)
+    best, ranked = search_grasp("mango", fea2)
+    worst = max(f.sme_m for f in best.fingers)
+    assert worst <= max(f.sme_m for f in rule.fingers)
+    assert worst < 0.5 * max(f.sme_m for f in rule.fingers)  # 1.8 mm against 10.0 mm
+    assert ranked and ranked[0].score <= ranked[-1].score
+
+
+def test_cli_photo_to_grasp(tmp_path, capsys):
+    from softshape.cli.main import main
+
+    png = tmp_path / "g.png"
+    args = ["grasp", "--image", str(PHOTOS / "apple.jpg"), "--mm-per-px", "0.32"]
+    assert main([*args, "--robot", "fea-1", "--plot", str(png)]) == 1  # beyond reach
+    out = capsys.readouterr().out
+    assert "scale 0.32 mm/px (given)" in out and "curvature beyond reach" in out
+    assert png.stat().st_size > 10_000
+    assert main(["grasp", "--image", str(PHOTOS / "coins.png"), "--mm-per-px", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert "objects of similar size" in err and "--seed-px" in err and "Traceback" not in err
+    assert main(["grasp", "--image", str(PHOTOS / "apple.jpg")]) == 2
+    assert "--marker-mm" in capsys.readouterr().err
+    assert main([*args, "--seed-px", "12"]) == 2
+    assert "expected 2 numbers X,Y" in capsys.readouterr().err

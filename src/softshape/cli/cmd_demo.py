@@ -1,13 +1,15 @@
 """``softshape demo``: the paper's pipeline on the built-in robots, with no argument.
 
 target shape -> pressures (PH-EB, load-aware, and optimal) -> predicted shape (rod model) ->
-errors -> figures; then the mango grasp with both fingers (the paper's Fig. 8).
+errors -> figures; then the mango grasp with both fingers (the paper's Fig. 8), and a grasp
+planned from a photograph (a bundled apple photo, CC0).
 """
 
 from __future__ import annotations
 
 import argparse
 import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -15,8 +17,9 @@ from .._status import GraspStatus
 from ..curves import CurveWarning
 from ..models.inverse import target_points
 from ..models.robot import load_robot
-from ..planning.grasp import plan_grasp
-from ..plotting.grasp import plot_grasp
+from ..planning.grasp import GraspError, plan_grasp
+from ..planning.photo import contour_from_photo
+from ..plotting.grasp import finger_status_words, plot_grasp
 from ..plotting.shapes import plot_inverse, pyplot
 from ..robots import builtin_robot_names
 from ._output import console, fmt, output_folder, table
@@ -82,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
                 grasp_rows,
             )
         )
+    _photo_demo(out)
     if out is not None:
         con.print(f"figures in {out}/: " + ", ".join(sorted(p.name for p in out.glob("*.png"))))
     con.print(
@@ -152,3 +156,33 @@ def _grasp_demo(out):
         fig.savefig(out / "grasp-mango.png", dpi=130)
         plt.close(fig)
     return rows
+
+
+#: The bundled photograph and the scale that makes the apple 80 mm wide.
+DEMO_PHOTO = Path(__file__).resolve().parents[1] / "data" / "photos" / "apple.jpg"
+DEMO_PHOTO_MM_PER_PX = 0.32
+
+
+def _photo_demo(out):
+    """Photograph -> outline -> grasp with fea-1: the photo workflow of docs/grasp.md."""
+    con = console()
+    try:
+        photo = contour_from_photo(DEMO_PHOTO, mm_per_px=DEMO_PHOTO_MM_PER_PX, name="apple")
+    except ImportError as exc:  # scikit-image (the vision extra) is missing
+        con.print(f"photo -> grasp step skipped: {exc}")
+        return
+    c = photo.contour
+    con.print(
+        f"Photo -> grasp: {DEMO_PHOTO.name} (CC0), {photo.scale_note}; outline "
+        f"{fmt(c.size_m * 1e3, 3)} mm across, {fmt(c.length_m * 1e3, 3)} mm around"
+    )
+    try:
+        plan = plan_grasp(c, "fea-1")
+    except GraspError as exc:
+        con.print(f"  no grasp: {exc}")
+        return
+    for f in plan.fingers:
+        kpa = " / ".join(fmt(p / 1e3, 3) for p in f.pressures_pa)
+        con.print(f"  finger {f.side:+d}: P = {kpa} kPa, {finger_status_words(plan, f)}")
+    if out is not None:
+        plot_grasp(plan, out=out / "grasp-photo.png")

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from .._status import GraspStatus
 from .._validation import SoftshapeError
 from ..planning import builtin_object, contour_from_csv, contour_from_depth
 from ..planning.grasp import GraspPlan, plan_grasp
 from ..planning.photo import contour_from_photo
+from ..planning.placement import search_grasp
 from ..plotting.grasp import plot_grasp
 from ._output import console, dump_json, fmt, output_file, table
 
@@ -45,6 +47,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robot", default="fea-2", help="finger robot (default fea-2)")
     p.add_argument("--width-mm", type=float, default=None, help="gripper width [mm]")
     p.add_argument("--approach-deg", type=float, default=None, help="approach direction [deg]")
+    p.add_argument(
+        "--placement",
+        choices=["rule", "search"],
+        default="rule",
+        help="rule: principal axis, 60 %% width (default); search: the approach and width "
+        "whose fingers stay best within their reach (ignored when --approach-deg or "
+        "--width-mm fix them)",
+    )
     p.add_argument("--gravity", action="store_true", help="include the fingers' weight")
     p.add_argument(
         "--method",
@@ -117,14 +127,22 @@ def load_contour(args: argparse.Namespace, notes: list[str] | None = None):
 def run(args: argparse.Namespace) -> int:
     notes: list[str] = []
     contour = load_contour(args, notes)
-    plan = plan_grasp(
-        contour,
-        args.robot,
-        approach=args.approach_deg,
-        width_m=None if args.width_mm is None else args.width_mm * 1e-3,
-        gravity=args.gravity,
-        method=args.method,
-    )
+    fixed = args.approach_deg is not None or args.width_mm is not None
+    if args.placement == "search" and not fixed:
+        plan, _ = search_grasp(contour, args.robot, gravity=args.gravity, method=args.method)
+        notes.append(
+            f"placement search: approach {fmt(_degrees(plan.approach))} deg, width "
+            f"{fmt(plan.width_m * 1e3)} mm"
+        )
+    else:
+        plan = plan_grasp(
+            contour,
+            args.robot,
+            approach=args.approach_deg,
+            width_m=None if args.width_mm is None else args.width_mm * 1e-3,
+            gravity=args.gravity,
+            method=args.method,
+        )
     if args.plot:
         plot_grasp(plan, out=output_file(args.plot, option="--plot"))
     if args.json:
@@ -162,6 +180,10 @@ def print_plan(plan: GraspPlan) -> None:
     for f in plan.fingers:
         if not f.success or f.bridges:
             con.print(f"finger {f.side:+d}: {f.message}")
+
+
+def _degrees(a) -> float:
+    return math.degrees(math.atan2(float(a[1]), float(a[0]))) % 360.0
 
 
 def _status_words(f) -> str:
