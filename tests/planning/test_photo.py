@@ -69,6 +69,28 @@ def test_rendered_photo_outline_and_lengths(shape, ell, blur, seed):
         assert abs(lf / lt - 1) < 2e-3, (k0, lf, lt)
 
 
+@pytest.mark.parametrize("shadow", [False, True])
+def test_rendered_disc_is_followed_through_the_rod_model(fea1, shadow):
+    # the paper's ball (radius 45 mm) photographed at 0.15 mm/px: within fea-1's reach
+    s = 0.15e-3
+    ell = Ellipse(560.3, 420.2, 45e-3 / s, 45e-3 / s, 0.0)
+    img = render((840, 1120), ell, seed=11, blur_px=0.8, shadow=shadow)
+    pc = contour_from_photo(img, mm_per_px=0.15)
+    plan = plan_grasp(pc.contour, fea1)
+    L = fea1.length_m
+    assert plan.success, plan.message
+    centre = np.array([ell.cx * s, (840 - 1 - ell.cy) * s])
+    for f in plan.fingers:
+        assert f.sme_m <= 0.003 * L  # the rod model follows the desired shape
+        d = np.asarray(f.desired_m)
+        assert np.sum(np.linalg.norm(np.diff(d, axis=0), axis=1)) >= L * (1 - 1e-4)
+        # and the predicted finger lies on the true disc
+        r = np.linalg.norm(np.asarray(f.predicted_m)[:, :2] - centre, axis=1)
+        assert np.mean(np.abs(r - 0.045)) <= 0.003 * L
+        # the closed form of the one-chamber finger on a 45 mm ball: 32.0 kPa
+        np.testing.assert_allclose(f.pressures_pa, [31999.0], rtol=0.03)
+
+
 def test_fiducial_marker_gives_the_scale():
     pytest.importorskip("cv2")
     ell = Ellipse(420.3, 300.2, 150, 120, 0.2)

@@ -347,7 +347,7 @@ def _plan_finger(
 ) -> FingerPlan:
     L = robot.length_m
     s0 = _base_on_contour(env, a=a, b=b, centroid=centroid, offset=offset)
-    t = np.asarray(env.tangent_at(s0))
+    t = _chord_tangent(env, s0)
     # run around this finger's side: away from the axis first
     direction = 1 if float(t @ b) * side > 0 else -1
     arc = env.arc(s0, L, direction=direction, n=max(400, n_points, math.ceil(L / 2e-4)))
@@ -358,7 +358,7 @@ def _plan_finger(
     desired = np.column_stack([arc, np.zeros(arc.shape[0])])
     base = desired[0]
     tan3 = np.array([*(direction * t), 0.0])
-    inward = np.array([*(-np.asarray(env.normal_at(s0))), 0.0])
+    inward = np.array([-t[1], t[0], 0.0])  # the tangent turned +90 deg: into the CCW contour
     # rigid motion robot frame -> object frame: tangent to tangent, bending to inward normal
     f_obj = _frame(tan3, inward)
     f_rob = _frame(np.asarray(robot.base_tangent), _bending_direction(robot))
@@ -424,6 +424,17 @@ def _plan_finger(
         inverse=res,
         bridges=tuple(b for b, _ in _mine_raw(bridges, env, s0, direction, L)),
     )
+
+
+def _chord_tangent(contour: Contour, s: float, half_m: float = 2.5e-3) -> np.ndarray:
+    """Unit tangent (increasing ``s``) at ``s`` from the chord over ``s -+ half_m``.
+
+    The clamp sets the whole finger's direction; the chord over 5 mm averages the ripples of a
+    photographed outline that would tilt a pointwise tangent (and the finger) by a degree.
+    """
+    p0, p1 = np.asarray(contour.point_at(np.array([s - half_m, s + half_m])))
+    d = p1 - p0
+    return d / np.linalg.norm(d)
 
 
 def _arc_curvature(contour: Contour, s0: float, direction: int, length: float) -> np.ndarray:
