@@ -215,6 +215,9 @@ def test_cli_photo_to_grasp(tmp_path, capsys):
     assert main(["grasp", "--image", str(PHOTOS / "coins.png"), "--mm-per-px", "0.1"]) == 2
     err = capsys.readouterr().err
     assert "objects of similar size" in err and "--seed-px" in err and "Traceback" not in err
+    # a scale ten times too large: an apple 0.8 m wide
+    assert main([*args[:-1], "3.2", "--robot", "fea-1"]) == 2
+    assert "too large for this gripper" in capsys.readouterr().err
     assert main(["grasp", "--image", str(PHOTOS / "apple.jpg")]) == 2
     assert "--marker-mm" in capsys.readouterr().err
     assert main([*args, "--seed-px", "12"]) == 2

@@ -281,6 +281,7 @@ def plan_grasp(
             f"({env.length_m * 500:.1f} mm of {contour.name!r}): the two fingers would "
             "overlap; use a larger object or shorter fingers"
         )
+    _check_enclosure(env, robot, a=a, b=b, centroid=centroid, half=half, name=contour.name)
     fingers = []
     for side in (1, -1):
         fingers.append(
@@ -308,6 +309,38 @@ def plan_grasp(
         gravity=gravity,
         envelope=env,
     )
+
+
+def _check_enclosure(
+    env: Contour,
+    robot: Robot,
+    *,
+    a: np.ndarray,
+    b: np.ndarray,
+    centroid: np.ndarray,
+    half: float,
+    name: str,
+) -> None:
+    """Each finger must reach past the object's widest point on its side to enclose it."""
+    L = robot.length_m
+    pts = np.asarray(env.points_m)
+    lat = (pts - centroid) @ b
+    width = float(lat.max() - lat.min())
+    for side in (1, -1):
+        s0 = _base_on_contour(env, a=a, b=b, centroid=centroid, offset=side * half)
+        t = _chord_tangent(env, s0)
+        direction = 1 if float(t @ b) * side > 0 else -1
+        # the nearest point as wide as the widest (within 1 % of the width: flat flanks)
+        wide = side * lat >= float(np.max(side * lat)) - 0.01 * width
+        arcs = np.mod(direction * (np.asarray(env.s_m)[wide] - s0), env.length_m)
+        arc = float(arcs.min())
+        if arc > L:
+            raise GraspError(
+                f"{name!r} is {width * 1e3:.0f} mm wide across the approach: too large for this "
+                f"gripper: finger {side:+d} ({L * 1e3:.0f} mm) ends {(arc - L) * 1e3:.0f} mm "
+                "before the object's widest point on its side, so the fingers cannot enclose "
+                "it; check the scale (--mm-per-px, --marker-mm) or use longer fingers"
+            )
 
 
 def _base_on_contour(

@@ -107,13 +107,15 @@ def search_grasp(
             if math.isfinite(s):
                 ranked.append(Placement(float(deg), frac * width, s))
     ranked.sort(key=lambda p: p.score)
-    plans = [plan_grasp(contour, robot, **kwargs)]  # the default rule
-    for p in ranked[:n_full]:
+    plans = []
+    errors = []
+    for p in [None, *ranked[:n_full]]:  # the default rule first
+        place = {} if p is None else {"approach": p.approach_deg, "width_m": p.width_m}
         try:
-            plans.append(
-                plan_grasp(contour, robot, approach=p.approach_deg, width_m=p.width_m, **kwargs)
-            )
-        except GraspError:  # pragma: no cover - the score excludes impossible widths
-            continue
+            plans.append(plan_grasp(contour, robot, **place, **kwargs))
+        except GraspError as exc:  # a placement whose fingers cannot enclose the object
+            errors.append(exc)
+    if not plans:
+        raise errors[0]
     best = min(plans, key=lambda q: (not q.success, max(f.sme_m for f in q.fingers)))
     return best, tuple(ranked)
