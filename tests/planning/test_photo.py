@@ -167,13 +167,15 @@ REAL = {
     "guava.jpg": ((190, 100), (183, 36, 326, 189)),
     "persimmon.jpg": ((190, 260), (146, 168, 319, 306)),
     "coins.png": (None, "11 objects of similar size"),
+    "coins.png-seed": ((331, 45), (306, 15, 360, 72)),
     "mango.jpg": ((150, 200), "cut by the image border"),
 }
 
 
-@pytest.mark.parametrize("name", sorted(REAL))
-def test_real_photographs(name):
-    seed, want = REAL[name]
+@pytest.mark.parametrize("key", sorted(REAL))
+def test_real_photographs(key):
+    seed, want = REAL[key]
+    name = key.removesuffix("-seed")
     if isinstance(want, str):
         with pytest.raises(ContourError, match=want):
             contour_from_photo(PHOTOS / name, mm_per_px=0.3, seed_px=seed)

@@ -532,8 +532,10 @@ def _seed_component(lab_img: np.ndarray, seg: Segmentation, seed_px: Any, label:
         raise ContourError(f"seed_px = ({sx:g}, {sy:g}): outside the region of interest")
     j = int(lab_img[r, c])
     if j == 0:
-        near = ndimage.distance_transform_edt(lab_img == 0, return_indices=True)[1]
+        dist, near = ndimage.distance_transform_edt(lab_img == 0, return_indices=True)
         rr, cc = near[0][r, c], near[1][r, c]
+        if dist[r, c] <= 5:  # a seed on a dark detail at the rim or inside: its object
+            return int(lab_img[rr, cc])
         q = seg.to_original_px(np.array([[rr, cc]], dtype=float))[0]
         raise ContourError(
             f"seed_px = ({sx:g}, {sy:g}) in {label} is not on an object (its colour is within "
