@@ -98,7 +98,9 @@ class GraspStatus(IntEnum):
 class RunStatus(IntEnum):
     """Outcome of a control run (:meth:`softshape.control.Controller.run`, ``RunSummary``).
 
-    Every code but ``COMPLETED`` is an emergency stop: the chambers were vented.
+    ``STOPPED``, ``WATCHDOG``, ``DRIVER_FAILURE`` and ``EXCEPTION`` are emergency stops: the
+    chambers were vented. ``TARGETS_HELD`` ran to its end like ``COMPLETED``, but did not
+    follow its whole trajectory.
     """
 
     #: the run reached its end (duration, then the end ramp or vent, or the hold)
@@ -112,6 +114,10 @@ class RunStatus(IntEnum):
     DRIVER_FAILURE = 3
     #: an exception in the loop (re-raised by ``Controller.run``)
     EXCEPTION = 4
+    #: the run reached its end, but held its last safe command for some cycles: targets of
+    #: the trajectory were invalid (out of reach within the pressure bounds, non-finite or
+    #: rejected by the inverse); the message says how many and the messages why
+    TARGETS_HELD = 5
 
 
 class FitStatus(IntEnum):

@@ -66,6 +66,33 @@ def _make_folder(folder: Path, *, option: str, given: str | Path) -> None:
         ) from None
 
 
+#: the library's keyword wording -> the command line's options (messages the CLI prints)
+_CLI_WORDING = (
+    ("overwrite=True", "--overwrite"),
+    ("method='optimal'", "--method optimal"),
+    ("allow_short=True", "--allow-short"),
+    ("scheduler='tcp://host:8786'", "--scheduler tcp://host:8786"),
+)
+
+
+def cli_message(text: object) -> str:
+    """A library message in the words of the command line.
+
+    The library speaks to Python callers (``"method='optimal' may do better"``); every
+    message the CLI prints (errors, warnings, result messages, notes) goes through this, so
+    that it names the option instead (``"--method optimal may do better"``).
+    """
+    out = str(text)
+    for python, option in _CLI_WORDING:
+        out = out.replace(python, option)
+    return out
+
+
+def print_warning(command: str, text: object) -> None:
+    """One clean line on stderr: ``softshape forward: warning: ...`` (no source path)."""
+    print(f"softshape {command}: warning: {cli_message(text)}", file=sys.stderr)
+
+
 def console() -> Console:
     # wide enough for the unit-carrying headers when the output is piped or logged
     width = None if sys.stdout.isatty() else max(120, shutil.get_terminal_size().columns)
@@ -73,6 +100,16 @@ def console() -> Console:
 
 
 def table(title: str, columns: list[str], rows: list[list[str]]) -> Table:
+    """A table of ``rows`` under ``columns``: every column but the first (row labels) is named.
+
+    Raises
+    ------
+    ValueError
+        A column after the first has an empty header (a status column must say it is one).
+    """
+    unnamed = [i + 1 for i, c in enumerate(columns) if i > 0 and not c.strip()]
+    if unnamed:
+        raise ValueError(f"table {title!r}: column(s) {unnamed} have no header")
     # Text objects: square brackets in units ("[mm]") are not rich markup
     t = Table(title=Text(title), title_justify="left")
     for i, c in enumerate(columns):

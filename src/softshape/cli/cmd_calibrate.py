@@ -15,7 +15,7 @@ from ..calibration.report import plot_calibration
 from ..calibration.writer import write_calibrated_robot
 from ..models.checks import lift_ratio
 from ..models.robot import Robot, load_robot
-from ._output import console, fmt, output_file, output_folder, table
+from ._output import cli_message, console, fmt, output_file, output_folder, table
 
 #: The example data set of ``--write-example``: the robot's E and every chamber's Psi are
 #: multiplied by these factors, markers get Gaussian noise of this standard deviation per axis.
@@ -145,7 +145,7 @@ def run(args: argparse.Namespace) -> int:
             rows,
         )
     )
-    con.print(res.message)
+    con.print(cli_message(res.message))
     path = write_calibrated_robot(res, output_file(args.out, option="--out"))
     con.print(f"wrote {path}")
     if args.plot:

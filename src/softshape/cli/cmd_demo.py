@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
                     "SME [% L]",
                     "tip [mm]",
                     "time [ms]",
-                    "",
+                    "status",
                 ],
                 rows,
             )
@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
         con.print(
             table(
                 "Grasp of the mango (paper's Fig. 8): desired shape from the contour",
-                ["robot", "finger", "P [kPa]", "mean error [mm]", "max error [mm]", ""],
+                ["robot", "finger", "P [kPa]", "mean error [mm]", "max error [mm]", "status"],
                 grasp_rows,
             )
         )

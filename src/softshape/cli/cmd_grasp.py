@@ -8,7 +8,7 @@ from .._validation import SoftshapeError
 from ..planning import builtin_object, contour_from_csv, contour_from_depth, contour_from_image
 from ..planning.grasp import GraspPlan, plan_grasp
 from ..plotting.shapes import plot_grasp
-from ._output import console, dump_json, fmt, output_file, table
+from ._output import cli_message, console, dump_json, fmt, output_file, table
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -103,10 +103,10 @@ def print_plan(plan: GraspPlan) -> None:
     con.print(
         table(
             f"{plan.robot_name} grasping {plan.object_name} (width {fmt(plan.width_m * 1e3)} mm)",
-            ["finger", "base x, y [mm]", "P [kPa]", "mean error [mm]", "max error [mm]", ""],
+            ["finger", "base x, y [mm]", "P [kPa]", "mean error [mm]", "max error [mm]", "status"],
             rows,
         )
     )
     for f in plan.fingers:
         if not f.success:
-            con.print(f"finger {f.side:+d}: {f.message}")
+            con.print(f"finger {f.side:+d}: {cli_message(f.message)}")

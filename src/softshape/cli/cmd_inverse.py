@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
 from ..io.points_csv import read_points_csv
 from ..models.checks import collect_input_warnings
 from ..models.inverse import target_points
 from ..models.robot import load_robot
 from ..plotting.shapes import plot_inverse
-from ._common import add_load_options, add_robot_option, loads_from_args
-from ._output import console, dump_json, fmt, output_file, table
+from ._common import add_load_options, add_robot_option, loads_from_args, loads_json, loads_line
+from ._output import cli_message, console, dump_json, fmt, output_file, print_warning, table
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -23,7 +22,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="CSV of ordered points from the base to the tip (x_mm,y_mm,z_mm or x_m,y_m,z_m)",
     )
     add_load_options(p)
-    p.add_argument("--method", choices=["ph-eb", "ph-eb-paper", "optimal"], default="ph-eb")
+    p.add_argument(
+        "--method",
+        choices=["ph-eb", "ph-eb-paper", "optimal"],
+        default="ph-eb",
+        help="ph-eb: the PH-EB inverse (a PH fit of the target, each section's mean curvature, "
+        "the pressures in closed form; fast); ph-eb-paper: the paper's Eq. 41 as printed, for "
+        "comparison; optimal: least squares of the rod model's shape against the target, "
+        "started from the PH-EB answer (slower; closer under loads)",
+    )
     p.add_argument(
         "--allow-short", action="store_true", help="accept a target shorter than the robot"
     )
@@ -41,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
         if args.plot:
             pts, _, _ = target_points(robot, target, allow_short=args.allow_short)
     for note in notes:
-        print(f"softshape inverse: warning: {note}", file=sys.stderr)
+        print_warning("inverse", note)
     if args.plot:
         plot_inverse(robot, res, pts, out=output_file(args.plot, option="--plot"))
     if args.json:
@@ -57,7 +64,8 @@ def run(args: argparse.Namespace) -> int:
                     "saturated": res.saturated,
                     "success": res.success,
                     "status": res.status,
-                    "message": res.message,
+                    "message": cli_message(res.message),
+                    "loads": {**loads_json(loads), "payload_kg": args.payload_kg},
                     "time_s": res.time_s,
                     "control_points_m": res.target_fit.control_points,
                     "warnings": notes,
@@ -83,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
         f"tip error {fmt(res.mte_m * 1e3)} mm, max {fmt(res.max_error_m * 1e3)} mm; "
         f"{fmt(res.time_s * 1e3)} ms"
     )
-    con.print(f"{'ok' if res.success else 'NOT REACHED'}: {res.message}")
+    con.print(loads_line(loads, args))
+    con.print(f"{'ok' if res.success else 'NOT REACHED'}: {cli_message(res.message)}")
     if args.plot:
         con.print(f"wrote {args.plot}")
     return 0 if res.success else 1

@@ -20,7 +20,7 @@ from ..control.setup import make_driver, make_sensor
 from ..control.trajectory import Trajectory, demo_trajectory
 from ..models.robot import load_robot
 from ._common import add_load_options, add_robot_option, loads_from_args
-from ._output import console, dump_json, fmt, output_file, table
+from ._output import cli_message, console, dump_json, fmt, output_file, table
 from .main import main as cli_main
 
 #: exit status of a run stopped by a signal (128 + signal number, the shell's convention)
@@ -267,8 +267,8 @@ def _print_summary(robot: Any, s: Any, plan: Any, args: argparse.Namespace) -> N
         ],
         ["missed deadlines", str(s.missed_deadlines)],
         [
-            "cycles (control / ramp-down)",
-            f"{s.n_cycles} ({s.n_control_cycles} / {s.rampdown_cycles})",
+            "cycles = control + start ramp-down + end ramp",
+            f"{s.n_cycles} = {s.n_control_cycles} + {s.rampdown_cycles} + {s.rampend_cycles}",
         ],
         [f"final SME ({s.sme_source})", mm(s.sme_m)],
     ]
@@ -282,7 +282,7 @@ def _print_summary(robot: Any, s: Any, plan: Any, args: argparse.Namespace) -> N
         rows.append(["final marker error (sensor)", mm(s.sme_sensor_m)])
     rows += [
         ["saturated / slew-limited cycles", f"{s.saturations} / {s.slew_limited}"],
-        ["held cycles (invalid targets)", str(s.held_cycles)],
+        ["held cycles (invalid targets)", f"{s.held_cycles} of {s.n_control_cycles}"],
         ["sensor measurements", str(s.measurements)],
         ["vented", "yes" if s.vented else "no"],
         ["stop", s.stop_reason],
@@ -291,7 +291,8 @@ def _print_summary(robot: Any, s: Any, plan: Any, args: argparse.Namespace) -> N
         rows.append(["log", s.log_path])
     con.print(table(f"softshape run: {robot.name}, {args.driver}", ["", "value"], rows))
     for m in s.messages:
-        con.print(f"note: {m}")
+        con.print(f"note: {cli_message(m)}")
+    con.print(f"{'ok' if s.success else s.status.name}: {cli_message(s.message)}")
     del plan
 
 

@@ -7,7 +7,8 @@ import sys
 from pathlib import Path
 
 from .. import sweeps  # a lazy package: the sweep machinery loads when a command runs
-from ._output import output_file
+from ._common import int_at_least
+from ._output import cli_message, output_file
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,7 +20,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--payload-kg", default=None, help='tip payloads, e.g. "0,0.1,0.2"')
     p.add_argument("--models", default="rod", help='models, e.g. "rod,ph-eb"')
     p.add_argument("--no-gravity", action="store_true", help="no self weight (payloads weigh)")
-    p.add_argument("--points", type=int, default=21, help="shape points per sample")
+    p.add_argument(
+        "--points", type=int_at_least(2), default=21, help="shape points per sample (at least 2)"
+    )
     p.add_argument(
         "--chunk-size",
         type=int,
@@ -62,9 +65,9 @@ def run(args: argparse.Namespace) -> int:
             evaluator=sweeps.BatchEvaluator(gravity=not args.no_gravity),
         )
     except sweeps.SweepInterrupted as exc:
-        print(f"softshape sweep: interrupted: {exc.result.message}", file=sys.stderr)
+        print(f"softshape sweep: interrupted: {cli_message(exc.result.message)}", file=sys.stderr)
         return 130
-    print(res.message)
+    print(cli_message(res.message))
     if res.n_samples_run:
         print(
             f"{res.n_samples_run} samples in {res.elapsed_s:.2f} s: {res.samples_per_s:.0f} "

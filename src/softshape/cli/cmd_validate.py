@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     con.print(
         table(
             "Accuracy targets (worst over the targets, fraction of L)",
-            ["check", "value", "limit", ""],
+            ["check", "value", "limit", "result"],
             rows,
         )
     )

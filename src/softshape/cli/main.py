@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from collections.abc import Sequence
 from importlib import import_module
 
 from .. import __version__
 from .._validation import SoftshapeError
-from ._common import DefaultsHelpFormatter
+from ._common import DefaultsHelpFormatter, negative_numbers_as_values
+from ._output import cli_message, print_warning
 
 # command name -> module in softshape.cli (each defines ``register(subparsers)``)
 _COMMANDS = (
@@ -73,14 +75,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         commands = _COMMANDS
     parser = build_parser(commands)
-    args = parser.parse_args(argv)
+    args = parser.parse_args(negative_numbers_as_values(argv))
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            # every warning of a command: one line, no source path
+            warnings.showwarning = lambda message, *_, **__: print_warning(args.command, message)
+            return int(args.func(args) or 0)
     except SoftshapeError as exc:
-        print(f"softshape {args.command}: error: {exc}", file=sys.stderr)
+        print(f"softshape {args.command}: error: {cli_message(exc)}", file=sys.stderr)
         return 2
     except OSError as exc:  # a file the command reads or writes: never a traceback
         print(f"softshape {args.command}: error: {describe_os_error(exc)}", file=sys.stderr)

@@ -39,7 +39,14 @@ from .safety import (
     restore_signals,
     set_realtime_priority,
 )
-from .summary import ControlStopped, LiveStatus, RunCounters, RunSummary, StatusTicker
+from .summary import (
+    ControlStopped,
+    LiveStatus,
+    RunCounters,
+    RunSummary,
+    StatusTicker,
+    held_message,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..mechanics.loads import Loads
@@ -394,6 +401,8 @@ class Controller:
                 return self._control_command(t, flags)
         if self._phase == "rampdown":
             self._count.rampdown += 1
+        elif self._phase == "rampend":
+            self._count.rampend += 1
         return np.zeros(self.n), None
 
     def _end_of_duration(self, now: float) -> None:
@@ -760,6 +769,12 @@ class Controller:
             self._sme_sensor_final = self._sme_sensor
         reason = self._stop_reason or "completed"
         src = "plant" if self._has_truth else ("sensor" if self.sensor is not None else "none")
+        status, message = self._status, reason
+        if status == RunStatus.COMPLETED and self._count.held:
+            status = RunStatus.TARGETS_HELD
+            message = held_message(
+                self._plan, held_cycles=self._count.held, control_cycles=self._count.control
+            )
         return RunSummary(
             **self._count.summary_fields(),
             sme_m=float(self._sme_final),
@@ -768,10 +783,10 @@ class Controller:
             sme_sensor_m=float(self._sme_sensor_final),
             duration_s=float(self._count.t_last_s - self._t_run0),
             stop_reason=reason,
-            success=self._status == RunStatus.COMPLETED,
+            success=status == RunStatus.COMPLETED,
             messages=tuple(dict.fromkeys(self._messages)),
             log_path=self._log_path,
             final_command_pa=readonly(self._prev),
-            status=self._status,
-            message=reason,
+            status=status,
+            message=message,
         )

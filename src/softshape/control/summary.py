@@ -11,7 +11,14 @@ import numpy as np
 from .._status import RunStatus
 from .._validation import readonly
 
-__all__ = ["ControlStopped", "LiveStatus", "RunCounters", "RunStatus", "RunSummary"]
+__all__ = [
+    "ControlStopped",
+    "LiveStatus",
+    "RunCounters",
+    "RunStatus",
+    "RunSummary",
+    "held_message",
+]
 
 
 @dataclass(frozen=True)
@@ -70,14 +77,18 @@ class RunSummary:
     vented : bool
         Whether the chambers were vented (end of run or emergency).
     n_cycles : int
-        Cycles run (every phase).
+        Cycles run: ``n_control_cycles + rampdown_cycles + rampend_cycles``.
     sme_times_s, sme_history_m : ndarray
-        The SME over time (trajectory time [s], SME [m]).
+        The SME over time (trajectory time [s], from 0; SME [m]). A plant state solved, or a
+        frame captured, before control started is the shape at the start: it is reported at
+        0 s.
     sme_source : str
         ``"plant"`` (simulated truth), ``"sensor"`` (marker error) or ``"none"``.
     sme_sensor_m : float
         Final marker-error SME from the sensor [m] (NaN without a sensor).
-    n_control_cycles, rampdown_cycles : int
+    n_control_cycles, rampdown_cycles, rampend_cycles : int
+        Cycles in control (along the trajectory), in the ramp-down of a residual pressure at
+        the start, and in the ramp-down at the end (``end="ramp"``).
     slew_limited, held_cycles, driver_timeouts, measurements : int
         Cycles limited by the slew rate, holding on an invalid target, with an unacknowledged
         command; sensor measurements used.
@@ -88,14 +99,15 @@ class RunSummary:
         ``"signal SIGTERM"``, ``"stopped"`` (:meth:`Controller.request_stop`) or
         ``"exception: ..."``.
     success : bool
-        Completed without an emergency (``status == RunStatus.COMPLETED``).
+        Completed without an emergency and without holding on an invalid target
+        (``status == RunStatus.COMPLETED``).
     messages : tuple of str
     log_path : str or None
     final_command_pa : ndarray, shape (n_chambers,)
     status : RunStatus
         How the run ended (the codes are in :class:`~softshape._status.RunStatus`).
     message : str
-        Why, in words (the stop reason).
+        Why, in words: the stop reason, and for ``TARGETS_HELD`` how many targets were held.
     """
 
     rate_hz: float
@@ -113,6 +125,7 @@ class RunSummary:
     sme_sensor_m: float = math.nan
     n_control_cycles: int = 0
     rampdown_cycles: int = 0
+    rampend_cycles: int = 0
     slew_limited: int = 0
     held_cycles: int = 0
     driver_timeouts: int = 0
@@ -150,6 +163,7 @@ class RunSummary:
             },
             "n_control_cycles": int(self.n_control_cycles),
             "rampdown_cycles": int(self.rampdown_cycles),
+            "rampend_cycles": int(self.rampend_cycles),
             "slew_limited": int(self.slew_limited),
             "held_cycles": int(self.held_cycles),
             "driver_timeouts": int(self.driver_timeouts),
@@ -175,8 +189,8 @@ class RunCounters:
     cycle, missed, saturations, slew_limited, held, timeouts, measurements : int
         Cycles run; missed deadlines; cycles clamped by a bound, limited by the slew rate,
         holding on an invalid target, with an unacknowledged command; measurements used.
-    rampdown, control : int
-        Cycles in the residual ramp-down and in control.
+    rampdown, control, rampend : int
+        Cycles in the residual ramp-down, in control and in the end ramp.
     latency_s : list of float
         Latency of every cycle [s].
     sme_times_s, sme_m : list of float
@@ -194,6 +208,7 @@ class RunCounters:
     measurements: int = 0
     rampdown: int = 0
     control: int = 0
+    rampend: int = 0
     latency_s: list[float] = field(default_factory=list)
     sme_times_s: list[float] = field(default_factory=list)
     sme_m: list[float] = field(default_factory=list)
@@ -204,7 +219,7 @@ class RunCounters:
         """The :class:`RunSummary` fields that come from the counts: rate, latency
         statistics, cycle counts, SME history."""
         lat = np.asarray(self.latency_s, dtype=np.float64)
-        n = max(len(lat), int(self.cycle))
+        n = max(len(lat), int(self.cycle))  # cycles started, for the rate
         t0, t1 = self.t_first_s, self.t_last_s
         span = math.nan if t0 is None else t1 - t0
         rate = (n - 1) / span if n > 1 and span > 0 else math.nan
@@ -215,16 +230,51 @@ class RunCounters:
             "latency_max_s": float(lat.max()) if lat.size else math.nan,
             "missed_deadlines": int(self.missed),
             "saturations": int(self.saturations),
-            "n_cycles": n,
-            "sme_times_s": readonly(self.sme_times_s),
+            "n_cycles": int(self.control + self.rampdown + self.rampend),
+            # a plant solved or a frame captured before control started shows the start shape
+            "sme_times_s": readonly(np.maximum(np.asarray(self.sme_times_s, dtype=float), 0.0)),
             "sme_history_m": readonly(self.sme_m),
             "n_control_cycles": int(self.control),
             "rampdown_cycles": int(self.rampdown),
+            "rampend_cycles": int(self.rampend),
             "slew_limited": int(self.slew_limited),
             "held_cycles": int(self.held),
             "driver_timeouts": int(self.timeouts),
             "measurements": int(self.measurements),
         }
+
+
+def held_message(plan: Any, *, held_cycles: int, control_cycles: int) -> str:
+    """The message of a run that held its command on invalid targets (``TARGETS_HELD``).
+
+    Parameters
+    ----------
+    plan : FeedForwardPlan
+        The run's plan (its ``valid`` nodes, their ``keyframe`` and times).
+    held_cycles, control_cycles : int
+        Control cycles that held the last safe command, and all control cycles.
+
+    Returns
+    -------
+    str
+        ``"completed, but held the last safe command for 1000 of 1000 control cycles: 2 of 2
+        keyframes are invalid targets (...)"``.
+    """
+    times = np.asarray(plan.times_s, dtype=np.float64)
+    kf = np.asarray(plan.keyframe, dtype=int)
+    bad = ~np.asarray(plan.valid, dtype=bool)
+    at_key = times == np.asarray(plan.trajectory.times_s, dtype=np.float64)[kf]
+    n_key = int(np.count_nonzero(bad & at_key))
+    n_between = int(np.count_nonzero(bad & ~at_key))
+    parts = [f"{n_key} of {plan.trajectory.n_keyframes} keyframe(s)"]
+    if n_between:
+        parts.append(f"{n_between} interpolated node(s) between keyframes")
+    return (
+        f"completed, but held the last safe command for {held_cycles} of {control_cycles} "
+        f"control cycles: {' and '.join(parts)} of the plan are invalid targets (out of reach "
+        "within the pressure bounds, non-finite or rejected by the inverse; the messages say "
+        "which and why)"
+    )
 
 
 class ControlStopped(Exception):

@@ -266,19 +266,19 @@ class SweepStore:
         if other is None or other.get("format") != FORMAT:
             raise SweepStoreError(
                 f"{where}: exists and is not a softshape sweep output; choose another output or "
-                "pass overwrite=True (--overwrite) to replace it"
+                "pass overwrite=True to replace it"
             )
         if other.get("format_version") != FORMAT_VERSION:
             raise SweepStoreError(
                 f"{where}: sweep format version {other.get('format_version')!r}, this softshape "
-                f"writes version {FORMAT_VERSION}; pass overwrite=True (--overwrite) to replace it"
+                f"writes version {FORMAT_VERSION}; pass overwrite=True to replace it"
             )
         if other.get("spec_hash") != self.spec_hash:
             diff = _spec_differences(other, self.meta)
             raise SweepStoreError(
                 f"{where}: holds a different sweep (differs in: {', '.join(diff) or 'spec hash'}; "
                 f"spec hash {str(other.get('spec_hash'))[:12]} vs {self.spec_hash[:12]}); "
-                "choose another output or pass overwrite=True (--overwrite) to replace it"
+                "choose another output or pass overwrite=True to replace it"
             )
 
     def open(self, *, overwrite: bool = False) -> set[int]:
