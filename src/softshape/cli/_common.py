@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import copy
 import re
+import textwrap
 from collections.abc import Sequence
 
 import numpy as np
@@ -32,6 +33,10 @@ class DefaultsHelpFormatter(argparse.HelpFormatter):
             action = copy.copy(action)
             action.help = f"{text} (default %(default)s)".lstrip()
         super().add_argument(action)
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        # never break inside a hyphenated word ("ph-eb", "--allow-short")
+        return textwrap.wrap(" ".join(text.split()), width, break_on_hyphens=False)
 
 
 #: a value that starts with a negative number: "-10,20", "-5", "-0.5e3"
