@@ -39,14 +39,7 @@ from .safety import (
     restore_signals,
     set_realtime_priority,
 )
-from .summary import (
-    ControlStopped,
-    LiveStatus,
-    RunCounters,
-    RunSummary,
-    StatusTicker,
-    held_message,
-)
+from .summary import ControlStopped, LiveStatus, RunCounters, RunSummary, StatusTicker
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..mechanics.loads import Loads
@@ -769,12 +762,7 @@ class Controller:
             self._sme_sensor_final = self._sme_sensor
         reason = self._stop_reason or "completed"
         src = "plant" if self._has_truth else ("sensor" if self.sensor is not None else "none")
-        status, message = self._status, reason
-        if status == RunStatus.COMPLETED and self._count.held:
-            status = RunStatus.TARGETS_HELD
-            message = held_message(
-                self._plan, held_cycles=self._count.held, control_cycles=self._count.control
-            )
+        status, message = self._count.outcome(self._status, reason, self._plan)
         return RunSummary(
             **self._count.summary_fields(),
             sme_m=float(self._sme_final),

@@ -243,6 +243,14 @@ class RunCounters:
             "measurements": int(self.measurements),
         }
 
+    def outcome(self, status: RunStatus, reason: str, plan: Any) -> tuple[RunStatus, str]:
+        """The run's status and message: a run that reached its end (``COMPLETED``) but held
+        its command on invalid targets is ``TARGETS_HELD``, its message saying how many."""
+        if status != RunStatus.COMPLETED or not self.held:
+            return status, reason
+        msg = held_message(plan, held_cycles=self.held, control_cycles=self.control)
+        return RunStatus.TARGETS_HELD, msg
+
 
 def held_message(plan: Any, *, held_cycles: int, control_cycles: int) -> str:
     """The message of a run that held its command on invalid targets (``TARGETS_HELD``).
