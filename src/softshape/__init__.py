@@ -31,6 +31,7 @@ _LAZY = {
     "GraspStatus": "softshape._status",
     "RunStatus": "softshape._status",
     "ContactStatus": "softshape._status",
+    "ContactGraspStatus": "softshape._status",
     "PHQuintic": "softshape.curves",
     "PHSpline": "softshape.curves",
     "fit_ph": "softshape.curves",

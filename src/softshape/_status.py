@@ -159,5 +159,5 @@ class ContactGraspStatus(IntEnum):
     CONTACT_FAILED = 2
     #: the requested grip force is beyond the chambers' pressure bounds
     GRIP_UNREACHABLE = 3
-    #: the shape-matching grasp plan itself failed (no pressures to press with)
+    #: the shape-matching grasp plan has no pressures to press with
     PLAN_FAILED = 4

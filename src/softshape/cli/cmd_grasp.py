@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import replace
 
 from .._status import GraspStatus
 from .._validation import SoftshapeError
+from ..models.robot import load_robot
 from ..planning import builtin_object, contour_from_csv, contour_from_depth
+from ..planning.contact_grasp import press_grasp
 from ..planning.grasp import GraspPlan, plan_grasp
 from ..planning.photo import contour_from_photo
 from ..planning.placement import search_grasp
@@ -61,6 +64,37 @@ def register(sub: argparse._SubParsersAction) -> None:
         choices=["ph-eb", "optimal"],
         default="ph-eb",
         help="inverse method of the fingers",
+    )
+    c = p.add_argument_group("contact (docs/contact.md)")
+    c.add_argument(
+        "--contact",
+        action="store_true",
+        help="press the fingers onto the object: their shapes, contact points and forces",
+    )
+    c.add_argument(
+        "--grip-force-n",
+        type=float,
+        default=None,
+        help="raise the pressures until each finger pushes on the object with this force [N]",
+    )
+    c.add_argument(
+        "--object-mass-kg",
+        type=float,
+        default=None,
+        help="check whether the grasp holds an object of this mass [kg] (hold or slip)",
+    )
+    c.add_argument(
+        "--friction",
+        type=float,
+        default=None,
+        help="finger-object friction coefficient for the hold check (default: report the "
+        "coefficient needed)",
+    )
+    c.add_argument(
+        "--disturbance-n",
+        type=float,
+        default=0.0,
+        help="extra force along gravity the grasp must also resist [N]",
     )
     p.add_argument("--plot", default=None, help="write the figure (PNG), as the paper's Fig. 8")
     p.add_argument("--json", action="store_true", help="machine-readable plan (SI units)")
@@ -124,7 +158,26 @@ def load_contour(args: argparse.Namespace, notes: list[str] | None = None):
     return contour_from_depth(args.depth, mm_per_px=args.mm_per_px, depth_window_mm=(near, far))
 
 
+def _check_contact_options(args: argparse.Namespace) -> None:
+    given = [
+        opt
+        for opt, v in (
+            ("--grip-force-n", args.grip_force_n),
+            ("--object-mass-kg", args.object_mass_kg),
+            ("--friction", args.friction),
+        )
+        if v is not None
+    ]
+    if args.disturbance_n:
+        given.append("--disturbance-n")
+    if given and not args.contact:
+        raise SoftshapeError(
+            f"{', '.join(given)} need --contact (the fingers pressed on the object)"
+        )
+
+
 def run(args: argparse.Namespace) -> int:
+    _check_contact_options(args)
     notes: list[str] = []
     contour = load_contour(args, notes)
     fixed = args.approach_deg is not None or args.width_mm is not None
@@ -143,17 +196,55 @@ def run(args: argparse.Namespace) -> int:
             gravity=args.gravity,
             method=args.method,
         )
+    if args.contact:
+        pressed = press_grasp(
+            plan,
+            load_robot(args.robot),
+            grip_force_n=args.grip_force_n,
+            object_mass_kg=args.object_mass_kg,
+            friction=args.friction,
+            disturbance_n=args.disturbance_n,
+        )
+        plan = replace(plan, contact=pressed)
+    ok = plan.success and (plan.contact is None or plan.contact.success)
     if args.plot:
         plot_grasp(plan, out=output_file(args.plot, option="--plot"))
     if args.json:
         print(dump_json(plan.to_dict()))
-        return 0 if plan.success else 1
+        return 0 if ok else 1
     for n in notes:
         console().print(n)
     print_plan(plan)
+    if plan.contact is not None:
+        print_contact(plan)
     if args.plot:
         console().print(f"wrote {args.plot}")
-    return 0 if plan.success else 1
+    return 0 if ok else 1
+
+
+def print_contact(plan: GraspPlan) -> None:
+    con = console()
+    pressed = plan.contact
+    rows = [
+        [
+            f"{f.side:+d}",
+            " / ".join(fmt(p / 1e3) for p in f.pressures_pa),
+            fmt(f.grip_force_n),
+            str(len(f.contacts)),
+            fmt(f.max_penetration_m * 1e3),
+            "ok" if f.success else "CONTACT FAILED",
+        ]
+        for f in pressed.fingers
+    ]
+    if rows:
+        con.print(
+            table(
+                "pressed onto the object",
+                ["finger", "P [kPa]", "grip force [N]", "contacts", "penetration [mm]", "status"],
+                rows,
+            )
+        )
+    con.print(cli_message(pressed.message))
 
 
 def print_plan(plan: GraspPlan) -> None:

@@ -421,7 +421,7 @@ def _active_set(prob: _Problem, st: _State, sol: RodSolution, gaps: np.ndarray, 
         st,
         sol,
         ContactStatus.ITERATION_LIMIT,
-        (f"no contact equilibrium within max_iter = {max_iter} iterations"),
+        (f"no contact equilibrium within the budget of {max_iter} Newton iterations"),
     )
 
 

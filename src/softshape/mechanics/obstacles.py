@@ -208,7 +208,6 @@ class Prism(Obstacle):
         dist2 = np.sum((q[:, None, :] - closest) ** 2, axis=-1)
         k = np.argmin(dist2, axis=1)
         rows = np.arange(q.shape[0])
-        c = closest[rows, k]
         dist = np.sqrt(dist2[rows, k])
         # even-odd rule: inside when a ray towards +x crosses an odd number of edges
         ya, yb = a[:, 1], b[:, 1]

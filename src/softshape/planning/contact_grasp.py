@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import brentq, linprog
@@ -24,7 +25,9 @@ from ..mechanics.obstacles import Prism
 from ..models.contact import contact_radius_m
 from ..models.robot import Robot
 from .contour import Contour
-from .grasp import FingerPlan, GraspPlan
+
+if TYPE_CHECKING:  # the plan's types only: grasp.py calls this module
+    from .grasp import FingerPlan, GraspPlan
 
 __all__ = [
     "ContactGrasp",
@@ -123,7 +126,7 @@ class ContactGrasp:
     message: str
 
     def to_dict(self) -> dict:
-        """JSON-ready summary (SI units): per finger ``contacts`` and ``grip_force_n``, ``holds``."""
+        """JSON-ready summary (SI): per finger ``contacts`` and ``grip_force_n``; ``holds``."""
         return {
             "success": self.success,
             "status": int(self.status),
@@ -296,16 +299,28 @@ def _grip_pressures(robot, finger, contour, target_n, gravity, rtol=1e-3):
             )
         return cache[t]
 
-    low, high = at(0.0), at(1.0)
-    if not high.success:
-        return high, f"the contact solve at the pressure bounds failed: {high.message}"
-    if high.grip_force_n < target_n:
-        return high, (
-            f"grip force {target_n:.3g} N is beyond reach: {high.grip_force_n:.3g} N at the "
-            "chambers' maximum pressures"
-        )
+    # march towards the bounds from the plan's pressures (each solve warm-started from the
+    # last) until the grip force is bracketed
+    low = at(0.0)
+    if not low.success:
+        return low, f"the contact solve at the plan's pressures failed: {low.message}"
     if low.grip_force_n >= target_n:
         return low, ""
+    t_lo, t_hi = 0.0, None
+    for t in (0.1, 0.2, 0.4, 0.7, 1.0):
+        fc = at(t)
+        if not fc.success:
+            return fc, f"the contact solve at {_kpa(fc.pressures_pa)} kPa failed: {fc.message}"
+        if fc.grip_force_n >= target_n:
+            t_hi = t
+            break
+        t_lo = t
+    if t_hi is None:
+        top = at(1.0)
+        return top, (
+            f"grip force {target_n:.3g} N is beyond reach: {top.grip_force_n:.3g} N at the "
+            "chambers' maximum pressures"
+        )
 
     def f(t: float) -> float:
         fc = at(t)
@@ -314,10 +329,14 @@ def _grip_pressures(robot, finger, contour, target_n, gravity, rtol=1e-3):
         return fc.grip_force_n - target_n
 
     try:
-        t = brentq(f, 0.0, 1.0, rtol=rtol, xtol=1e-6)
+        t = brentq(f, t_lo, t_hi, rtol=rtol, xtol=1e-6)
     except _PressFailed as exc:
         return exc.finger, f"a contact solve failed: {exc.finger.message}"
     return at(t), ""
+
+
+def _kpa(p: np.ndarray) -> str:
+    return " / ".join(f"{x / 1e3:.1f}" for x in p)
 
 
 class _PressFailed(Exception):
@@ -374,12 +393,24 @@ def hold_check(
     centroid = _centroid3(contour)
     weight = m * G_M_S2 + dist
     mu_needed = _mu_needed(contacts, centroid, weight)
+    unbalanced = ""
+    if math.isinf(mu_needed):
+        net = -sum((c.force_n for c in contacts), np.zeros(3))
+        size = float(np.linalg.norm(net))
+        way = net / max(size, 1e-300)
+        if math.isinf(_mu_needed(contacts, centroid, 0.0)):
+            unbalanced = (
+                f"the fingers' contact forces do not balance each other (net push {size:.3g} N "
+                f"towards ({way[0]:.2f}, {way[1]:.2f})): the object is pushed out of the grasp"
+            )
+        else:
+            unbalanced = "the contact forces cannot balance the weight with any friction"
     if friction is None:
         holds = math.isfinite(mu_needed)
         msg = (
             f"holds for a friction coefficient mu >= {mu_needed:.3g}"
             if holds
-            else "cannot hold: the contact forces cannot balance the weight with any friction"
+            else f"cannot hold: {unbalanced}"
         )
         return HoldCheck(holds, math.nan, mu_needed, None, m, dist, msg)
     mu = as_finite_float(friction, "friction", unit="1", nonnegative=True)
@@ -392,7 +423,7 @@ def hold_check(
     elif math.isfinite(mu_needed):
         msg = f"slips: needs mu >= {mu_needed:.3g} (mu = {mu:.3g}, weight {m * G_M_S2:.3g} N)"
     else:
-        msg = "slips: the contact forces cannot balance the weight with any friction"
+        msg = f"slips: {unbalanced}"
     return HoldCheck(bool(holds), float(margin), mu_needed, mu, m, dist, msg)
 
 
@@ -430,7 +461,9 @@ def press_grasp(
     Parameters
     ----------
     plan : GraspPlan
-        A successful plan of ``robot`` (its pressures are the start).
+        A plan of ``robot``: its pressures are the start. A finger that could not match its
+        desired shape is pressed with its best bounded pressures (where the shape-matching
+        model would cut into the object, the contact statics show where it touches instead).
     robot : Robot
     grip_force_n : float, optional
         Requested grip force of each finger [N]: the pressures are raised from the plan's
@@ -444,10 +477,16 @@ def press_grasp(
     disturbance_n : float
         An extra force along gravity the grasp must also resist [N].
     """
-    if not plan.success:
+    if not all(np.all(np.isfinite(f.pressures_pa)) for f in plan.fingers):
         return ContactGrasp(
-            plan, (), np.zeros(3), 0.0, None, False, ContactGraspStatus.PLAN_FAILED,
-            f"the shape-matching plan failed: {plan.message}",
+            plan,
+            (),
+            np.zeros(3),
+            0.0,
+            None,
+            False,
+            ContactGraspStatus.PLAN_FAILED,
+            f"the shape-matching plan has no pressures to press with: {plan.message}",
         )
     contour = plan.contour
     fingers = []
@@ -468,11 +507,7 @@ def press_grasp(
     net_f = sum((f.force_on_object_n for f in fingers), np.zeros(3))
     centroid = _centroid3(contour)
     net_m = float(
-        sum(
-            np.cross(c.position_m - centroid, -c.force_n)[2]
-            for f in fingers
-            for c in f.contacts
-        )
+        sum(np.cross(c.position_m - centroid, -c.force_n)[2] for f in fingers for c in f.contacts)
     )
     hold = None
     status = (

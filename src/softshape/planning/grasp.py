@@ -23,7 +23,7 @@ the base and its bending direction (away from the chambers) to the contour's inw
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -33,6 +33,7 @@ from .._validation import SoftshapeError, as_finite_float, as_int
 from ..mechanics.loads import Loads
 from ..models.inverse import InverseResult
 from ..models.robot import Robot, load_robot
+from .contact_grasp import ContactGrasp, press_grasp
 from .contour import Contour, contour_from_points
 from .fairing import Bridge, convex_envelope, fair_contour
 from .objects import builtin_object
@@ -104,6 +105,7 @@ class GraspPlan:
     fingers: tuple[FingerPlan, FingerPlan]
     gravity: bool
     envelope: Contour | None = field(default=None, repr=False)
+    contact: ContactGrasp | None = field(default=None, repr=False)
 
     @property
     def success(self) -> bool:
@@ -128,7 +130,20 @@ class GraspPlan:
         return float(np.mean([f.sme_m for f in self.fingers]))
 
     def to_dict(self) -> dict:
-        """JSON-ready summary (SI units)."""
+        """JSON-ready summary (SI units); with contact also per finger ``contacts`` and
+        ``grip_force_n``, and ``holds`` and ``contact`` for the plan."""
+        out = self._plan_dict()
+        if self.contact is not None:
+            pressed = self.contact.to_dict()
+            out["holds"] = pressed["holds"]
+            out["contact"] = {k: v for k, v in pressed.items() if k != "fingers"}
+            for f, pf in zip(out["fingers"], pressed["fingers"], strict=False):
+                f["grip_force_n"] = pf["grip_force_n"]
+                f["contacts"] = pf["contacts"]
+                f["pressed_pressures_pa"] = pf["pressures_pa"]
+        return out
+
+    def _plan_dict(self) -> dict:
         return {
             "object": self.object_name,
             "robot": self.robot_name,
@@ -192,6 +207,10 @@ def plan_grasp(
     method: str = "ph-eb",
     n_points: int = 200,
     noise_m: float | None = None,
+    contact: bool = False,
+    grip_force_n: float | None = None,
+    object_mass_kg: float | None = None,
+    friction: float | None = None,
 ) -> GraspPlan:
     """Plan a two-finger enclosure grasp of an object with a planar soft finger robot.
 
@@ -219,6 +238,16 @@ def plan_grasp(
         default: estimated from the contour itself, near zero for exact outlines), and its
         concave stretches are bridged (:func:`~softshape.planning.fairing.convex_envelope`).
         Every length, tangent and curvature of the plan is measured on that curve.
+    contact : bool
+        Also press each finger onto the object (contact statics,
+        :func:`~softshape.planning.contact_grasp.press_grasp`): its shape, contact points and
+        forces, in ``plan.contact`` (``docs/contact.md``).
+    grip_force_n : float, optional
+        With ``contact``: raise the pressures until each finger pushes on the object with this
+        force [N].
+    object_mass_kg, friction : float, optional
+        With ``contact``: check whether friction (coefficient ``friction``) holds an object of
+        this mass [kg]; without ``friction`` the check reports the coefficient needed.
 
     Returns
     -------
@@ -299,7 +328,7 @@ def plan_grasp(
                 n_points=n_points,
             )
         )
-    return GraspPlan(
+    plan = GraspPlan(
         object_name=contour.name,
         robot_name=robot.name,
         contour=contour,
@@ -309,6 +338,17 @@ def plan_grasp(
         gravity=gravity,
         envelope=env,
     )
+    if not contact:
+        if grip_force_n is not None or object_mass_kg is not None or friction is not None:
+            raise GraspError(
+                "grip_force_n, object_mass_kg and friction need contact=True (the fingers "
+                "pressed onto the object)"
+            )
+        return plan
+    pressed = press_grasp(
+        plan, robot, grip_force_n=grip_force_n, object_mass_kg=object_mass_kg, friction=friction
+    )
+    return replace(plan, contact=pressed)
 
 
 def _check_enclosure(

@@ -58,15 +58,60 @@ def finger_status_words(plan: Any, f: Any) -> str:
     return "; ".join(words)
 
 
+def _draw_contact(ax: Any, pressed: Any) -> list[str]:
+    """The pressed fingers and their contact forces on the object as arrows; legend lines."""
+    forces = [c.force_n for f in pressed.fingers for c in f.contacts]
+    f_max = max((float(np.linalg.norm(v)) for v in forces), default=0.0)
+    scale = 10.0 / f_max if f_max > 0 else 0.0  # the largest force drawn 10 mm long
+    lines = []
+    for i, f in enumerate(pressed.fingers):
+        sh = f.shape_m * 1e3
+        ax.plot(
+            sh[:, 0],
+            sh[:, 1],
+            color="tab:green",
+            lw=1.4,
+            ls="-" if f.success else ":",
+            label=f"finger {f.side:+d} pressed on the object (contact statics)"
+            if f.success
+            else f"finger {f.side:+d}: contact solve failed (last equilibrium reached)",
+        )
+        if f.contacts:
+            pos = np.array([c.position_m[:2] for c in f.contacts]) * 1e3
+            push = -np.array([c.force_n[:2] for c in f.contacts]) * scale  # on the object
+            ax.quiver(
+                pos[:, 0] - push[:, 0],
+                pos[:, 1] - push[:, 1],
+                push[:, 0],
+                push[:, 1],
+                angles="xy",
+                scale_units="xy",
+                scale=1.0,
+                color="tab:purple",
+                width=0.006,
+                label=f"contact forces on the object (largest {f_max:.3g} N)" if i == 0 else None,
+            )
+        kpa = " / ".join(f"{x / 1e3:.1f}" for x in f.pressures_pa)
+        lines.append(
+            f"finger {f.side:+d} pressed at {kpa} kPa: grip {f.grip_force_n:.3g} N, "
+            f"{len(f.contacts)} contacts"
+        )
+    if pressed.hold is not None:
+        lines.append(pressed.hold.message)
+    return lines
+
+
 def plot_grasp(plan: Any, *, out: str | Path | None = None, ax: Any = None) -> Any:
     """Object contour, its convex envelope, desired shapes, PH control points, model shapes.
 
-    Each finger's base, id and status (in words) are in the legend; the pressures are listed
-    in a box in the corner, so that no label covers the shapes.
+    Each finger's base, id and status (in words) are in the legend; the pressures (and, for a
+    plan with contact, the grip forces and the hold check) are listed in a box beside the axes,
+    so that no label covers the shapes. With contact the pressed fingers are drawn with their
+    contact forces on the object as arrows (the largest 10 mm long).
     """
     plt = pyplot()
     if ax is None:
-        fig, ax = plt.subplots(figsize=(6.8, 5.8))
+        fig, ax = plt.subplots(figsize=(9.0, 5.8))
     else:
         fig = ax.figure
     c = np.asarray(plan.contour.points_m) * 1e3
@@ -120,13 +165,17 @@ def plot_grasp(plan: Any, *, out: str | Path | None = None, ax: Any = None) -> A
         )
         kpa = " / ".join(f"{x / 1e3:.1f}" for x in f.pressures_pa)
         lines.append(f"finger {f.side:+d}: P = {kpa} kPa")
-    ax.text(
-        0.02,
-        0.98,
+    pressed = getattr(plan, "contact", None)
+    if pressed is not None:
+        lines += _draw_contact(ax, pressed)
+    ax.text(  # beside the axes: a box in a corner would cover a finger
+        1.02,
+        1.0,
         "\n".join(lines),
         transform=ax.transAxes,
         fontsize=7,
         va="top",
+        ha="left",
         bbox={"boxstyle": "round", "fc": "white", "ec": "0.7", "alpha": 0.9},
     )
     ax.set_aspect("equal", adjustable="datalim")
