@@ -149,3 +149,36 @@ def test_contact_figure_has_pressed_fingers_and_force_arrows(ball_plan, fea2):
 def test_contact_options_need_contact(capsys):
     assert main(["grasp", "--object", "ball", "--grip-force-n", "1"]) == 2
     assert "need --contact" in capsys.readouterr().err
+
+
+def test_contour_as_obstacle_is_the_outline_extruded(fea1):
+    ball = builtin_object("ball")
+    prism = ball.as_obstacle()
+    d, _n = prism.signed_distance(np.c_[ball.points_m, np.zeros(ball.n_points)])
+    np.testing.assert_allclose(d, 0.0, atol=1e-15)
+    centre = np.array([*ball.centroid_m, 0.3])  # any height: a prism along z
+    assert prism.signed_distance(centre[None])[0][0] < 0
+
+
+@pytest.mark.slow  # two grip-force searches
+@pytest.mark.parametrize(
+    ("friction", "code", "words"),
+    [("0.8", 0, "holds with margin"), ("0.1", 1, "slips: needs mu >=")],
+)
+def test_documented_contact_grasp_commands(capsys, friction, code, words):
+    args = [
+        "grasp",
+        "--object",
+        "ball",
+        "--robot",
+        "fea-2",
+        "--contact",
+        "--grip-force-n",
+        "0.3",
+        "--object-mass-kg",
+        "0.02",
+        "--friction",
+        friction,
+    ]
+    assert main(args) == code
+    assert words in capsys.readouterr().out

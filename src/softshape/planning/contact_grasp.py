@@ -33,7 +33,6 @@ __all__ = [
     "ContactGrasp",
     "FingerContact",
     "HoldCheck",
-    "contour_obstacle",
     "hold_check",
     "press_finger",
     "press_grasp",
@@ -167,11 +166,6 @@ class ContactGrasp:
                 for f in self.fingers
             ],
         }
-
-
-def contour_obstacle(contour: Contour) -> Prism:
-    """The object of a planar grasp contour as a rigid prism (object frame, extruded along z)."""
-    return Prism(np.asarray(contour.points_m, dtype=float)[:, :2])
 
 
 def _centroid3(contour: Contour) -> np.ndarray:

@@ -23,6 +23,7 @@ from scipy.interpolate import CubicSpline
 from scipy.ndimage import gaussian_filter1d
 
 from softshape._validation import SoftshapeError, as_array, as_finite_float, as_int
+from softshape.mechanics.obstacles import Prism
 
 __all__ = ["MAX_SIZE_M", "MIN_SIZE_M", "Contour", "ContourError", "contour_from_points"]
 
@@ -141,6 +142,14 @@ class Contour:
     def length_m(self) -> float:
         """Perimeter of the closed polygon [m]."""
         return float(self._s_closed[-1])
+
+    def as_obstacle(self) -> Prism:
+        """The object as a rigid obstacle: its outline extruded along z (world frame, SI).
+
+        For the contact statics of the planar fingers (``robot.forward(P, obstacles=[...])``,
+        ``docs/contact.md``).
+        """
+        return Prism(self.points_m)
 
     @cached_property
     def area_m2(self) -> float:
