@@ -176,3 +176,22 @@ def test_a_buckling_push_is_reported_not_hidden(spec):
     assert not cs.success
     assert cs.status != ContactStatus.CONVERGED
     assert "continuation stopped" in cs.message
+
+
+def test_contact_force_is_the_energy_derivative_of_the_obstacle_position(spec):
+    """Virtual work: moving the table by dy changes the rod's elastic energy by F dy."""
+    P = [30e3]
+    K, ustar = spec.section_stiffness(P)
+
+    def energy(y):
+        cs = solve_contact_statics(spec, P, NO_G, [Plane((0, y, 0), (0, 1, 0))], tol_m=1e-10)
+        assert cs.success
+        du = cs.rod.u - ustar[0]
+        e = 0.5 * np.einsum("ij,j,ij->i", du, K[0], du)
+        return float(np.sum(0.5 * (e[1:] + e[:-1]) * np.diff(cs.rod.s_m))), cs
+
+    y0, dy = -0.03, 2e-5
+    _, cs = energy(y0)
+    force_on_table = cs.obstacle_forces_n[0, 1]  # pushes the table down (-y)
+    dU = (energy(y0 + dy)[0] - energy(y0 - dy)[0]) / (2 * dy)
+    assert dU == pytest.approx(-force_on_table, rel=1e-5)
