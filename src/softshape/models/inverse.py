@@ -43,6 +43,7 @@ from .checks import check_loads, warn_input
 from .forward import _is_unloaded, forward, resolve_loads
 from .load_moments import internal_moments, section_mean
 from .pressures import section_system, single_chamber_pressure, solve_section_pressures
+from .redundancy import has_redundant_chambers, rms_limit, smallest_pressures_step
 from .shape import Shape
 
 __all__ = ["METHODS", "InverseResult", "InverseStatus", "inverse", "shape_errors", "target_points"]
@@ -598,6 +599,55 @@ def _optimal(
         max_nfev=max_nfev,
     )
     P = np.clip(lo + res.x * span, lo, hi)
-    sol = solve_statics(spec, P, loads, initial=state["sol"])
+    sol, n_min = None, 0
+    if res.success and has_redundant_chambers(robot):
+        P, sol, n_min = _smallest_pressures(
+            spec,
+            res,
+            loads,
+            state["sol"],
+            bounds=bounds,
+            residual=lambda q: ((q.at(s) - tgt) * scale).ravel(),
+        )
+    if sol is None:
+        sol = solve_statics(spec, P, loads, initial=state["sol"])
     shape = Shape.from_rod_solution(sol, pressures_pa=P)
-    return P, shape, int(res.nfev), bool(res.success), str(res.message)
+    return P, shape, int(res.nfev) + n_min, bool(res.success), str(res.message)
+
+
+def _smallest_pressures(
+    spec: Any,
+    res: Any,
+    loads: Loads,
+    initial: RodSolution,
+    *,
+    bounds: np.ndarray,
+    residual: Any,
+) -> tuple[np.ndarray, RodSolution | None, int]:
+    """The secondary step of :func:`_optimal` for redundant chambers (``redundancy``).
+
+    ``res`` is the least squares' result (normalised pressures, residual and Jacobian at its
+    answer); ``bounds`` (n_chambers, 2) are the pressure bounds [Pa]; ``residual`` maps a rod
+    solution to the same residual. The step of
+    :func:`~softshape.models.redundancy.smallest_pressures_step` is checked with a rod solve
+    and halved (at most three times) while the rod's residual exceeds the limit. Returns the
+    pressures, their rod solution (``None``: the least squares' answer is kept, not yet solved)
+    and the rod solves used.
+    """
+    lo, hi = bounds[:, 0], bounds[:, 1]
+    span = np.maximum(hi - lo, 1.0)
+    x_opt = np.asarray(res.x, dtype=float)
+    p_opt = np.clip(lo + x_opt * span, lo, hi)
+    limit = rms_limit(float(np.linalg.norm(res.fun)))
+    y = smallest_pressures_step(x_opt, res.fun, np.asarray(res.jac), zero=-lo / span, limit=limit)
+    n = 0
+    for _ in range(4):
+        if np.array_equal(y, x_opt):
+            break
+        P = np.clip(lo + y * span, lo, hi)
+        sol = solve_statics(spec, P, loads, initial=initial)
+        n += 1
+        if sol.success and float(np.linalg.norm(residual(sol))) <= limit:
+            return P, sol, n
+        y = x_opt + 0.5 * (y - x_opt)
+    return p_opt, None, n
