@@ -115,7 +115,7 @@ def _inverse_demo(robots, out):
             )
             if out is not None and method == "ph-eb":
                 pts, _, _ = target_points(r, target)
-                plot_inverse(r, res, pts, out=out / f"inverse-{r.name}.png")
+                plot_inverse(r, res, pts, loads=loads, out=out / f"inverse-{r.name}.png")
     return rows
 
 

@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     for note in notes:
         print(f"softshape inverse: warning: {note}", file=sys.stderr)
     if args.plot:
-        plot_inverse(robot, res, pts, out=output_file(args.plot, option="--plot"))
+        plot_inverse(robot, res, pts, loads=loads, out=output_file(args.plot, option="--plot"))
     if args.json:
         print(
             dump_json(

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from .. import load_robot
+from ..plotting.axes import legend_below
 from ..plotting.shapes import plot_grasp, plot_shapes, pyplot
 from ._markdown import _mm
 
@@ -33,20 +34,16 @@ def _floor(e_m: np.ndarray) -> np.ndarray:
     return np.maximum(np.asarray(e_m) * 1e3, 1e-7)
 
 
-def _axes3d_tight(ax: Any, arrays: list[np.ndarray]) -> None:
-    """Per-axis limits around the data (mm), not to scale, as the paper's Figs. 10-11."""
-    allp = np.concatenate([np.asarray(a).reshape(-1, 3) for a in arrays]) * 1e3
-    lo, hi = allp.min(0), allp.max(0)
-    half = np.maximum(hi - lo, 0.2 * float(np.max(hi - lo))) / 2 * 1.08
-    c = (lo + hi) / 2
-    ax.set_xlim(c[0] - half[0], c[0] + half[0])
-    ax.set_ylim(c[1] - half[1], c[1] + half[1])
-    ax.set_zlim(c[2] - half[2], c[2] + half[2])
-    ax.set_box_aspect((1.0, 1.0, 1.5))
-
-
-def _shape_panel(fig: Any, r: dict[str, Any], shapes: list[tuple[str, dict]], *, title: str) -> Any:
-    """Left panel: the paper-like case's shapes with the PH-EB control points (3D, mm)."""
+def _shape_panel(
+    fig: Any,
+    r: dict[str, Any],
+    shapes: list[tuple[str, dict]],
+    *,
+    title: str,
+    tip_label: str = "tip",
+) -> Any:
+    """Left panel: the paper-like case's shapes with the PH-EB control points (3D, mm, to
+    scale, base and tip marked)."""
     f = r["figure"]
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     plot_shapes(
@@ -54,9 +51,9 @@ def _shape_panel(fig: Any, r: dict[str, Any], shapes: list[tuple[str, dict]], *,
         [(f[key], style) for key, style in shapes],
         control_points=f["control_points"],
         title=title,
+        tip_label=tip_label,
         ax=ax,
     )
-    _axes3d_tight(ax, [f["target"], f[shapes[1][0]], f["control_points"]])
     ax.view_init(elev=18, azim=-60)
     return ax
 
@@ -75,16 +72,18 @@ def _error_panel(fig: Any, r: dict[str, Any], errors: list[tuple[str, dict]], *,
     ax.legend(fontsize=8)
 
 
-def _save(plt: Any, fig: Any, out: Path, dpi: int = 130) -> None:
+def _save(plt: Any, fig: Any, out: Path, dpi: int = 130, *, legend_axes: tuple = ()) -> None:
     fig.tight_layout()
-    fig.savefig(out, dpi=dpi)
+    for ax in legend_axes:  # legends under the axes, placed again after the layout
+        legend_below(ax)
+    fig.savefig(out, dpi=dpi, bbox_inches="tight")
     plt.close(fig)
 
 
 def _fig_free(r: dict[str, Any], out: Path) -> None:
     plt = _plt()
     fig = plt.figure(figsize=(11.5, 5.0))
-    title = "(a) CBHA free case, paper-like bend (axes not to scale)"
+    title = "(a) CBHA free case, paper-like bend"
     ax = _shape_panel(
         fig,
         r,
@@ -109,13 +108,13 @@ def _fig_free(r: dict[str, Any], out: Path) -> None:
         ],
         title="(b) error along the length (400 points)",
     )
-    _save(plt, fig, out)
+    _save(plt, fig, out, legend_axes=(ax,))
 
 
 def _fig_payload(r: dict[str, Any], out: Path) -> None:
     plt = _plt()
     fig = plt.figure(figsize=(11.5, 5.0))
-    title = "(a) CBHA, m = 200 g at the tip (axes not to scale)"
+    title = "(a) CBHA, m = 200 g at the tip"
     ignored = "PH modeling (loads ignored)"
     aware = "PH-EB modeling (load-aware)"
     ax = _shape_panel(
@@ -127,6 +126,7 @@ def _fig_payload(r: dict[str, Any], out: Path) -> None:
             ("ph_eb_load_aware", {**_STYLE["ph_eb"], "label": aware}),
         ],
         title=title,
+        tip_label="tip, m = 200 g",
     )
     L, pl = r["length_m"], r["paper_like"]
     ax.set_title(
@@ -137,7 +137,6 @@ def _fig_payload(r: dict[str, Any], out: Path) -> None:
         fontsize=9,
     )
     tip = r["figure"]["target"][-1] * 1e3
-    ax.scatter([tip[0]], [tip[1]], [tip[2]], color="k", s=30, marker="v")
     ax.text(tip[0], tip[1], tip[2], "  m = 200 g", fontsize=8)
     _error_panel(
         fig,
@@ -149,7 +148,7 @@ def _fig_payload(r: dict[str, Any], out: Path) -> None:
         ],
         title="(b) error along the length (rod shapes under the loads)",
     )
-    _save(plt, fig, out)
+    _save(plt, fig, out, legend_axes=(ax,))
 
 
 def _fig_cbha_errors(results: dict[str, Any], out: Path) -> None:
