@@ -20,7 +20,12 @@ __all__ = [
 
 
 def equal_aspect_3d(
-    ax: Any, arrays_mm: list[np.ndarray], *, margin: float = 0.06, min_fraction: float = 0.3
+    ax: Any,
+    arrays_mm: list[np.ndarray],
+    *,
+    margin: float = 0.06,
+    min_fraction: float = 0.3,
+    nbins: int = 4,
 ) -> np.ndarray:
     """Limits close around the data and a box drawn to scale (one mm is as long on every axis).
 
@@ -34,6 +39,9 @@ def equal_aspect_3d(
     min_fraction : float
         An axis spans at least this fraction of the widest one (so that a flat data set, e.g.
         a planar workspace seen in 3D, keeps a readable box).
+    nbins : int
+        About this many tick intervals on the widest axis, fewer on narrower ones (an axis
+        drawn to scale has room for labels in proportion to its length), at least 2.
 
     Returns
     -------
@@ -54,6 +62,11 @@ def equal_aspect_3d(
     ax.set_ylim(*lims[1])
     ax.set_zlim(*lims[2])
     ax.set_box_aspect(tuple(2 * half))
+    from matplotlib.ticker import MaxNLocator
+
+    for axis, h in zip((ax.xaxis, ax.yaxis, ax.zaxis), half, strict=True):
+        n = max(2, round(nbins * float(h) / float(np.max(half))))
+        axis.set_major_locator(MaxNLocator(nbins=n))
     return lims
 
 

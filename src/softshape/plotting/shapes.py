@@ -83,8 +83,6 @@ def plot_shapes(
     matplotlib Figure
     """
     plt = pyplot()
-    from matplotlib.ticker import MaxNLocator
-
     planar = robot.is_planar
     if ax is None:
         fig = plt.figure(figsize=(6.4, 6.0))
@@ -124,8 +122,6 @@ def plot_shapes(
             drawn.append(q)
         mark_base_tip(ax, base * 1e3, tip * 1e3, tip_label=tip_label)
         equal_aspect_3d(ax, [*drawn, base[None] * 1e3])
-        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
-            axis.set_major_locator(MaxNLocator(nbins=4))
         ax.set_xlabel("x [mm]")
         ax.set_ylabel("y [mm]")
         ax.set_zlabel("z [mm]", labelpad=10)

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .._validation import SoftshapeError
+from ..plotting.axes import equal_aspect_3d, plain_tick_labels
 from . import _require
 from .store import SweepData, read_sweep
 
@@ -199,13 +200,17 @@ def sweep_report(
     else:
         ax = fig.add_subplot(nrows, ncols, 1, projection="3d")
         sc = ax.scatter(tips_mm[:, 0], tips_mm[:, 1], tips_mm[:, 2], c=colour, s=6, cmap="viridis")
+        base_mm = np.asarray(robot.base_position_m, dtype=float)[None] * 1e3
+        equal_aspect_3d(ax, [tips_mm, base_mm])
         ax.set_xlabel("x [mm]")
         ax.set_ylabel("y [mm]")
-        ax.set_zlabel("z [mm]")
+        ax.set_zlabel("z [mm]", labelpad=8)
+    plain_tick_labels(ax)
     ax.set_title(title, fontsize=9)
     titles.append(title)
     if colour.size:
-        fig.colorbar(sc, ax=ax, label=clabel, shrink=0.85)
+        # 3D axes draw their z label beyond their box: the colour bar keeps clear of it
+        fig.colorbar(sc, ax=ax, label=clabel, shrink=0.85, pad=0.12 if plane is None else 0.05)
 
     if err_panels:
         assert model is not None
@@ -245,7 +250,7 @@ def sweep_report(
             titles.append(title)
     fig.suptitle(f"softshape sweep {Path(path).name}: {spec.describe()}", fontsize=9)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=dpi)
+    fig.savefig(out, dpi=dpi, bbox_inches="tight")  # 3D axis labels reach beyond the layout
     return SweepReport(
         path=out,
         n_samples=data.n_samples,
