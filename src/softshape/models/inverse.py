@@ -610,7 +610,10 @@ def _optimal(
             residual=lambda q: ((q.at(s) - tgt) * scale).ravel(),
         )
     if sol is None:
-        sol = solve_statics(spec, P, loads, initial=state["sol"])
+        if state["x"] is not None and np.array_equal(state["x"], res.x):
+            sol = state["sol"]  # the least squares' last solve is at its answer
+        else:
+            sol = solve_statics(spec, P, loads, initial=state["sol"])
     shape = Shape.from_rod_solution(sol, pressures_pa=P)
     return P, shape, int(res.nfev) + n_min, bool(res.success), str(res.message)
 
