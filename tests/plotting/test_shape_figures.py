@@ -108,6 +108,31 @@ def test_cbha_3d_figure_to_scale_marked_titled_legend_clear(cbha):
         assert axis.get_offset_text().get_text() == ""
 
 
+def test_cli_inverse_plot_names_the_payload(tmp_path, monkeypatch, capsys):
+    """``softshape inverse --payload-kg 0.2 --plot``: the figure's title has the payload."""
+    import softshape.cli.cmd_inverse as cmd
+    from softshape.cli.main import main
+
+    figures = []
+
+    def keep(*args, **kwargs):
+        fig = plot_inverse(*args, **{**kwargs, "out": None})
+        figures.append(fig)
+        fig.savefig(kwargs["out"])
+        return fig
+
+    monkeypatch.setattr(cmd, "plot_inverse", keep)
+    tgt, png = tmp_path / "t.csv", tmp_path / "inv.png"
+    pay = ["--payload-kg", "0.2"]
+    fwd = ["forward", "--robot", "cbha", "--pressure-kpa", "100,0,50,0,80,0", "--out", str(tgt)]
+    assert main([*fwd, *pay]) == 0
+    assert main(["inverse", "--robot", "cbha", "--target", str(tgt), "--plot", str(png), *pay]) == 0
+    capsys.readouterr()
+    (fig,) = figures
+    assert "m = 200 g" in fig.get_suptitle() and png.stat().st_size > 10_000
+    assert len(fig.axes) == 2
+
+
 def test_describe_loads(cbha, fea2):
     assert describe_loads(cbha, cbha.loads(scenario="payload-200g")) == (
         "gravity, m = 200 g at the tip"
