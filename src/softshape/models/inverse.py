@@ -16,7 +16,8 @@ Methods
 ``"optimal"``
     Bounded nonlinear least squares on the rod model (distance between the robot's shape and
     the target at points uniform in arc length), started from the PH-EB answer, with the rod
-    model's exact pressure Jacobian.
+    model's exact pressure Jacobian; with redundant chambers, then the smallest pressures whose
+    shape is as good (:mod:`softshape.models.redundancy`).
 
 Every method returns an :class:`InverseResult` whose ``shape`` is the rod model's prediction
 under the returned pressures and the loads, and whose errors are measured against the target.
@@ -106,7 +107,8 @@ class InverseResult:
     message : str
         Why, in words.
     nit : int
-        Iterations (fit + pressure solve + least squares).
+        Iterations (fit + pressure solve + least squares, with the rod solves that check its
+        smallest-pressure step).
     time_s : float
         Wall time of the whole inverse [s].
     method : str
