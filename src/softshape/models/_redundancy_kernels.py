@@ -22,8 +22,21 @@ _DECADES = math.log(1e3)
 
 
 @njit(cache=True)
+def _matvec(a, x):  # pragma: no cover - compiled
+    n = x.size
+    out = np.zeros(a.shape[0])
+    for i in range(a.shape[0]):
+        s = 0.0
+        for j in range(n):
+            s += a[i, j] * x[j]
+        out[i] = s
+    return out
+
+
+@njit(cache=True)
 def _solve_free(a, b, x, fixed):  # pragma: no cover - compiled
-    """Solve the free rows of ``A y = b`` with the fixed variables held at ``x``."""
+    """Solve the free rows of ``A y = b`` with the fixed variables held at ``x`` (Gaussian
+    elimination with partial pivoting on the small system)."""
     n = b.size
     m = np.empty((n, n))
     rhs = np.empty(n)
@@ -37,7 +50,28 @@ def _solve_free(a, b, x, fixed):  # pragma: no cover - compiled
             for j in range(n):
                 m[i, j] = a[i, j]
             rhs[i] = b[i]
-    return np.linalg.solve(m, rhs)
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(m[i, k]) > abs(m[p, k]):
+                p = i
+        if p != k:
+            for j in range(n):
+                m[k, j], m[p, j] = m[p, j], m[k, j]
+            rhs[k], rhs[p] = rhs[p], rhs[k]
+        for i in range(k + 1, n):
+            r = m[i, k] / m[k, k]
+            if r != 0.0:
+                for j in range(k, n):
+                    m[i, j] -= r * m[k, j]
+                rhs[i] -= r * rhs[k]
+    y = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        s = rhs[i]
+        for j in range(i + 1, n):
+            s -= m[i, j] * y[j]
+        y[i] = s / m[i, i]
+    return y
 
 
 @njit(cache=True)
@@ -82,7 +116,7 @@ def box_qp_kernel(a, b, lo, hi, x, at_lo, at_hi):  # pragma: no cover - compiled
         for i in range(n):
             x[i] = target[i]
         # multipliers of the held bounds: the gradient is >= 0 at lo, <= 0 at hi
-        g = a @ x - b
+        g = _matvec(a, x) - b
         worst, k = -1e-14 * scale, -1
         for i in range(n):
             if at_lo[i]:
@@ -103,15 +137,21 @@ def box_qp_kernel(a, b, lo, hi, x, at_lo, at_hi):  # pragma: no cover - compiled
 @njit(cache=True)
 def _model(y, x, g, c, f2):  # pragma: no cover - compiled
     d = y - x
-    return f2 + 2.0 * (c @ d) + d @ (g @ d)
+    gd = _matvec(g, d)
+    s = f2
+    for i in range(d.size):
+        s += (2.0 * c[i] + gd[i]) * d[i]
+    return s
 
 
 @njit(cache=True)
 def _penalised(w, x, g, c, zero, ws, at_lo, at_hi):  # pragma: no cover - compiled
     """Box QP of ``|y - zero|^2 + w |f + J (y - x)|^2`` over [0, 1], warm started from ``ws``."""
     n = x.size
-    a = np.eye(n) + w * g
-    b = zero + w * (g @ x - c)
+    a = w * g
+    for i in range(n):
+        a[i, i] += 1.0
+    b = zero + w * (_matvec(g, x) - c)
     y = box_qp_kernel(a, b, np.zeros(n), np.ones(n), ws, at_lo, at_hi)
     return y.copy()
 
