@@ -82,3 +82,11 @@ def test_bench_inverse_from_points(benchmark, name):
     pts = r.forward(CASES[name], loads=ld).points(400)
     res = benchmark(r.inverse, pts, loads=ld)
     assert np.all(np.isfinite(res.pressures_pa))
+
+
+def test_bench_inverse_optimal_redundant_chambers(benchmark):
+    """CBHA with 200 g asked for its own-weight shape: the smallest-pressure step does work."""
+    r = softshape.load_robot("cbha")
+    pts = r.forward([100e3, 0, 50e3, 0, 80e3, 0]).points(400)
+    res = benchmark(r.inverse, pts, loads=_loaded(r), method="optimal")
+    assert res.success and np.max(res.pressures_pa) < 0.75 * 150e3
