@@ -11,6 +11,8 @@ from enum import IntEnum
 
 __all__ = [
     "CalibrationStatus",
+    "ContactGraspStatus",
+    "ContactStatus",
     "FitStatus",
     "GraspStatus",
     "InverseStatus",
@@ -100,7 +102,9 @@ class GraspStatus(IntEnum):
 class RunStatus(IntEnum):
     """Outcome of a control run (:meth:`softshape.control.Controller.run`, ``RunSummary``).
 
-    Every code but ``COMPLETED`` is an emergency stop: the chambers were vented.
+    ``STOPPED``, ``WATCHDOG``, ``DRIVER_FAILURE`` and ``EXCEPTION`` are emergency stops: the
+    chambers were vented. ``TARGETS_HELD`` ran to its end like ``COMPLETED``, but did not
+    follow its whole trajectory.
     """
 
     #: the run reached its end (duration, then the end ramp or vent, or the hold)
@@ -114,8 +118,12 @@ class RunStatus(IntEnum):
     DRIVER_FAILURE = 3
     #: an exception in the loop (re-raised by ``Controller.run``)
     EXCEPTION = 4
+    #: the run reached its end, but held its last safe command for some cycles: targets of
+    #: the trajectory were invalid (out of reach within the pressure bounds, non-finite or
+    #: rejected by the inverse); the message says how many and the messages why
+    TARGETS_HELD = 5
     #: the shape sensor gave too many implausible measurements in a row (plausibility gate)
-    IMPLAUSIBLE_MEASUREMENT = 5
+    IMPLAUSIBLE_MEASUREMENT = 6
 
 
 class FitStatus(IntEnum):
@@ -127,3 +135,33 @@ class FitStatus(IntEnum):
     EVALUATION_LIMIT = 1
     #: the least-squares solver failed (improper input or a linear-algebra error)
     SOLVER_FAILED = 2
+
+
+class ContactStatus(IntEnum):
+    """Outcome of a contact statics solve (:func:`softshape.mechanics.solve_contact_statics`)."""
+
+    #: contact equilibrium: no penetration, compressive contact forces, closed gaps
+    CONVERGED = 0
+    #: the budget of Newton iterations on the contact forces was spent
+    ITERATION_LIMIT = 1
+    #: Newton on the contact forces stalled (no step reduced the gaps)
+    NOT_CONVERGED = 2
+    #: a rod solve (with or without contact forces) failed
+    ROD_FAILED = 3
+    #: the iteration ended but the rod still penetrates an obstacle beyond the tolerance
+    PENETRATION = 4
+
+
+class ContactGraspStatus(IntEnum):
+    """Outcome of a grasp with contact (:func:`softshape.planning.contact_grasp.press_grasp`)."""
+
+    #: both fingers press on the object and the grasp holds it (or no hold check was asked)
+    HOLDS = 0
+    #: the friction cones cannot resist the object's weight and the stated disturbance
+    SLIPS = 1
+    #: a finger's contact solve failed (see the finger's message)
+    CONTACT_FAILED = 2
+    #: the requested grip force is beyond the chambers' pressure bounds
+    GRIP_UNREACHABLE = 3
+    #: the shape-matching grasp plan has no pressures to press with
+    PLAN_FAILED = 4

@@ -414,6 +414,8 @@ class Controller(Observation):
                 return self._control_command(t, flags)
         if self._phase == "rampdown":
             self._count.rampdown += 1
+        elif self._phase == "rampend":
+            self._count.rampend += 1
         return np.zeros(self.n), None
 
     def _end_of_duration(self, now: float) -> None:
@@ -730,6 +732,7 @@ class Controller(Observation):
                 f"{self.gate.first_reason})"
             )
         src = "plant" if self._has_truth else ("sensor" if self.sensor is not None else "none")
+        status, message = self._count.outcome(self._status, reason, self._plan)
         return RunSummary(
             **self._count.summary_fields(),
             sme_m=float(self._sme_final),
@@ -738,10 +741,10 @@ class Controller(Observation):
             sme_sensor_m=float(self._sme_sensor_final),
             duration_s=float(self._count.t_last_s - self._t_run0),
             stop_reason=reason,
-            success=self._status == RunStatus.COMPLETED,
+            success=status == RunStatus.COMPLETED,
             messages=tuple(dict.fromkeys(messages)),
             log_path=self._log_path,
             final_command_pa=readonly(self._prev),
-            status=self._status,
-            message=reason,
+            status=status,
+            message=message,
         )
