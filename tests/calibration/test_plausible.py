@@ -138,7 +138,7 @@ def test_cli_refuses_with_exit_2_and_writes_only_when_forced(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "calibration refused" in err and PLAUSIBILITY_HINT in err and "Traceback" not in err
     assert not out.exists()
-    with pytest.warns(CalibrationWarning, match="UNEXPLAINED"):
-        code = main([*argv, "--force"])
+    code = main([*argv, "--force"])
     assert code == 1 and out.exists()
-    assert "UNEXPLAINED" in capsys.readouterr().out
+    got = capsys.readouterr()
+    assert "UNEXPLAINED" in got.out and "warning: UNEXPLAINED (forced)" in got.err

@@ -144,13 +144,18 @@ def test_rejections_leave_the_integral_and_the_gate_can_be_turned_off(fea2):
 def test_motive_sensor_with_the_simulated_plant_keeps_measuring_the_truth(fea2):
     sim = SimulatedRobot(fea2, loads=NO_LOAD, clock=SimClock())
     sen = MotiveCsvSensor(FINGER, fea2, markers=["M1", "M2", "M3", "M4"])
-    ctl = Controller(fea2, sim, loads=NO_LOAD, sensor=sen, gate=False)
-    keys = [fea2.forward(P, loads=NO_LOAD, model="rod").points(1001) for P in ([0, 0], [30e3, 0])]
-    s = ctl.run(Trajectory.from_points([0.0, 1.0], keys), duration_s=1.0)
+    # ki = 0: the take's markers (another motion) must not move the pressures
+    ctl = Controller(fea2, sim, loads=NO_LOAD, sensor=sen, gate=False, ki=0.0)
+    keys = [
+        fea2.forward(P, loads=NO_LOAD, model="rod").points(1001) for P in ([0, 0], [30e3, 10e3])
+    ]
+    s = ctl.run(Trajectory.from_points([0.0, 0.5], keys), duration_s=1.0, end="hold")
     assert s.success and s.sme_source == "plant" and s.measurements == 12
-    h = s.sme_history_m[np.isfinite(s.sme_history_m)]
-    assert h.size >= 15 and np.unique(h).size >= h.size - 2  # not frozen
-    assert abs(h[-1] - true_sme(sim, keys[1])) < 0.2 * h[-1]
+    ok = np.isfinite(s.sme_history_m)
+    h, t = s.sme_history_m[ok], s.sme_times_s[ok]
+    moving = h[t < 0.5]  # while the target moves, every sample differs (not frozen)
+    assert h.size >= 15 and moving.size >= 8 and np.unique(moving).size == moving.size
+    assert h[-1] == pytest.approx(true_sme(sim, keys[1]), rel=0.05)  # the plant at the end
     # the take (12 frames, 0.1 s) is shorter than the run: said
     ended = [m for m in s.messages if "Motive take" in m and "ended" in m]
     assert len(ended) == 1 and "feed-forward" in ended[0], s.messages
