@@ -134,7 +134,9 @@ def test_unicast_stream_with_drops_reordering_and_a_stop(fea2, version):
         ) as sen:
             got = _poll(sen, srv.done.is_set)
             frames = [m.frame for m in got]
-            assert frames[0] == 1000 and frames[-1] == 1011
+            # frames that arrived together: only the newest is delivered (the first may be
+            # superseded on a loaded machine); the last is always delivered
+            assert frames[0] >= 1000 and frames[-1] == 1011
             assert np.all(np.diff(frames) > 0)  # never backwards
             for m in got:
                 want = FINGER.positions_m[m.frame - 1000]
