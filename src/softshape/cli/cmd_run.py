@@ -21,6 +21,7 @@ from ..control.trajectory import Trajectory, demo_trajectory
 from ..models.robot import load_robot
 from ._common import add_load_options, add_robot_option, loads_from_args
 from ._output import console, dump_json, fmt, output_file, table
+from .cmd_view_log import add_view_options, open_view
 from .main import main as cli_main
 
 #: exit status of a run stopped by a signal (128 + signal number, the shell's convention)
@@ -119,6 +120,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "root or CAP_SYS_NICE)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the simulated errors and noise")
+    add_view_options(p)
     add_load_options(p)
     p.add_argument("--quiet", action="store_true", help="no live status line")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (SI units)")
@@ -209,6 +211,9 @@ def run(args: argparse.Namespace) -> int:
         sensor = make_sensor(
             args.sensor, robot, driver, markers=markers, arc_lengths_m=s_mm, seed=args.seed + 1
         )
+        view = open_view(args, robot, loads, stack=stack)
+        if view is not None:
+            sensor = view.tap(sensor)
         ctl = Controller(
             robot,
             driver,
@@ -221,6 +226,8 @@ def run(args: argparse.Namespace) -> int:
             watchdog_s=args.watchdog_ms * 1e-3,
             clock=clock,
         )
+        if view is not None:
+            view.attach(ctl, traj)
         plan = ctl.plan(traj)
         status = _Status(not args.quiet, robot)
         try:
@@ -230,6 +237,7 @@ def run(args: argparse.Namespace) -> int:
                 log=None if args.log is None else output_file(args.log, option="--log"),
                 end=args.end,
                 on_status=status,
+                on_cycle=None if view is None else view.on_cycle,
                 realtime_priority=args.rt_priority,
             )
         finally:

@@ -11,7 +11,8 @@ from .. import __version__
 from .._validation import SoftshapeError
 from ._common import DefaultsHelpFormatter
 
-# command name -> module in softshape.cli (each defines ``register(subparsers)``)
+# command name -> module in softshape.cli, ``cmd_`` + the name with ``_`` for ``-`` (each
+# defines ``register(subparsers)``)
 _COMMANDS = (
     "demo",
     "robots",
@@ -23,6 +24,8 @@ _COMMANDS = (
     "validate",
     "bench",
     "run",
+    "view-log",
+    "app",
 )
 
 
@@ -46,7 +49,7 @@ def build_parser(commands: Sequence[str] = _COMMANDS) -> argparse.ArgumentParser
     parser.add_argument("--version", action="version", version=f"softshape {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in commands:
-        import_module(f"softshape.cli.cmd_{name}").register(sub)
+        import_module(f"softshape.cli.cmd_{name.replace('-', '_')}").register(sub)
     for p in sub.choices.values():
         p.formatter_class = DefaultsHelpFormatter  # --help names every option's default
     return parser

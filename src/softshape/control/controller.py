@@ -749,6 +749,23 @@ class Controller:
         """Whether a session is open."""
         return self._session
 
+    def live_frame(self) -> tuple:
+        """The last cycle, for live views (a few microseconds; the arrays are copies).
+
+        Returns
+        -------
+        tuple
+            ``(time_s, traj_s, phase, command_pa, measured_pa, latency_s, sme_m)``: the
+            cycle's start as the log's ``time_s`` and ``traj_s`` [s] (``nan`` before control),
+            its phase, the command and the measured pressures, shape ``(n_chambers,)`` [Pa],
+            its latency [s] and the current SME [m].
+        """
+        t = self._count.t_last_s
+        traj = math.nan if self._t_ctrl0 is None else t - self._t_ctrl0
+        lat = self._count.latency_s[-1] if self._count.latency_s else math.nan
+        cmd, meas = self._prev.copy(), self._meas.copy()
+        return (t - self._t_run0, traj, self._phase, cmd, meas, lat, self._current_sme())
+
     @property
     def integral_pa(self) -> np.ndarray:
         """The integral correction ``z`` now, shape ``(n_chambers,)`` [Pa]."""

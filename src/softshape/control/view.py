@@ -1,0 +1,393 @@
+"""Live 3D view and recording of control runs in the Rerun viewer (the optional ``view`` extra).
+
+:class:`RunView` takes one small snapshot per control cycle on the loop's thread (a
+non-blocking put into a bounded queue; a full queue drops the frame) and does all the logging
+and the shape computations on its own thread. :func:`record_log` turns an existing run log
+(CSV) into a recording. Entities, units and timelines are listed in ``docs/views.md``.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import queue
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .._validation import SoftshapeError
+from .log import read_log
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..mechanics.loads import Loads
+    from ..models.robot import Robot
+    from .trajectory import Trajectory
+
+__all__ = ["TIMELINE", "RunView", "ViewStats", "record_log", "rerun_available"]
+
+TIMELINE = "run_time"
+"""The recording's timeline: run time [s] from the session's start (the log's ``time_s``)."""
+
+_SHAPE_POINTS = 41  # points of each logged curve
+_BATCH_ROWS = 512  # time-series rows sent in one column batch
+_BATCH_EVERY_S = 0.1  # longest wait of a row before it is sent [s, wall clock]
+_COLORS = {
+    "target": (220, 40, 40),
+    "commanded": (40, 90, 230),
+    "predicted": (30, 160, 60),
+    "markers": (250, 160, 0),
+    "markers_fit": (250, 160, 0),
+}
+
+
+def rerun_available() -> bool:
+    """Whether the Rerun SDK (``rerun-sdk``) can be imported."""
+    return importlib.util.find_spec("rerun") is not None
+
+
+def _rerun() -> Any:
+    if not rerun_available():
+        raise SoftshapeError(
+            "the live view needs the Rerun SDK: pip install 'softshape[view]' (rerun-sdk)"
+        )
+    import rerun as rr
+
+    return rr
+
+
+@dataclass(frozen=True)
+class ViewStats:
+    """What a :class:`RunView` did.
+
+    Attributes
+    ----------
+    frames : int
+        Cycle snapshots received and logged as time-series rows.
+    dropped : int
+        Snapshots dropped because the logging thread was behind (the loop never waits).
+    shapes : int
+        3D frames logged (target, commanded, predicted and measured shapes).
+    record_path : str or None
+        The recording file, if one was written.
+    """
+
+    frames: int
+    dropped: int
+    shapes: int
+    record_path: str | None
+
+
+class _SensorTap:
+    """A shape sensor that passes every read through and keeps the last measurement."""
+
+    def __init__(self, sensor: Any) -> None:
+        self._sensor = sensor
+        self.last: Any = None
+
+    def read(self) -> Any:
+        m = self._sensor.read()
+        if m is not None:
+            self.last = m
+        return m
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._sensor, name)
+
+
+class _Shapes:
+    """Logs the 3D shapes of one instant: target, model shapes of a command, markers."""
+
+    def __init__(self, rr: Any, rec: Any, robot: Robot, loads: Loads | None) -> None:
+        self.rr, self.rec, self.robot, self.loads = rr, rec, robot, loads
+        self.s = np.linspace(0.0, robot.length_m, _SHAPE_POINTS)
+
+    def curve(self, name: str, points: np.ndarray | None) -> None:
+        if points is None or not np.all(np.isfinite(points)):
+            return
+        self.rec.log(
+            f"robot/{name}",
+            self.rr.LineStrips3D([np.asarray(points)], colors=[_COLORS[name]], radii=0.002),
+        )
+
+    def command(self, cmd_pa: np.ndarray) -> None:
+        """The PH-EB shape (commanded) and the rod model's shape (predicted) of a command."""
+        if not np.all(np.isfinite(cmd_pa)):
+            return
+        for name, model in (("commanded", "ph-eb"), ("predicted", "rod")):
+            try:
+                shape = self.robot.forward(cmd_pa, loads=self.loads, model=model)
+            except SoftshapeError:
+                continue
+            self.curve(name, shape.at(self.s))
+
+    def markers(self, m: Any) -> None:
+        vis = np.all(np.isfinite(m.points_m), axis=1)
+        self.rec.log(
+            "robot/markers",
+            self.rr.Points3D(m.points_m[vis], colors=[_COLORS["markers"]], radii=0.003),
+        )
+        if getattr(m, "robot", None) is None or np.count_nonzero(vis) < 2:
+            return
+        try:
+            fit = m.shape
+        except SoftshapeError:
+            return
+        self.curve("markers_fit", fit.position_at(self.s))
+
+
+def _open_recording(
+    rr: Any, *, record: str | Path | None, spawn: bool, url: str | None, name: str
+) -> Any:
+    rec = rr.RecordingStream("softshape")
+    sinks: list[Any] = []
+    if spawn:
+        rec.spawn(connect=False)
+        sinks.append(rr.GrpcSink())
+    if url is not None:
+        sinks.append(rr.GrpcSink(url))
+    if record is not None:
+        sinks.append(rr.FileSink(str(record)))
+    if not sinks:
+        raise SoftshapeError("RunView: nothing to do: give record=, spawn=True or url=")
+    rec.set_sinks(*sinks)
+    rec.send_recording_name(name)
+    return rec
+
+
+def _series_names(robot: Robot) -> list[str]:
+    return [c.name or f"P{i + 1}" for i, c in enumerate(robot.chambers)]
+
+
+def _send_series(rr: Any, rec: Any, names: list[str], rows: np.ndarray) -> None:
+    """Send time-series rows ``(time_s, cmd..., meas..., latency_s, sme_m)`` as columns."""
+    if rows.shape[0] == 0:
+        return
+    n = len(names)
+    times = [rr.TimeColumn(TIMELINE, duration=rows[:, 0])]
+    cols = {}
+    for i, nm in enumerate(names):
+        cols[f"pressure/command_kpa/{nm}"] = rows[:, 1 + i] / 1e3
+        cols[f"pressure/measured_kpa/{nm}"] = rows[:, 1 + n + i] / 1e3
+    cols["timing/latency_ms"] = rows[:, 1 + 2 * n] * 1e3
+    cols["error/sme_mm"] = rows[:, 2 + 2 * n] * 1e3
+    for path, v in cols.items():
+        rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=v))
+
+
+class RunView:
+    """Live view and recording of a control run, logged off the loop's thread.
+
+    Parameters
+    ----------
+    robot : Robot
+        The controlled robot (its model gives the commanded and predicted shapes).
+    record : str or Path, optional
+        Write the recording to this ``.rrd`` file.
+    spawn : bool
+        Start a Rerun viewer and stream to it.
+    url : str, optional
+        Stream to a running viewer at this gRPC address (``rerun+http://host:9876/proxy``).
+    loads : Loads, optional
+        Loads of the model shapes (default: the robot's own weight).
+    shape_hz : float
+        3D frames per second of run time (default 10); the time series get every cycle.
+    queue_size : int
+        Snapshots that may wait for the logging thread; more are dropped (default 4096).
+
+    Notes
+    -----
+    Use :meth:`tap` on the shape sensor (to see the measured markers), pass :meth:`on_cycle`
+    as the ``on_cycle`` callback of :meth:`Controller.run`, after :meth:`attach`; then
+    :meth:`close`.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        *,
+        record: str | Path | None = None,
+        spawn: bool = False,
+        url: str | None = None,
+        loads: Loads | None = None,
+        shape_hz: float = 10.0,
+        queue_size: int = 4096,
+    ) -> None:
+        self._rr = rr = _rerun()
+        if not (shape_hz > 0 and math.isfinite(shape_hz)):
+            raise SoftshapeError(f"shape_hz = {shape_hz} Hz: expected a positive rate")
+        self.robot = robot
+        self.record_path = None if record is None else str(record)
+        self._rec = _open_recording(
+            rr, record=record, spawn=spawn, url=url, name=f"softshape run: {robot.name}"
+        )
+        self._names = _series_names(robot)
+        self._shapes = _Shapes(rr, self._rec, robot, loads)
+        self._shape_dt = 1.0 / float(shape_hz)
+        self._queue: queue.Queue = queue.Queue(maxsize=int(queue_size))
+        self._dropped = 0
+        self._frames = 0
+        self._n_shapes = 0
+        self._ctl: Any = None
+        self._tap: _SensorTap | None = None
+        self._trajectory: Trajectory | None = None
+        self._thread = threading.Thread(target=self._work, name="softshape-view", daemon=True)
+        self._thread.start()
+
+    # ---------------------------------------------------------------- loop side
+    def tap(self, sensor: Any) -> Any:
+        """The sensor to give the controller: ``sensor`` with its measurements seen here."""
+        if sensor is None:
+            return None
+        self._tap = _SensorTap(sensor)
+        return self._tap
+
+    def attach(self, controller: Any, trajectory: Trajectory | None = None) -> None:
+        """Follow ``controller`` (its trajectory gives the target shapes)."""
+        self._ctl = controller
+        self._trajectory = trajectory
+
+    def on_cycle(self, cycle: int) -> None:
+        """The ``on_cycle`` callback: one snapshot, never waiting (a full queue drops it)."""
+        frame = self._ctl.live_frame()
+        m = None if self._tap is None else self._tap.last
+        try:
+            self._queue.put_nowait((frame, m))
+        except queue.Full:
+            self._dropped += 1
+
+    # ---------------------------------------------------------------- logging thread
+    def _work(self) -> None:
+        rr, rec = self._rr, self._rec
+        rows: list[tuple] = []
+        sent = time.monotonic()
+        t_shape = -math.inf
+        seen_meas: Any = None
+        while True:
+            try:
+                item = self._queue.get(timeout=_BATCH_EVERY_S)
+            except queue.Empty:
+                item = False
+            if item is None:
+                break
+            if item:
+                (t, traj, _phase, cmd, meas, lat, sme), m = item
+                rows.append((t, *cmd, *meas, lat, sme))
+                self._frames += 1
+                if t - t_shape >= self._shape_dt - 1e-12:
+                    t_shape = t
+                    self._log_shapes(t, traj, cmd, None if m is seen_meas else m)
+                    seen_meas = m
+            wall = time.monotonic()
+            if rows and (len(rows) >= _BATCH_ROWS or wall - sent >= _BATCH_EVERY_S):
+                _send_series(rr, rec, self._names, np.array(rows, dtype=np.float64))
+                rows.clear()
+                sent = wall
+        _send_series(rr, rec, self._names, np.array(rows, dtype=np.float64).reshape(len(rows), -1))
+
+    def _log_shapes(self, t: float, traj: float, cmd: np.ndarray, m: Any) -> None:
+        self._rec.set_time(TIMELINE, duration=t)
+        if self._trajectory is not None and math.isfinite(traj):
+            self._shapes.curve("target", _resampled(self._trajectory.points_at(traj)))
+        self._shapes.command(np.asarray(cmd))
+        if m is not None:
+            self._shapes.markers(m)
+        self._n_shapes += 1
+        time.sleep(0)  # let the loop's thread take the interpreter after a model solve
+
+    def close(self) -> ViewStats:
+        """Log what is queued, close the recording; returns what was logged."""
+        if self._thread.is_alive():
+            self._queue.put(None)
+            self._thread.join()
+        self._rec.flush()
+        self._rec.disconnect()
+        return ViewStats(self._frames, self._dropped, self._n_shapes, self.record_path)
+
+
+def _resampled(points: np.ndarray) -> np.ndarray:
+    """A target polyline with at most ``_SHAPE_POINTS`` points (its own points if fewer)."""
+    p = np.asarray(points, dtype=np.float64)
+    if p.shape[0] <= _SHAPE_POINTS:
+        return p
+    idx = np.linspace(0, p.shape[0] - 1, _SHAPE_POINTS).round().astype(int)
+    return p[idx]
+
+
+def record_log(
+    log_path: str | Path,
+    robot: Robot,
+    out: str | Path,
+    *,
+    trajectory: Trajectory | None = None,
+    loads: Loads | None = None,
+    shape_hz: float = 10.0,
+) -> ViewStats:
+    """Turn a run log (the CSV of ``softshape run --log``) into a Rerun recording.
+
+    Parameters
+    ----------
+    log_path : str or Path
+        The log.
+    robot : Robot
+        The robot of the run (chamber names and the model shapes of the commands).
+    out : str or Path
+        The recording file (``.rrd``).
+    trajectory : Trajectory, optional
+        The run's targets (the log does not hold them); logged as the target shape.
+    loads : Loads, optional
+        Loads of the model shapes (default: the robot's own weight).
+    shape_hz : float
+        3D frames per second of run time (default 10).
+
+    Returns
+    -------
+    ViewStats
+
+    Raises
+    ------
+    SoftshapeError
+        An unreadable log, or one whose chamber columns are not the robot's.
+    """
+    rr = _rerun()
+    if not (shape_hz > 0 and math.isfinite(shape_hz)):
+        raise SoftshapeError(f"shape_hz = {shape_hz} Hz: expected a positive rate")
+    cols = read_log(log_path)
+    names = _series_names(robot)
+    need = [f"{k}_{nm}_pa" for k in ("cmd", "meas") for nm in names]
+    need += ["time_s", "traj_s", "latency_s", "sme_m", "sme_true_m"]
+    missing = [c for c in need if c not in cols]
+    if missing:
+        raise SoftshapeError(
+            f"log {log_path}: no column(s) {', '.join(missing)} (robot {robot.name} has "
+            f"chambers {', '.join(names)}): a log of another robot?"
+        )
+    t = cols["time_s"]
+    cmd = np.stack([cols[f"cmd_{nm}_pa"] for nm in names], axis=1)
+    meas = np.stack([cols[f"meas_{nm}_pa"] for nm in names], axis=1)
+    sme = np.where(np.isfinite(cols["sme_true_m"]), cols["sme_true_m"], cols["sme_m"])
+    rows = np.column_stack([t, cmd, meas, cols["latency_s"], sme])
+    rec = _open_recording(
+        rr, record=out, spawn=False, url=None, name=f"softshape run log: {Path(log_path).name}"
+    )
+    _send_series(rr, rec, names, rows)
+    shapes = _Shapes(rr, rec, robot, loads)
+    n = 0
+    t_last = -math.inf
+    dt = 1.0 / float(shape_hz)
+    for k in range(t.size):
+        if not t[k] - t_last >= dt - 1e-12:
+            continue
+        t_last = t[k]
+        rec.set_time(TIMELINE, duration=float(t[k]))
+        traj = cols["traj_s"][k]
+        if trajectory is not None and math.isfinite(traj):
+            shapes.curve("target", _resampled(trajectory.points_at(float(traj))))
+        shapes.command(cmd[k])
+        n += 1
+    rec.flush()
+    rec.disconnect()
+    return ViewStats(int(t.size), 0, n, str(out))
