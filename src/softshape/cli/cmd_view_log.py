@@ -31,9 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_robot_option(p)
     p.add_argument("--targets", default=None, help="the run's trajectory CSV (target shapes)")
     p.add_argument("--out", default=None, help="recording file (default: the log's name, .rrd)")
-    p.add_argument(
-        "--shape-hz", type=float, default=10.0, help="3D frames per second of run time"
-    )
+    p.add_argument("--shape-hz", type=float, default=10.0, help="3D frames per second of run time")
     p.add_argument("--view", action="store_true", help="also open the recording in the viewer")
     add_load_options(p)
     p.set_defaults(func=run)
