@@ -13,6 +13,7 @@ import math
 import queue
 import threading
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -20,6 +21,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._validation import SoftshapeError
+from ..curves.ph_quintic import CurveWarning
+from ..models.checks import InputWarning
 from .log import read_log
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -33,8 +36,7 @@ TIMELINE = "run_time"
 """The recording's timeline: run time [s] from the session's start (the log's ``time_s``)."""
 
 _SHAPE_POINTS = 41  # points of each logged curve
-_BATCH_ROWS = 512  # time-series rows sent in one column batch
-_BATCH_EVERY_S = 0.1  # longest wait of a row before it is sent [s, wall clock]
+_BATCH_EVERY_S = 0.05  # the logging thread's period [s, wall clock]
 _COLORS = {
     "target": (220, 40, 40),
     "commanded": (40, 90, 230),
@@ -73,12 +75,15 @@ class ViewStats:
         3D frames logged (target, commanded, predicted and measured shapes).
     record_path : str or None
         The recording file, if one was written.
+    cpu_s : float
+        CPU time of the logging thread [s] (``nan`` for :func:`record_log`).
     """
 
     frames: int
     dropped: int
     shapes: int
     record_path: str | None
+    cpu_s: float = math.nan
 
 
 class _SensorTap:
@@ -118,11 +123,18 @@ class _Shapes:
         if not np.all(np.isfinite(cmd_pa)):
             return
         for name, model in (("commanded", "ph-eb"), ("predicted", "rod")):
-            try:
-                shape = self.robot.forward(cmd_pa, loads=self.loads, model=model)
-            except SoftshapeError:
-                continue
+            # a near-straight robot's PH-EB curve warns of its near-degenerate quintics: not
+            # news in a view (the filter is process-wide while it lasts; the loop's thread
+            # issues no warnings of these categories)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", CurveWarning)
+                warnings.simplefilter("ignore", InputWarning)
+                try:
+                    shape = self.robot.forward(cmd_pa, loads=self.loads, model=model)
+                except SoftshapeError:
+                    continue
             self.curve(name, shape.at(self.s))
+            time.sleep(0)  # let the loop's thread take the interpreter after a model solve
 
     def markers(self, m: Any) -> None:
         vis = np.all(np.isfinite(m.points_m), axis=1)
@@ -231,6 +243,7 @@ class RunView:
         self._dropped = 0
         self._frames = 0
         self._n_shapes = 0
+        self._cpu_s = math.nan
         self._ctl: Any = None
         self._tap: _SensorTap | None = None
         self._trajectory: Trajectory | None = None
@@ -261,32 +274,34 @@ class RunView:
 
     # ---------------------------------------------------------------- logging thread
     def _work(self) -> None:
+        """The logging thread: every ``_BATCH_EVERY_S`` it takes what is queued, sends the
+        time series and logs a 3D frame when one is due (a few wake-ups a second, so that
+        the loop's thread rarely waits for the interpreter)."""
         rr, rec = self._rr, self._rec
-        rows: list[tuple] = []
-        sent = time.monotonic()
         t_shape = -math.inf
         seen_meas: Any = None
-        while True:
-            try:
-                item = self._queue.get(timeout=_BATCH_EVERY_S)
-            except queue.Empty:
-                item = False
-            if item is None:
-                break
-            if item:
+        done = False
+        while not done:
+            time.sleep(_BATCH_EVERY_S)
+            rows: list[tuple] = []
+            while True:
+                try:
+                    item = self._queue.get_nowait()
+                except queue.Empty:
+                    break
+                if item is None:
+                    done = True
+                    break
                 (t, traj, _phase, cmd, meas, lat, sme), m = item
                 rows.append((t, *cmd, *meas, lat, sme))
-                self._frames += 1
                 if t - t_shape >= self._shape_dt - 1e-12:
                     t_shape = t
                     self._log_shapes(t, traj, cmd, None if m is seen_meas else m)
                     seen_meas = m
-            wall = time.monotonic()
-            if rows and (len(rows) >= _BATCH_ROWS or wall - sent >= _BATCH_EVERY_S):
+            self._frames += len(rows)
+            if rows:
                 _send_series(rr, rec, self._names, np.array(rows, dtype=np.float64))
-                rows.clear()
-                sent = wall
-        _send_series(rr, rec, self._names, np.array(rows, dtype=np.float64).reshape(len(rows), -1))
+        self._cpu_s = time.thread_time()
 
     def _log_shapes(self, t: float, traj: float, cmd: np.ndarray, m: Any) -> None:
         self._rec.set_time(TIMELINE, duration=t)
@@ -296,16 +311,15 @@ class RunView:
         if m is not None:
             self._shapes.markers(m)
         self._n_shapes += 1
-        time.sleep(0)  # let the loop's thread take the interpreter after a model solve
 
     def close(self) -> ViewStats:
         """Log what is queued, close the recording; returns what was logged."""
         if self._thread.is_alive():
-            self._queue.put(None)
+            self._queue.put(None)  # waits for room: the loop has ended
             self._thread.join()
         self._rec.flush()
         self._rec.disconnect()
-        return ViewStats(self._frames, self._dropped, self._n_shapes, self.record_path)
+        return ViewStats(self._frames, self._dropped, self._n_shapes, self.record_path, self._cpu_s)
 
 
 def _resampled(points: np.ndarray) -> np.ndarray:
