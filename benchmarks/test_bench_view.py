@@ -29,13 +29,13 @@ import pytest
 
 pytest.importorskip("rerun", reason="the 'view' extra (rerun-sdk) is not installed")
 
-from softshape import load_robot  # noqa: E402
-from softshape.control.controller import Controller  # noqa: E402
-from softshape.control.sensors import SimulatedShapeSensor  # noqa: E402
-from softshape.control.simulated import SimulatedRobot  # noqa: E402
-from softshape.control.trajectory import demo_trajectory  # noqa: E402
-from softshape.control.view import RunView  # noqa: E402
-from softshape.mechanics.loads import Loads  # noqa: E402
+from softshape import load_robot
+from softshape.control.controller import Controller
+from softshape.control.sensors import SimulatedShapeSensor
+from softshape.control.simulated import SimulatedRobot
+from softshape.control.trajectory import demo_trajectory
+from softshape.control.view import RunView
+from softshape.mechanics.loads import Loads
 
 NO_LOAD = Loads(gravity=(0.0, 0.0, 0.0))
 LONG = os.environ.get("SOFTSHAPE_LONG") == "1"
