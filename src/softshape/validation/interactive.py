@@ -43,6 +43,23 @@ def _traces(go: Any, curves: list[tuple[str, np.ndarray, dict]], cps: np.ndarray
     return out
 
 
+def _equal_axes(case: dict, keys: tuple[str, ...]) -> dict:
+    """Scene axes of one equal scale on x, y and z, spanning the case's curves (mm).
+
+    Plotly's ``aspectmode="data"`` collapses an axis along which the curves do not extend (a
+    robot bending in a coordinate plane): the box turns flat and the curves vanish edge-on.
+    """
+    pts = [np.asarray(case[k], dtype=np.float64).reshape(-1, 3) for k in keys if k in case]
+    pts = [p for p in pts if p.size] or [np.zeros((1, 3))]
+    q = np.concatenate(pts) * 1e3
+    lo, hi = q.min(axis=0), q.max(axis=0)
+    mid, half = 0.5 * (lo + hi), 0.55 * max(float(np.max(hi - lo)), 1.0)
+    out: dict = {"aspectmode": "cube"}
+    for k, ax in enumerate("xyz"):
+        out[f"{ax}axis"] = {"title": f"{ax} [mm]", "range": [mid[k] - half, mid[k] + half]}
+    return out
+
+
 def write_interactive(results: dict[str, Any], path: str | Path) -> tuple[Path | None, str]:
     """Write an HTML page with the CBHA free and payload cases as rotatable 3D plots (mm).
 
@@ -52,7 +69,8 @@ def write_interactive(results: dict[str, Any], path: str | Path) -> tuple[Path |
         :func:`softshape.validation.experiments.run_all` output (uses the ``"figure"`` arrays
         of ``cbha_free`` and ``cbha_payload``).
     path : str or Path
-        Output HTML file (self-contained apart from plotly.js, loaded from its CDN).
+        Output HTML file; plotly.js is written beside it (``plotly.min.js``), so the page
+        opens without a network connection.
 
     Returns
     -------
@@ -101,13 +119,13 @@ def write_interactive(results: dict[str, Any], path: str | Path) -> tuple[Path |
             pay.get("control_points"),
         ):
             fig.add_trace(tr, row=1, col=2)
-    axes = {
-        "xaxis_title": "x [mm]",
-        "yaxis_title": "y [mm]",
-        "zaxis_title": "z [mm]",
-        "aspectmode": "data",
-    }
-    fig.update_layout(scene=axes, scene2=axes, title="softshape validation: CBHA cases")
+    fig.update_layout(
+        scene=_equal_axes(free, ("target", "ph", "ph_eb", "control_points")),
+        scene2=_equal_axes(
+            pay, ("target", "ph_loads_ignored", "ph_eb_load_aware", "control_points")
+        ),
+        title="softshape validation: CBHA cases",
+    )
     out = Path(path)
-    fig.write_html(str(out), include_plotlyjs="cdn")
+    fig.write_html(str(out), include_plotlyjs="directory")
     return out, "written"
