@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 import pytest
+
 from _support.browser import color_mask, launch, screenshot, why_no_browser
 
 pytestmark = pytest.mark.slow
