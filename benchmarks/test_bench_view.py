@@ -66,7 +66,7 @@ def test_bench_view_on_cycle(benchmark, tmp_path):
     robot = load_robot("fea-2")
     sim = SimulatedRobot(robot, loads=NO_LOAD, clock="sim")
     ctl = Controller(robot, sim, loads=NO_LOAD)
-    view = RunView(robot, record=tmp_path / "b.rrd", loads=NO_LOAD)
+    view = RunView(robot, record=tmp_path / "b.rrd", loads=NO_LOAD, helper_process=False)
     view.attach(ctl, demo_trajectory(robot, loads=NO_LOAD))
     ctl.start(demo_trajectory(robot, loads=NO_LOAD))
     for _ in range(5):

@@ -177,7 +177,7 @@ class _BlockingTrajectory:
 
 
 def test_a_logger_that_is_behind_drops_frames_and_never_blocks(fea1, tmp_path):
-    view = RunView(fea1, record=tmp_path / "d.rrd", queue_size=4)
+    view = RunView(fea1, record=tmp_path / "d.rrd", queue_size=4, helper_process=False)
     traj = _BlockingTrajectory()
     view.attach(_FakeController(), traj)
     view.on_cycle(0)

@@ -205,13 +205,15 @@ class AppModel:
 
     def move_tip(self, position_m: object) -> InverseView:
         """Move the target's tip: every control point follows by a weight that grows from
-        0 at the base to 1 at the tip (the square of its place along the chain), so the base
-        and its tangent stay; then solve the inverse."""
+        0 at the base tangent's point to 1 at the tip (the square of its place along the
+        chain), so the base and its tangent stay; then solve the inverse."""
         cp = self.target_cp
         x = np.asarray(position_m, dtype=np.float64).reshape(3)
         ns = cp.shape[0]
         u = (np.arange(ns)[:, None] * 5 + np.arange(6)[None, :]) / (5.0 * ns)
-        self.target_cp = cp + (u**2)[:, :, None] * (x - cp[-1, -1])
+        u1 = 1.0 / (5.0 * ns)  # the second point: the base tangent
+        w = np.clip((u - u1) / (1.0 - u1), 0.0, 1.0) ** 2
+        self.target_cp = cp + w[:, :, None] * (x - cp[-1, -1])
         return self.solve_inverse()
 
     def solve_inverse(self) -> InverseView:

@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import multiprocessing
 import queue
 import threading
 import time
 import warnings
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -24,6 +26,7 @@ from .._validation import SoftshapeError
 from ..curves.ph_quintic import CurveWarning
 from ..models.checks import InputWarning
 from .log import read_log
+from .sensors import ShapeMeasurement
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..mechanics.loads import Loads
@@ -103,52 +106,74 @@ class _SensorTap:
         return getattr(self._sensor, name)
 
 
-class _Shapes:
-    """Logs the 3D shapes of one instant: target, model shapes of a command, markers."""
-
-    def __init__(self, rr: Any, rec: Any, robot: Robot, loads: Loads | None) -> None:
-        self.rr, self.rec, self.robot, self.loads = rr, rec, robot, loads
-        self.s = np.linspace(0.0, robot.length_m, _SHAPE_POINTS)
-
-    def curve(self, name: str, points: np.ndarray | None) -> None:
-        if points is None or not np.all(np.isfinite(points)):
-            return
-        self.rec.log(
-            f"robot/{name}",
-            self.rr.LineStrips3D([np.asarray(points)], colors=[_COLORS[name]], radii=0.002),
-        )
-
-    def command(self, cmd_pa: np.ndarray) -> None:
-        """The PH-EB shape (commanded) and the rod model's shape (predicted) of a command."""
-        if not np.all(np.isfinite(cmd_pa)):
-            return
-        for name, model in (("commanded", "ph-eb"), ("predicted", "rod")):
-            # a near-straight robot's PH-EB curve warns of its near-degenerate quintics: not
-            # news in a view (the filter is process-wide while it lasts; the loop's thread
-            # issues no warnings of these categories)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", CurveWarning)
-                warnings.simplefilter("ignore", InputWarning)
+def model_curves(
+    robot: Robot,
+    loads: Loads | None,
+    cmd_pa: np.ndarray,
+    markers: tuple[np.ndarray, np.ndarray] | None = None,
+) -> dict[str, np.ndarray]:
+    """The 3D curves of one instant, shape ``(_SHAPE_POINTS, 3)`` [m] each: ``commanded``
+    (PH-EB shape of the command), ``predicted`` (rod model's) and, given the markers'
+    ``(points_m, arc_lengths_m)``, ``markers_fit`` (the PH spline fitted to them). A failed
+    solve or fit leaves its curve out."""
+    s = np.linspace(0.0, robot.length_m, _SHAPE_POINTS)
+    out: dict[str, np.ndarray] = {}
+    # a near-straight robot's PH-EB curve warns of its near-degenerate quintics: not news
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CurveWarning)
+        warnings.simplefilter("ignore", InputWarning)
+        if np.all(np.isfinite(cmd_pa)):
+            for name, model in (("commanded", "ph-eb"), ("predicted", "rod")):
                 try:
-                    shape = self.robot.forward(cmd_pa, loads=self.loads, model=model)
+                    out[name] = robot.forward(cmd_pa, loads=loads, model=model).at(s)
                 except SoftshapeError:
-                    continue
-            self.curve(name, shape.at(self.s))
-            time.sleep(0)  # let the loop's thread take the interpreter after a model solve
+                    pass
+        if markers is not None:
+            pts, arcs = markers
+            m = ShapeMeasurement(0.0, pts, arcs, robot=robot)
+            if m.n_visible >= 2:
+                try:
+                    out["markers_fit"] = m.shape.position_at(s)
+                except SoftshapeError:
+                    pass
+    return out
 
-    def markers(self, m: Any) -> None:
-        vis = np.all(np.isfinite(m.points_m), axis=1)
-        self.rec.log(
-            "robot/markers",
-            self.rr.Points3D(m.points_m[vis], colors=[_COLORS["markers"]], radii=0.003),
-        )
-        if getattr(m, "robot", None) is None or np.count_nonzero(vis) < 2:
-            return
-        try:
-            fit = m.shape
-        except SoftshapeError:
-            return
-        self.curve("markers_fit", fit.position_at(self.s))
+
+# the helper process of RunView: the model solves (numba kernels hold the interpreter lock
+# for milliseconds) run there, not in the process of the control loop
+_HELPER: dict[str, Any] = {}
+
+
+def _helper_pool(robot: Robot, loads: Loads | None) -> Any:
+    """One helper process (started now, its imports done while the run is planned)."""
+    ctx = multiprocessing.get_context("spawn")  # no fork of a process with threads
+    pool = ProcessPoolExecutor(1, mp_context=ctx, initializer=_helper_init, initargs=(robot, loads))
+    pool.submit(_helper_curves, np.zeros(robot.n_chambers), None)  # warm-up: imports, kernels
+    return pool
+
+
+def _helper_init(robot: Robot, loads: Loads | None) -> None:
+    _HELPER["robot"], _HELPER["loads"] = robot, loads
+
+
+def _helper_curves(
+    cmd_pa: np.ndarray, markers: tuple[np.ndarray, np.ndarray] | None
+) -> dict[str, np.ndarray]:
+    return model_curves(_HELPER["robot"], _HELPER["loads"], cmd_pa, markers)
+
+
+def _log_curve(rr: Any, rec: Any, name: str, points: np.ndarray | None) -> None:
+    if points is None or not np.all(np.isfinite(points)):
+        return
+    rec.log(
+        f"robot/{name}",
+        rr.LineStrips3D([np.asarray(points)], colors=[_COLORS[name]], radii=0.002),
+    )
+
+
+def _log_markers(rr: Any, rec: Any, points: np.ndarray) -> None:
+    vis = np.all(np.isfinite(points), axis=1)
+    rec.log("robot/markers", rr.Points3D(points[vis], colors=[_COLORS["markers"]], radii=0.003))
 
 
 def _open_recording(
@@ -209,6 +234,10 @@ class RunView:
         3D frames per second of run time (default 10); the time series get every cycle.
     queue_size : int
         Snapshots that may wait for the logging thread; more are dropped (default 4096).
+    helper_process : bool
+        Solve the 3D shapes in a helper process (default), so that the model solves do not
+        hold this process's interpreter while the loop wants it; ``False``: on the logging
+        thread.
 
     Notes
     -----
@@ -227,6 +256,7 @@ class RunView:
         loads: Loads | None = None,
         shape_hz: float = 10.0,
         queue_size: int = 4096,
+        helper_process: bool = True,
     ) -> None:
         self._rr = rr = _rerun()
         if not (shape_hz > 0 and math.isfinite(shape_hz)):
@@ -237,7 +267,8 @@ class RunView:
             rr, record=record, spawn=spawn, url=url, name=f"softshape run: {robot.name}"
         )
         self._names = _series_names(robot)
-        self._shapes = _Shapes(rr, self._rec, robot, loads)
+        self._loads = loads
+        self._pool = _helper_pool(robot, loads) if helper_process else None
         self._shape_dt = 1.0 / float(shape_hz)
         self._queue: queue.Queue = queue.Queue(maxsize=int(queue_size))
         self._dropped = 0
@@ -304,12 +335,24 @@ class RunView:
         self._cpu_s = time.thread_time()
 
     def _log_shapes(self, t: float, traj: float, cmd: np.ndarray, m: Any) -> None:
-        self._rec.set_time(TIMELINE, duration=t)
+        rr, rec = self._rr, self._rec
+        rec.set_time(TIMELINE, duration=t)
         if self._trajectory is not None and math.isfinite(traj):
-            self._shapes.curve("target", _resampled(self._trajectory.points_at(traj)))
-        self._shapes.command(np.asarray(cmd))
-        if m is not None:
-            self._shapes.markers(m)
+            _log_curve(rr, rec, "target", _resampled(self._trajectory.points_at(traj)))
+        markers = None if m is None else (np.asarray(m.points_m), np.asarray(m.arc_lengths_m))
+        curves = None
+        if self._pool is not None:
+            try:
+                curves = self._pool.submit(_helper_curves, np.asarray(cmd), markers).result()
+            except Exception:  # a helper that died: solve here from now on
+                self._pool.shutdown(wait=False, cancel_futures=True)
+                self._pool = None
+        if curves is None:
+            curves = model_curves(self.robot, self._loads, np.asarray(cmd), markers)
+        for name, pts in curves.items():
+            _log_curve(rr, rec, name, pts)
+        if markers is not None:
+            _log_markers(rr, rec, markers[0])
         self._n_shapes += 1
 
     def close(self) -> ViewStats:
@@ -317,6 +360,9 @@ class RunView:
         if self._thread.is_alive():
             self._queue.put(None)  # waits for room: the loop has ended
             self._thread.join()
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
         self._rec.flush()
         self._rec.disconnect()
         return ViewStats(self._frames, self._dropped, self._n_shapes, self.record_path, self._cpu_s)
@@ -388,7 +434,6 @@ def record_log(
         rr, record=out, spawn=False, url=None, name=f"softshape run log: {Path(log_path).name}"
     )
     _send_series(rr, rec, names, rows)
-    shapes = _Shapes(rr, rec, robot, loads)
     n = 0
     t_last = -math.inf
     dt = 1.0 / float(shape_hz)
@@ -399,8 +444,9 @@ def record_log(
         rec.set_time(TIMELINE, duration=float(t[k]))
         traj = cols["traj_s"][k]
         if trajectory is not None and math.isfinite(traj):
-            shapes.curve("target", _resampled(trajectory.points_at(float(traj))))
-        shapes.command(cmd[k])
+            _log_curve(rr, rec, "target", _resampled(trajectory.points_at(float(traj))))
+        for name, pts in model_curves(robot, loads, cmd[k]).items():
+            _log_curve(rr, rec, name, pts)
         n += 1
     rec.flush()
     rec.disconnect()
