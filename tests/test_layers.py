@@ -1,5 +1,5 @@
 """The layering contract (pyproject.toml [tool.importlinter]) holds: lower layers never import
-upper ones (cli > applications > models > robots > mechanics/curves/io > geometry)."""
+upper ones (cli > app > applications > models > robots > mechanics/curves/io > geometry)."""
 
 from __future__ import annotations
 

@@ -40,6 +40,7 @@ TIMELINE = "run_time"
 
 _SHAPE_POINTS = 41  # points of each logged curve
 _BATCH_EVERY_S = 0.05  # the logging thread's period [s, wall clock]
+_BATCH_ROWS = 2048  # most time-series rows sent in one batch
 _COLORS = {
     "target": (220, 40, 40),
     "commanded": (40, 90, 230),
@@ -313,9 +314,10 @@ class RunView:
         seen_meas: Any = None
         done = False
         while not done:
-            time.sleep(_BATCH_EVERY_S)
+            if self._queue.qsize() < _BATCH_ROWS:
+                time.sleep(_BATCH_EVERY_S)
             rows: list[tuple] = []
-            while True:
+            while len(rows) < _BATCH_ROWS:
                 try:
                     item = self._queue.get_nowait()
                 except queue.Empty:
