@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _support.browser import free_port
 
+from _support.browser import free_port
 from softshape._validation import SoftshapeError
 from softshape.app.model import AppModel, load_object
 from softshape.robots.files import builtin_robot_names
