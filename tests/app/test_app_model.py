@@ -127,3 +127,29 @@ def test_softshape_app_serves_on_localhost_and_says_where(tmp_path):
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+def test_server_switches_robots_loads_files_and_reports_errors():
+    pytest.importorskip("viser", reason="the 'app' extra (viser) is not installed")
+    from softshape.app.server import serve
+
+    app = serve("fea-1", port=free_port(), host="127.0.0.1")
+    try:
+        app.robot_dd.value = "cbha"
+        app._worker.submit(app._change_robot)
+        assert app.wait_idle(120)
+        assert app.model.robot.name == "cbha" and len(app.sliders) == 6
+        app._worker.submit(app._plan_grasp)  # cbha is no planar finger: said on the page
+        assert app.wait_idle(60) and "not a planar finger" in app.status_md.content
+        src = next(ROBOT_FILE.glob("*.toml"))
+        app.robot_file.value = str(src)
+        app._worker.submit(app._load_robot_file)
+        assert app.wait_idle(120) and app.robot_dd.value == str(src)
+        app.robot_file.value = str(src.with_name("missing.toml"))
+        app._worker.submit(app._load_robot_file)
+        assert app.wait_idle(60) and "no such file" in app.status_md.content
+        app.drag_cps.value = True
+        app._worker.submit(app._show_cp_handles)
+        assert app.wait_idle(60) and len(app._cp_handles) == 5 * len(app.model.robot.sections) - 2
+    finally:
+        app.stop()

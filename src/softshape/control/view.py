@@ -104,6 +104,8 @@ class _SensorTap:
         return m
 
     def __getattr__(self, name: str) -> Any:
+        if name.startswith("__") or name == "_sensor":  # copy/pickle probes: no recursion
+            raise AttributeError(name)
         return getattr(self._sensor, name)
 
 
