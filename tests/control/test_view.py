@@ -17,7 +17,9 @@ pytest.importorskip("rerun", reason="the 'view' extra (rerun-sdk) is not install
 import softshape.cli.main as cli_main
 from _support.rrd import entity_rows, series, strips
 from softshape._validation import SoftshapeError
-from softshape.control.controller import read_log
+from softshape.control.controller import Controller, read_log
+from softshape.control.sensors import SimulatedShapeSensor
+from softshape.control.simulated import SimulatedRobot
 from softshape.control.trajectory import demo_trajectory
 from softshape.control.view import RunView
 
@@ -67,6 +69,7 @@ def _log_rows_at(log: dict, times: np.ndarray) -> np.ndarray:
     return k
 
 
+@pytest.mark.slow  # the CLI and the helper process: several seconds
 def test_run_record_holds_the_runs_series_and_shapes(recorded_run, fea1, capsys):
     log_path, rrd = recorded_run
     log = read_log(log_path)
@@ -115,6 +118,7 @@ def test_run_record_holds_the_runs_series_and_shapes(recorded_run, fea1, capsys)
     assert np.max(np.linalg.norm(tips - cmd_tips, axis=1)) < 0.05 * fea1.length_m
 
 
+@pytest.mark.slow
 def test_view_log_turns_a_log_into_a_recording(recorded_run, fea1, tmp_path, capsys):
     log_path, _ = recorded_run
     out = tmp_path / "log.rrd"
@@ -139,6 +143,7 @@ def test_view_log_turns_a_log_into_a_recording(recorded_run, fea1, tmp_path, cap
     )
 
 
+@pytest.mark.slow
 def test_view_log_errors(recorded_run, tmp_path, capsys):
     log_path, _ = recorded_run
     code = cli_main.main(
@@ -150,6 +155,31 @@ def test_view_log_errors(recorded_run, tmp_path, capsys):
     assert code == 2 and "no such file" in capsys.readouterr().err
     code = cli_main.main(["view-log", str(log_path), "--robot", "fea-1", "--shape-hz", "0"])
     assert code == 2 and "shape_hz" in capsys.readouterr().err
+
+
+def test_recording_of_a_controller_run_matches_its_log(fea1, tmp_path):
+    """The same checks in-process and faster: logging thread only, a short run."""
+    sim = SimulatedRobot(fea1, clock="sim")
+    traj = demo_trajectory(fea1, loads=fea1.loads())
+    view = RunView(fea1, record=tmp_path / "r.rrd", shape_hz=SHAPE_HZ, helper_process=False)
+    sensor = view.tap(SimulatedShapeSensor(sim))
+    ctl = Controller(fea1, sim, sensor=sensor)
+    view.attach(ctl, traj)
+    ctl.run(traj, duration_s=0.2, log=tmp_path / "r.csv", on_cycle=view.on_cycle)
+    st = view.close()
+    log = read_log(tmp_path / "r.csv")
+    assert (st.frames, st.dropped) == (log["time_s"].size - 1, 0)
+    rows = entity_rows(tmp_path / "r.rrd")
+    assert {*SERIES, *SHAPES, *MEASURED} <= set(rows)
+    t, cmd_kpa = series(rows, SERIES[0])
+    k = _log_rows_at(log, t)
+    np.testing.assert_allclose(cmd_kpa * 1e3, log["cmd_P1_pa"][k], atol=0.051)
+    ts, commanded = strips(rows, "/robot/commanded")
+    assert ts.size == st.shapes and st.shapes >= 0.2 * SHAPE_HZ
+    n = ts.size - 1
+    P = np.array([cmd_kpa[np.searchsorted(t, ts[n])] * 1e3])
+    s = np.linspace(0, fea1.length_m, commanded[n].shape[0])
+    np.testing.assert_allclose(commanded[n], fea1.forward(P, model="ph-eb").at(s), atol=2e-6)
 
 
 class _FakeController:
