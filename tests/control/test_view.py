@@ -227,3 +227,33 @@ def test_run_view_needs_a_destination_and_a_rate(fea1, tmp_path):
         RunView(fea1)
     with pytest.raises(SoftshapeError, match="shape_hz"):
         RunView(fea1, record=tmp_path / "x.rrd", shape_hz=0.0)
+
+
+@pytest.mark.slow  # waits for a viewer that cannot start
+def test_view_without_a_display_is_a_clear_error(tmp_path):
+    import os
+    import socket
+    import subprocess
+    import sys
+
+    with socket.socket() as s:
+        if s.connect_ex(("127.0.0.1", 9876)) == 0:
+            pytest.skip("a Rerun viewer already listens on port 9876")
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET")
+    }
+    env["PYTHONPATH"] = os.pathsep.join(sys.path)
+    out = subprocess.run(
+        [sys.executable, "-m", "softshape", "run", "--robot", "fea-1", "--sim-clock", "--view"],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        timeout=300,
+        check=False,
+    )
+    assert out.returncode == 2, out.stderr
+    assert "the Rerun viewer did not start" in out.stderr and "--record" in out.stderr
+    assert "Traceback" not in out.stderr

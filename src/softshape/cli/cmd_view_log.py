@@ -81,6 +81,8 @@ def _report(st: ViewStats) -> None:
         f"{st.dropped} dropped{where}",
         file=sys.stderr,
     )
+    if st.error:
+        print(f"softshape run: warning: {st.error}", file=sys.stderr)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -12,6 +12,7 @@ import importlib.util
 import math
 import multiprocessing
 import queue
+import socket
 import threading
 import time
 import warnings
@@ -41,6 +42,8 @@ TIMELINE = "run_time"
 _SHAPE_POINTS = 41  # points of each logged curve
 _BATCH_EVERY_S = 0.05  # the logging thread's period [s, wall clock]
 _BATCH_ROWS = 2048  # most time-series rows sent in one batch
+_VIEWER_PORT = 9876  # the Rerun viewer's default gRPC port
+_VIEWER_WAIT_S = 8.0  # how long a started viewer may take to listen [s]
 _COLORS = {
     "target": (220, 40, 40),
     "commanded": (40, 90, 230),
@@ -81,6 +84,8 @@ class ViewStats:
         The recording file, if one was written.
     cpu_s : float
         CPU time of the logging thread [s] (``nan`` for :func:`record_log`).
+    error : str or None
+        Why not everything reached its destination (a viewer that went away), or None.
     """
 
     frames: int
@@ -88,6 +93,7 @@ class ViewStats:
     shapes: int
     record_path: str | None
     cpu_s: float = math.nan
+    error: str | None = None
 
 
 class _SensorTap:
@@ -185,8 +191,15 @@ def _open_recording(
     rec = rr.RecordingStream("softshape")
     sinks: list[Any] = []
     if spawn:
-        rec.spawn(connect=False)
-        sinks.append(rr.GrpcSink())
+        rec.spawn(port=_VIEWER_PORT, connect=False)
+        if not _listening(_VIEWER_PORT, _VIEWER_WAIT_S):
+            raise SoftshapeError(
+                f"the Rerun viewer did not start (nothing listens on port {_VIEWER_PORT} after "
+                f"{_VIEWER_WAIT_S:g} s; no display?): record with --record FILE.rrd and open it "
+                "with `rerun FILE.rrd` where there is one, or stream to a running viewer with "
+                "--view-url"
+            )
+        sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{_VIEWER_PORT}/proxy"))
     if url is not None:
         sinks.append(rr.GrpcSink(url))
     if record is not None:
@@ -196,6 +209,30 @@ def _open_recording(
     rec.set_sinks(*sinks)
     rec.send_recording_name(name)
     return rec
+
+
+def _listening(port: int, wait_s: float) -> bool:
+    """Whether something accepts TCP connections on 127.0.0.1:port within ``wait_s``."""
+    end = time.monotonic() + wait_s
+    while True:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=0.5):
+                return True
+        except OSError:
+            if time.monotonic() > end:
+                return False
+            time.sleep(0.2)
+
+
+def _finish(rec: Any) -> str | None:
+    """Flush and close a recording stream; a sink that failed (a viewer gone) is a message."""
+    try:
+        rec.flush()
+    except Exception as exc:  # the SDK raises RuntimeError for an unreachable viewer
+        return f"the view's data could not all be sent: {exc}"
+    finally:
+        rec.disconnect()
+    return None
 
 
 def _series_names(robot: Robot) -> list[str]:
@@ -367,9 +404,10 @@ class RunView:
         if self._pool is not None:
             self._pool.shutdown(wait=True)
             self._pool = None
-        self._rec.flush()
-        self._rec.disconnect()
-        return ViewStats(self._frames, self._dropped, self._n_shapes, self.record_path, self._cpu_s)
+        error = _finish(self._rec)
+        return ViewStats(
+            self._frames, self._dropped, self._n_shapes, self.record_path, self._cpu_s, error
+        )
 
 
 def _resampled(points: np.ndarray) -> np.ndarray:
@@ -452,6 +490,5 @@ def record_log(
         for name, pts in model_curves(robot, loads, cmd[k]).items():
             _log_curve(rr, rec, name, pts)
         n += 1
-    rec.flush()
-    rec.disconnect()
-    return ViewStats(int(t.size), 0, n, str(out))
+    error = _finish(rec)
+    return ViewStats(int(t.size), 0, n, str(out), error=error)
