@@ -10,7 +10,7 @@ from typing import Any
 
 from .._validation import SoftshapeError
 from ..control.trajectory import Trajectory
-from ..control.view import RunView, ViewStats, record_log
+from ..control.view import RunView, ViewStats, record_log, show_recording
 from ..models.robot import load_robot
 from ._common import add_load_options, add_robot_option, loads_from_args
 from ._output import console, output_file
@@ -108,9 +108,4 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _spawn_viewer(path: str) -> None:
-    import rerun as rr
-
-    rec = rr.RecordingStream("softshape")
-    rec.spawn()
-    rec.log_file_from_path(path)
-    rec.flush()
+    show_recording(path)

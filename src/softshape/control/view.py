@@ -34,7 +34,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..models.robot import Robot
     from .trajectory import Trajectory
 
-__all__ = ["TIMELINE", "RunView", "ViewStats", "record_log", "rerun_available"]
+__all__ = ["TIMELINE", "RunView", "ViewStats", "record_log", "rerun_available", "show_recording"]
 
 TIMELINE = "run_time"
 """The recording's timeline: run time [s] from the session's start (the log's ``time_s``)."""
@@ -195,9 +195,9 @@ def _open_recording(
         if not _listening(_VIEWER_PORT, _VIEWER_WAIT_S):
             raise SoftshapeError(
                 f"the Rerun viewer did not start (nothing listens on port {_VIEWER_PORT} after "
-                f"{_VIEWER_WAIT_S:g} s; no display?): record with --record FILE.rrd and open it "
-                "with `rerun FILE.rrd` where there is one, or stream to a running viewer with "
-                "--view-url"
+                f"{_VIEWER_WAIT_S:g} s; no display?): save a recording (softshape run "
+                "--record FILE.rrd, or view-log) and open it with `rerun FILE.rrd` where there "
+                "is a display, or stream to a viewer running there (softshape run --view-url)"
             )
         sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{_VIEWER_PORT}/proxy"))
     if url is not None:
@@ -492,3 +492,19 @@ def record_log(
         n += 1
     error = _finish(rec)
     return ViewStats(int(t.size), 0, n, str(out), error=error)
+
+
+def show_recording(path: str | Path) -> None:
+    """Open a recording in a Rerun viewer started here.
+
+    Raises
+    ------
+    SoftshapeError
+        The viewer did not start (no display), or could not be given the file.
+    """
+    rr = _rerun()
+    rec = _open_recording(rr, record=None, spawn=True, url=None, name=f"softshape: {path}")
+    rec.log_file_from_path(str(path))
+    error = _finish(rec)
+    if error is not None:
+        raise SoftshapeError(error)
