@@ -49,9 +49,14 @@ def page(app):
         browser.close()
 
 
-def _settle(app, page, *, seconds: float = 1.5) -> None:
-    """Wait for the server's last solve, then for the page to draw it."""
+def _settle(app, page, *, shown=None, seconds: float = 1.0) -> None:
+    """Wait for the server's last solve, until the page shows it (``shown(text)`` true, at
+    most 60 s), then a little for the scene to be drawn."""
     assert app.wait_idle(60.0)
+    end = time.monotonic() + 60.0
+    while shown is not None and not shown(page.inner_text("body")):
+        assert time.monotonic() < end, "the page did not show the new state"
+        time.sleep(0.2)
     time.sleep(seconds)
 
 
@@ -75,7 +80,7 @@ def _scene(img: np.ndarray) -> np.ndarray:
 
 
 def test_page_draws_the_robot(app, page):
-    _settle(app, page, seconds=3.0)
+    _settle(app, page, shown=lambda text: "inverse pressures" in text, seconds=3.0)
     img = screenshot(page, "app_1_loaded")
     rod = color_mask(_scene(img), ROD_RGB)
     assert rod.sum() > 500, f"the robot's colour covers {rod.sum()} pixels"
@@ -97,7 +102,9 @@ def test_pressure_slider_moves_the_shape_and_its_numbers(app, page):
     track = page.locator(".mantine-Slider-root").first.bounding_box()
     assert track is not None
     page.mouse.click(track["x"] + 0.8 * track["width"], track["y"] + track["height"] / 2)
-    _settle(app, page)
+    _settle(
+        app, page, shown=lambda text: f"pressures: {app.model.pressures_pa[0] / 1e3:.1f}" in text
+    )
     img = _scene(screenshot(page, "app_2b_after_slider"))
     p_kpa = app.model.pressures_pa[0] / 1e3
     assert 30.0 < p_kpa < 55.0, f"P1 = {p_kpa} kPa after clicking at 80 % of 0-55 kPa"
@@ -128,7 +135,13 @@ def test_dragging_the_tip_gives_new_pressures(app, page):
         page.mouse.move(x - 8 * k, y + 3 * k)
         time.sleep(0.05)
     page.mouse.up()
-    _settle(app, page)
+    _settle(
+        app,
+        page,
+        shown=lambda text: (
+            f"inverse pressures: {app.model.inverse_view.pressures_pa[0] / 1e3:.2f}" in text
+        ),
+    )
     img = _scene(screenshot(page, "app_3b_after_drag"))
     iv = app.model.inverse_view
     assert np.abs(iv.pressures_pa - before_p).max() > 500.0  # Pa
@@ -142,7 +155,7 @@ def test_dragging_the_tip_gives_new_pressures(app, page):
 
 def test_a_grasp_is_planned_and_drawn(app, page):
     page.get_by_role("button", name="plan grasp").click()
-    _settle(app, page)
+    _settle(app, page, shown=lambda text: "finger -1" in text, seconds=2.0)
     img = _scene(screenshot(page, "app_4_grasp"))
     plan = app.model.grasp
     assert plan is not None and plan.object_name == "mango"
