@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import softshape
 from _support.browser import free_port
 from softshape._validation import SoftshapeError
 from softshape.app.model import AppModel, load_object
@@ -82,6 +83,13 @@ def test_grasps_and_objects(model):
     assert model.grasp is plan
     with pytest.raises(SoftshapeError, match="mm per pixel"):
         load_object("photo.png")
+    # a photograph (the bundled apple, 0.32 mm/px: 80 mm wide) through the photo pipeline
+    apple = Path(softshape.__file__).parent / "data" / "photos" / "apple.jpg"
+    c = load_object(str(apple), mm_per_px=0.32)
+    width = np.ptp(np.asarray(c.points_m)[:, 0])
+    assert 0.06 < width < 0.10
+    plan = model.plan_grasp(str(apple), mm_per_px=0.32)
+    assert plan.object_name == "apple" and len(plan.fingers) == 2
     with pytest.raises(SoftshapeError):
         load_object("no-such-object")
 

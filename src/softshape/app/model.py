@@ -21,9 +21,10 @@ from ..mechanics.loads import Loads
 from ..models.checks import InputWarning
 from ..models.robot import Robot, load_robot
 from ..planning.contour import Contour
-from ..planning.contour_readers import contour_from_csv, contour_from_image
+from ..planning.contour_readers import contour_from_csv
 from ..planning.grasp import GraspPlan, plan_grasp
 from ..planning.objects import builtin_object
+from ..planning.photo import contour_from_photo
 from ..robots.files import builtin_robot_names
 
 __all__ = ["AppModel", "ForwardView", "InverseView", "load_object"]
@@ -101,7 +102,7 @@ def load_object(source: str, *, mm_per_px: float | None = None) -> Contour:
     if Path(src).suffix.lower() in (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"):
         if mm_per_px is None or not mm_per_px > 0:
             raise SoftshapeError(f"photo {src!r}: give its scale in mm per pixel (> 0)")
-        return contour_from_image(src, mm_per_px=mm_per_px)
+        return contour_from_photo(src, mm_per_px=mm_per_px).contour
     return builtin_object(src)
 
 
