@@ -229,16 +229,14 @@ def test_run_view_needs_a_destination_and_a_rate(fea1, tmp_path):
         RunView(fea1, record=tmp_path / "x.rrd", shape_hz=0.0)
 
 
-@pytest.mark.slow  # waits for a viewer that cannot start
+@pytest.mark.slow  # a command in a subprocess
 def test_view_without_a_display_is_a_clear_error(tmp_path):
     import os
-    import socket
     import subprocess
     import sys
 
-    with socket.socket() as s:
-        if s.connect_ex(("127.0.0.1", 9876)) == 0:
-            pytest.skip("a Rerun viewer already listens on port 9876")
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the display check is for Linux (X11 or Wayland)")
     env = {
         k: v
         for k, v in os.environ.items()
@@ -255,5 +253,5 @@ def test_view_without_a_display_is_a_clear_error(tmp_path):
         check=False,
     )
     assert out.returncode == 2, out.stderr
-    assert "the Rerun viewer did not start" in out.stderr and "--record" in out.stderr
+    assert "the Rerun viewer cannot start: no display" in out.stderr and "--record" in out.stderr
     assert "Traceback" not in out.stderr

@@ -43,6 +43,22 @@ def _case(robot, p_kpa: list[float], payload_kg: float) -> dict:
     }
 
 
+def _red(img: np.ndarray) -> np.ndarray:
+    """The desired shape's pixels in the left scene (the free case)."""
+    return color_mask(img[:, : img.shape[1] // 2], RED, tol=30)
+
+
+def _drawn(page, name: str, done, timeout_s: float = 30.0) -> np.ndarray:
+    """Screenshots until ``done(pixels)`` (software WebGL on a busy machine takes its time);
+    the last one is saved as ``name``."""
+    end = time.monotonic() + timeout_s
+    while True:
+        img = screenshot(page, name)
+        if done(img) or time.monotonic() > end:
+            return img
+        time.sleep(0.5)
+
+
 def test_validation_page_draws_and_rotates_offline(cbha, tmp_path):
     results = {
         "cbha_free": {"figure": _case(cbha, [60, 10, 10, 40, 10, 10], 0.0)},
@@ -57,14 +73,20 @@ def test_validation_page_draws_and_rotates_offline(cbha, tmp_path):
         page.route("http*://**", lambda route: route.abort())  # offline, as a lab PC may be
         page.goto(path.resolve().as_uri())
         page.wait_for_selector(".js-plotly-plot .gl-container canvas", timeout=60_000)
-        time.sleep(2.0)
-        img = screenshot(page, "validation_1_loaded")
+        last: list[np.ndarray] = []
+
+        def settled(im: np.ndarray) -> bool:  # drawn, and the same as the screenshot before
+            same = bool(last) and np.array_equal(last[-1], im)
+            last.append(im)
+            return same and _red(im).sum() > 80
+
+        img = _drawn(page, "validation_1_loaded", settled)
         text = page.inner_text("body")
         assert "CBHA free case" in text and "PH-EB modeling" in text
         left = img[:, : img.shape[1] // 2]
-        assert color_mask(left, RED, tol=30).sum() > 80
+        before = _red(img)
+        assert before.sum() > 80
         assert color_mask(left, BLUE, tol=30).sum() > 30
-        before = color_mask(left, RED, tol=30)
         # drag in the left scene: the view turns
         box = page.locator(".js-plotly-plot").first.bounding_box()
         assert box is not None
@@ -75,9 +97,8 @@ def test_validation_page_draws_and_rotates_offline(cbha, tmp_path):
             page.mouse.move(x + 12 * k, y + 3 * k)
             time.sleep(0.03)
         page.mouse.up()
-        time.sleep(1.0)
-        img2 = screenshot(page, "validation_2_rotated")
-        after = color_mask(img2[:, : img2.shape[1] // 2], RED, tol=30)
+        img2 = _drawn(page, "validation_2_rotated", lambda im: (_red(im) ^ before).sum() > 80)
+        after = _red(img2)
         browser.close()
     assert after.sum() > 80
     assert (before ^ after).sum() > 80, "the drawing did not change when dragged"

@@ -11,8 +11,10 @@ from __future__ import annotations
 import importlib.util
 import math
 import multiprocessing
+import os
 import queue
 import socket
+import sys
 import threading
 import time
 import warnings
@@ -191,13 +193,23 @@ def _open_recording(
     rec = rr.RecordingStream("softshape")
     sinks: list[Any] = []
     if spawn:
+        hint = (
+            "save a recording (softshape run --record FILE.rrd, or view-log) and open it with "
+            "`rerun FILE.rrd` where there is a display, or stream to a viewer running there "
+            "(softshape run --view-url)"
+        )
+        if sys.platform.startswith("linux") and not any(
+            os.environ.get(k) for k in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET")
+        ):
+            raise SoftshapeError(
+                f"the Rerun viewer cannot start: no display (DISPLAY and WAYLAND_DISPLAY are "
+                f"not set): {hint}"
+            )
         rec.spawn(port=_VIEWER_PORT, connect=False)
         if not _listening(_VIEWER_PORT, _VIEWER_WAIT_S):
             raise SoftshapeError(
                 f"the Rerun viewer did not start (nothing listens on port {_VIEWER_PORT} after "
-                f"{_VIEWER_WAIT_S:g} s; no display?): save a recording (softshape run "
-                "--record FILE.rrd, or view-log) and open it with `rerun FILE.rrd` where there "
-                "is a display, or stream to a viewer running there (softshape run --view-url)"
+                f"{_VIEWER_WAIT_S:g} s): {hint}"
             )
         sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{_VIEWER_PORT}/proxy"))
     if url is not None:
