@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     for note in notes:
         print_warning("inverse", note)
     if args.plot:
-        plot_inverse(robot, res, pts, out=output_file(args.plot, option="--plot"))
+        plot_inverse(robot, res, pts, loads=loads, out=output_file(args.plot, option="--plot"))
     if args.json:
         print(
             dump_json(
