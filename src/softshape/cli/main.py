@@ -13,7 +13,8 @@ from .._validation import SoftshapeError
 from ._common import DefaultsHelpFormatter, negative_numbers_as_values
 from ._output import cli_message, print_warning
 
-# command name -> module in softshape.cli (each defines ``register(subparsers)``)
+# command name -> module in softshape.cli, ``cmd_`` + the name with ``_`` for ``-`` (each
+# defines ``register(subparsers)``)
 _COMMANDS = (
     "demo",
     "robots",
@@ -25,6 +26,8 @@ _COMMANDS = (
     "validate",
     "bench",
     "run",
+    "view-log",
+    "app",
 )
 
 
@@ -48,7 +51,7 @@ def build_parser(commands: Sequence[str] = _COMMANDS) -> argparse.ArgumentParser
     parser.add_argument("--version", action="version", version=f"softshape {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in commands:
-        import_module(f"softshape.cli.cmd_{name}").register(sub)
+        import_module(f"softshape.cli.cmd_{name.replace('-', '_')}").register(sub)
     for p in sub.choices.values():
         p.formatter_class = DefaultsHelpFormatter  # --help names every option's default
     return parser
