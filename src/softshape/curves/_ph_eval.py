@@ -5,6 +5,7 @@ energies and the integrated Darboux (turning) vector.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -357,3 +358,70 @@ def _np_parameter_at(arc: np.ndarray, s: np.ndarray) -> np.ndarray:
             break
         t = tn
     return t
+
+
+# --------------------------------------------------------------------------------------------
+# turning vector without the full turns of near-cusps (numpy + the adaptive kernel)
+# --------------------------------------------------------------------------------------------
+
+
+def _speed_stretches(arc: np.ndarray, ta: float, tb: float, slow: float) -> list:
+    """``[(t_lo, t_hi, is_slow), ...]`` tiling ``[ta, tb]``: where the parametric speed
+    ``sigma(t) = s'(t)`` is below ``slow`` [m] and where not (arc: (6,) Bernstein coefficients
+    of ``s(t)``)."""
+    b = 5.0 * np.diff(arc)  # Bernstein coefficients of sigma (degree 4): bounds from below
+    if float(np.min(b)) >= slow:
+        return [(ta, tb, False)]
+    c = _BERNSTEIN4_TO_POWER @ b  # ascending power coefficients
+    roots = np.roots((c - np.array([slow, 0.0, 0.0, 0.0, 0.0]))[::-1])
+    real = roots.real[np.abs(roots.imag) <= 1e-12 * np.maximum(1.0, np.abs(roots))]
+    knots = np.unique(np.concatenate([[ta, tb], real[(real > ta) & (real < tb)]]))
+    out: list = []
+    for lo, hi in itertools.pairwise(knots):
+        m = 0.5 * (lo + hi)
+        is_slow = bool(np.polyval(c[::-1], m) < slow)
+        if out and out[-1][2] == is_slow:
+            out[-1] = (out[-1][0], float(hi), is_slow)
+        else:
+            out.append((float(lo), float(hi), is_slow))
+    return out
+
+
+def _unit_tangent(H: np.ndarray, t: float) -> np.ndarray:
+    """``r'(t) / |r'(t)|`` from the power coefficients H (5, 3) of ``r'``."""
+    v = H[0] + t * (H[1] + t * (H[2] + t * (H[3] + t * H[4])))
+    return v / np.linalg.norm(v)
+
+
+def _np_turning(cp: np.ndarray, arc: np.ndarray, ta: float, tb: float, slow: float) -> np.ndarray:
+    """Turning vector ``int kappa b ds`` over ``t in [ta, tb]`` (3,), each stretch where the
+    parametric speed is below ``slow`` [m] bridged by the smallest rotation between the tangents
+    at its ends.
+
+    Where the speed nearly vanishes (a near-cusp: a G1 PH quintic whose length barely exceeds
+    its chord) the tangent turns about a cone within a vanishing arc length, often a full turn:
+    a contribution to the exact integral that is no bending of the curve's shape. Curves whose
+    speed stays above ``slow`` get the exact integral.
+    """
+    H = _power_hodograph(cp)
+    out = np.zeros(3)
+    v = np.empty(3)
+    for lo, hi, is_slow in _speed_stretches(arc, ta, tb, slow):
+        if not is_slow:
+            _nb_darboux(H, lo, hi, v)
+            out += v
+            continue
+        a = _unit_tangent(H, lo)
+        b = _unit_tangent(H, hi)
+        axis = np.cross(a, b)
+        sn = float(np.linalg.norm(axis))
+        angle = math.atan2(sn, float(a @ b))
+        if sn > 1e-300:
+            out += angle * axis / sn
+        elif angle > 0.5 * math.pi:  # a half turn: its axis from the exact integral
+            _nb_darboux(H, lo, hi, v)
+            w = v - (v @ a) * a
+            nw = float(np.linalg.norm(w))
+            if nw > 0.0:
+                out += angle * w / nw
+    return out

@@ -36,12 +36,11 @@ from ._ph_build import (
 from ._ph_eval import (
     _bernstein,
     _bezier,
-    _nb_darboux,
     _nb_energy_batch,
     _nb_points,
     _nb_points_batch,
     _np_parameter_at,
-    _power_hodograph,
+    _np_turning,
 )
 from ._ph_kernels import _F_LOOP, _F_SLOW, _I_FLAGS, _nb_g1
 from ._ph_kernels import LOOP_MIN_ARC as LOOP_MIN_ARC
@@ -602,12 +601,10 @@ class PHQuintic:
         cpf = self.control_points.reshape(-1, 6, 3)
         arcf = self._arc.reshape(-1, 6)
         out = np.empty((cpf.shape[0], 3))
-        v = np.empty(3)
         for k in range(cpf.shape[0]):
             bk = arcf[k, 5] if b is None else min(b, arcf[k, 5])
             ta = 0.0 if a <= 0 else _np_parameter_at(arcf[k], np.array([a]))[0]
             tb = 1.0 if bk >= arcf[k, 5] else _np_parameter_at(arcf[k], np.array([bk]))[0]
-            H = _power_hodograph(cpf[k])
-            _nb_darboux(H, ta, tb, v)
+            v = _np_turning(cpf[k], arcf[k], ta, tb, SPEED_WARN * arcf[k, 5])
             out[k] = v / (bk - a) if mean else v
         return out.reshape((*self.shape, 3))
