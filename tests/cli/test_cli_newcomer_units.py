@@ -107,3 +107,16 @@ def test_sweep_grid_without_unit_is_refused(tmp_path, capsys, grid):
     assert code == 2
     assert "has no unit" in err and "kPa" in err and "Traceback" not in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("kpa", ["20,0", "0.2,0", "1,0", "5,0", "0,0.5"])
+def test_one_chamber_off_round_trip_is_reached(tmp_path, capsys, kpa):
+    # without gravity the section whose chamber is off is straight: reached, that chamber ~0
+    csv = _forward_csv(tmp_path, capsys, "fea-2", kpa, "--no-gravity")
+    code = main(["inverse", "--robot", "fea-2", "--target", str(csv), "--no-gravity", "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0, data["message"]
+    assert data["success"] and data["status"] == 0
+    want = np.array([float(v) for v in kpa.split(",")]) * 1e3
+    np.testing.assert_allclose(data["pressures_pa"], want, rtol=0, atol=1.0)
+    assert data["sme_m"] < 2e-5  # the 50-point polyline's own sagitta is up to 1e-5 m

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from softshape.curves import PHQuintic
+from softshape.curves import PHQuintic, PHSpline
 
 pytestmark = pytest.mark.filterwarnings("ignore::softshape.curves.CurveWarning")
 
@@ -93,3 +93,17 @@ def test_a_genuine_loop_keeps_its_full_turn():
     assert float(np.min(q.speed(t))) > 0.5 * float(q.length)
     turning = np.asarray(q.mean_curvature()) * float(q.length)
     np.testing.assert_allclose(np.linalg.norm(turning), 2 * np.pi, rtol=1e-12)
+
+
+def test_spline_frames_agree_on_a_near_cusp_section():
+    # world, start-frame and material means of a planar near-cusp section: all its net turning
+    e1 = np.array([1.0, 0.0, 0.0])
+    e3 = np.array([0.0, 0.0, 1.0])
+    D = 0.063
+    q = PHQuintic.g1(np.zeros(3), e1, D * e1, _turned(e1, e3, 1e-5), D * (1 + 2.2e-9),
+                     angles="planar", normal=e3)  # fmt: skip
+    assert q._near_cusp()
+    s = PHSpline.from_quintics([q])
+    for frame in ("world", "start", "material"):
+        W = s.section_mean_curvatures(frame=frame, normal0=e3)[0]
+        np.testing.assert_allclose(np.linalg.norm(W) * D, 1e-5, rtol=1e-6, err_msg=frame)

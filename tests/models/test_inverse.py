@@ -225,3 +225,25 @@ def test_target_cut_by_less_than_the_tolerance_is_silent():
     with warnings.catch_warnings():
         warnings.simplefilter("error", InputWarning)
         assert r.inverse(ext, loads=NO_G).success
+
+
+#: fea-2 with one chamber off (kPa): without gravity that section is straight
+ONE_CHAMBER_OFF_KPA = [(20, 0), (0.2, 0), (1, 0), (5, 0), (0, 0.5)]
+
+
+@pytest.mark.parametrize("kpa", ONE_CHAMBER_OFF_KPA)
+@pytest.mark.parametrize("gravity", [False, True])
+def test_one_chamber_off_is_reached(kpa, gravity):
+    """The fit of a straight section is a planar PH quintic barely longer than its chord, whose
+    speed nearly vanishes somewhere (its tangent turns a full circle there); the section's mean
+    curvature is still its net turning, about zero, so the chamber comes back off."""
+    r = softshape.load_robot("fea-2")
+    ld = None if gravity else NO_G
+    P = np.array(kpa, dtype=float) * 1e3
+    res = r.inverse(r.forward(P, loads=ld).points(400), loads=ld)
+    assert res.success and res.status == 0, res.message
+    np.testing.assert_allclose(res.pressures_pa, P, rtol=0, atol=10.0 if gravity else 1.0)
+    assert res.sme_m < (2e-5 if gravity else 1e-6)
+    if not gravity:
+        off = int(np.flatnonzero(P == 0)[0])
+        assert np.linalg.norm(res.section_curvatures[off]) < 1e-3  # 1/m (was 2 pi / 63 mm)

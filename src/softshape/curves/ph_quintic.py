@@ -41,6 +41,7 @@ from ._ph_eval import (
     _nb_points_batch,
     _np_parameter_at,
     _np_turning,
+    _speed_stretches,
 )
 from ._ph_kernels import _F_LOOP, _F_SLOW, _I_FLAGS, _nb_g1
 from ._ph_kernels import LOOP_MIN_ARC as LOOP_MIN_ARC
@@ -575,6 +576,10 @@ class PHQuintic:
         ``kappa_eq = 1/(s1 - s0) int_{s0}^{s1} kappa b ds
         = 1/(s1 - s0) int_{t(s0)}^{t(s1)} (r' x r'') / |r'|^2 dt`` in the world frame [1/m].
         For a planar curve it is the turning angle over ``s1 - s0`` times the plane normal.
+        Where the parametric speed falls below ``SPEED_WARN`` (1e-2) of its mean (a near-cusp,
+        e.g. a length barely above the chord; a :class:`CurveWarning` says so at construction)
+        the tangent may turn a full circle within a vanishing arc length: each such stretch
+        contributes the smallest rotation between the tangents at its ends instead.
 
         Parameters
         ----------
@@ -596,6 +601,14 @@ class PHQuintic:
                 f"s0 = {a} m, s1 = {b} m: expected 0 <= s0 < s1 <= length = {Lmin:.12g} m"
             )
         return self._integral_darboux(a, b, mean=True)
+
+    def _near_cusp(self) -> np.ndarray:
+        """Whether the parametric speed falls below ``SPEED_WARN`` of its mean, bool (...)."""
+        arcf = self._arc.reshape(-1, 6)
+        out = np.array(
+            [any(sl for _, _, sl in _speed_stretches(a, 0.0, 1.0, SPEED_WARN * a[5])) for a in arcf]
+        )
+        return out.reshape(self.shape)
 
     def _integral_darboux(self, a: float, b: float | None, *, mean: bool) -> np.ndarray:
         cpf = self.control_points.reshape(-1, 6, 3)

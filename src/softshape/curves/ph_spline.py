@@ -468,8 +468,9 @@ class PHSpline:
         if frame == "world":
             return W
         F = self.section_frames(normal0=normal0)[..., :-1, :, :]
+        start = np.einsum("...kji,...kj->...ki", F, W)
         if frame == "start":
-            return np.einsum("...kji,...kj->...ki", F, W)
+            return start
         if frame != "material":
             raise SoftshapeError(f"frame = {frame!r}: expected 'world', 'start' or 'material'")
         out = []
@@ -483,7 +484,11 @@ class PHSpline:
             r2 = q.second_derivative(nodes)
             w = np.cross(r1, r2) / np.sum(r1 * r1, axis=-1, keepdims=True)
             loc = np.einsum("...mji,...mj->...mi", Fk, w)
-            out.append(np.einsum("...mi,m->...i", loc, weights) / np.asarray(q.length)[..., None])
+            mean = np.einsum("...mi,m->...i", loc, weights) / np.asarray(q.length)[..., None]
+            # through a near-cusp the moving frame follows the tangent's loop: such a section
+            # takes its start-frame value (exact for planar curves)
+            cusp = q._near_cusp()
+            out.append(np.where(cusp[..., None], start[..., k, :], mean))
         return np.stack(out, axis=-2)
 
     def section_frames(self, *, normal0: object = None) -> np.ndarray:
