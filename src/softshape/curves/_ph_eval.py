@@ -404,8 +404,13 @@ def _np_turning(cp: np.ndarray, arc: np.ndarray, ta: float, tb: float, slow: flo
     speed stays above ``slow`` get the exact integral.
     """
     H = _power_hodograph(cp)
-    out = np.zeros(3)
     v = np.empty(3)
+    c = arc.tolist()
+    if 5.0 * min(c[1] - c[0], c[2] - c[1], c[3] - c[2], c[4] - c[3], c[5] - c[4]) >= slow:
+        # the speed's Bernstein coefficients bound it from below: no slow stretch
+        _nb_darboux(H, ta, tb, v)
+        return v
+    out = np.zeros(3)
     for lo, hi, is_slow in _speed_stretches(arc, ta, tb, slow):
         if not is_slow:
             _nb_darboux(H, lo, hi, v)

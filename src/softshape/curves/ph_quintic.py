@@ -618,6 +618,6 @@ class PHQuintic:
             bk = arcf[k, 5] if b is None else min(b, arcf[k, 5])
             ta = 0.0 if a <= 0 else _np_parameter_at(arcf[k], np.array([a]))[0]
             tb = 1.0 if bk >= arcf[k, 5] else _np_parameter_at(arcf[k], np.array([bk]))[0]
-            v = _np_turning(cpf[k], arcf[k], ta, tb, SPEED_WARN * arcf[k, 5])
+            v = _np_turning(cpf[k], arcf[k], ta, tb, SPEED_WARN * float(arcf[k, 5]))
             out[k] = v / (bk - a) if mean else v
         return out.reshape((*self.shape, 3))
