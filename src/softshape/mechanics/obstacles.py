@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .._validation import SoftshapeError, as_array, as_finite_float
 
@@ -175,8 +176,8 @@ class Prism(Obstacle):
     Parameters
     ----------
     polygon_m : array_like, shape (M, 2)
-        Vertices [m] of a simple closed polygon in the x-y plane (either orientation; the
-        closing edge is implied), ``M >= 3``.
+        Vertices [m] of a simple closed polygon in the x-y plane (either orientation, kept
+        counter-clockwise; the closing edge is implied), ``M >= 3``.
     """
 
     polygon_m: np.ndarray
@@ -193,40 +194,64 @@ class Prism(Obstacle):
         area = 0.5 * float(np.sum(poly[:, 0] * nxt[:, 1] - nxt[:, 0] * poly[:, 1]))
         if not abs(area) > 1e-300:
             raise SoftshapeError("Prism.polygon_m encloses no area: expected a closed outline")
+        if area < 0:  # counter-clockwise: the edge normals (e_y, -e_x) point outwards
+            poly = poly[::-1].copy()
+        poly = np.ascontiguousarray(poly)
         poly.flags.writeable = False
         object.__setattr__(self, "polygon_m", poly)
+        e = np.roll(poly, -1, axis=0) - poly
+        edge_n = np.stack([e[:, 1], -e[:, 0]], axis=1) / np.linalg.norm(e, axis=1)[:, None]
+        vert_n = edge_n + np.roll(edge_n, 1, axis=0)
+        vert_n /= np.maximum(np.linalg.norm(vert_n, axis=1), 1e-300)[:, None]
+        object.__setattr__(self, "_vertex_normals", np.ascontiguousarray(vert_n))
 
     def _distance(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         shape = p.shape[:-1]
-        q = p.reshape(-1, 3)[:, :2]
-        a = self.polygon_m
-        b = np.roll(a, -1, axis=0)
-        e = b - a  # (M, 2)
-        w = q[:, None, :] - a[None, :, :]  # (N, M, 2)
-        t = np.clip(np.einsum("nmk,mk->nm", w, e) / np.einsum("mk,mk->m", e, e), 0.0, 1.0)
-        closest = a[None] + t[..., None] * e[None]  # (N, M, 2)
-        dist2 = np.sum((q[:, None, :] - closest) ** 2, axis=-1)
-        k = np.argmin(dist2, axis=1)
-        rows = np.arange(q.shape[0])
-        dist = np.sqrt(dist2[rows, k])
-        # even-odd rule: inside when a ray towards +x crosses an odd number of edges
-        ya, yb = a[:, 1], b[:, 1]
-        straddles = (ya[None] > q[:, 1:2]) != (yb[None] > q[:, 1:2])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x_cross = a[None, :, 0] + (q[:, 1:2] - ya[None]) * e[None, :, 0] / (yb - ya)[None]
-        inside = np.sum(straddles & (x_cross > q[:, 0:1]), axis=1) % 2 == 1
-        # outward normals: of each edge, and at each vertex the mean of its two edges'; along
-        # an edge the normal is blended linearly between its vertices' (continuous along the
-        # outline, so that a contact sliding over a fine polygon does not see it faceted)
-        edge_n = np.stack([e[:, 1], -e[:, 0]], axis=1) / np.linalg.norm(e, axis=1)[:, None]
-        area = np.sum(a[:, 0] * b[:, 1] - b[:, 0] * a[:, 1])
-        edge_n = edge_n if area > 0 else -edge_n  # outward for either orientation
-        vert_n = edge_n + np.roll(edge_n, 1, axis=0)
-        vert_n /= np.linalg.norm(vert_n, axis=1)[:, None]
-        tk = t[rows, k][:, None]
-        blend = (1.0 - tk) * vert_n[k] + tk * np.roll(vert_n, -1, axis=0)[k]
-        _r, n2 = _outward(blend, edge_n[k])
+        q = np.ascontiguousarray(p.reshape(-1, 3)[:, :2])
+        signed, n2 = _polygon_query(q, self.polygon_m, self._vertex_normals)
         normal = np.zeros((q.shape[0], 3))
         normal[:, :2] = n2
-        signed = np.where(inside, -dist, dist)
         return signed.reshape(shape), normal.reshape((*shape, 3))
+
+
+@njit(cache=True)
+def _polygon_query(q, a, vert_n):  # pragma: no cover - compiled
+    """Signed distance to a closed polygon and the blended outward normal, per point.
+
+    The closest point over all edges; inside by the even-odd rule (a ray towards +x); the
+    normal blended along the closest edge between its end vertices' mean normals.
+    """
+    n, m = q.shape[0], a.shape[0]
+    signed = np.empty(n)
+    normal = np.empty((n, 2))
+    for i in range(n):
+        qx, qy = q[i, 0], q[i, 1]
+        best, k_best, t_best = np.inf, 0, 0.0
+        crossings = 0
+        for k in range(m):
+            k1 = k + 1 if k + 1 < m else 0
+            ax, ay = a[k, 0], a[k, 1]
+            ex, ey = a[k1, 0] - ax, a[k1, 1] - ay
+            t = ((qx - ax) * ex + (qy - ay) * ey) / (ex * ex + ey * ey)
+            t = min(max(t, 0.0), 1.0)
+            dx, dy = qx - (ax + t * ex), qy - (ay + t * ey)
+            d2 = dx * dx + dy * dy
+            if d2 < best:
+                best, k_best, t_best = d2, k, t
+            if (ay > qy) != (a[k1, 1] > qy):
+                if ax + (qy - ay) * ex / ey > qx:
+                    crossings += 1
+        k1 = k_best + 1 if k_best + 1 < m else 0
+        nx = (1.0 - t_best) * vert_n[k_best, 0] + t_best * vert_n[k1, 0]
+        ny = (1.0 - t_best) * vert_n[k_best, 1] + t_best * vert_n[k1, 1]
+        r = np.sqrt(nx * nx + ny * ny)
+        if r > 1e-15:
+            nx, ny = nx / r, ny / r
+        else:  # opposite vertex normals (a needle): the edge's own normal
+            ex, ey = a[k1, 0] - a[k_best, 0], a[k1, 1] - a[k_best, 1]
+            r = np.sqrt(ex * ex + ey * ey)
+            nx, ny = ey / r, -ex / r
+        normal[i, 0], normal[i, 1] = nx, ny
+        d = np.sqrt(best)
+        signed[i] = -d if crossings % 2 == 1 else d
+    return signed, normal
