@@ -29,7 +29,7 @@ import numpy as np
 from .._validation import SoftshapeError, as_array, as_finite_float
 from ..io.motive import rotation_matrix
 from .clock import RealClock
-from .sensors import ShapeMeasurement, _as_arc_lengths, motive_rotation_for
+from .sensors import MarkerSensorBase, ShapeMeasurement, _as_arc_lengths, motive_rotation_for
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..models.robot import Robot
@@ -279,7 +279,7 @@ def parse_natnet_spec(spec: str) -> NatNetSource:
 _SELECTOR = re.compile(r"(?:rb:(?P<rb>-?[0-9]+))|(?P<set>[^#]+?)(?:#(?P<k>[1-9][0-9]*))?")
 
 
-class NatNetSensor:
+class NatNetSensor(MarkerSensorBase):
     """The markers of a live NatNet stream as a shape sensor.
 
     Parameters
@@ -557,20 +557,6 @@ class NatNetSensor:
         return w + self.translation_m
 
     # ------------------------------------------------------------------ sensor
-    @property
-    def arc_lengths_m(self) -> np.ndarray:
-        """Arc lengths of the markers [m] (read-only)."""
-        return self._s
-
-    @property
-    def clock(self) -> Any:
-        return self._clock
-
-    def bind_clock(self, clock: Any) -> None:
-        """Use ``clock`` unless one was given (called by the controller)."""
-        if self._clock is None:
-            self._clock = clock
-
     def read(self) -> ShapeMeasurement | None:
         """The newest frame received since the last call, or ``None`` (never blocks)."""
         if self._clock is None:

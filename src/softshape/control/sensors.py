@@ -335,7 +335,33 @@ def motive_rotation_for(robot: Robot) -> np.ndarray:
     return np.array(_UP_ROTATIONS[(i, float(np.sign(up[i])))])
 
 
-class MotiveCsvSensor:
+class MarkerSensorBase:
+    """What the marker sensors share: their markers' arc lengths and the clock they bind to.
+
+    A subclass sets ``self._s`` (marker arc lengths [m]) and ``self._clock`` (``None`` until
+    the controller binds its clock, unless one was given).
+    """
+
+    _s: np.ndarray
+    _clock: Any
+
+    @property
+    def arc_lengths_m(self) -> np.ndarray:
+        """Arc lengths of the markers [m] (read-only)."""
+        return self._s
+
+    @property
+    def clock(self) -> Any:
+        """The time base (``None`` until bound or first read)."""
+        return self._clock
+
+    def bind_clock(self, clock: Any) -> None:
+        """Use ``clock`` unless a clock was given explicitly (called by the controller)."""
+        if self._clock is None:
+            self._clock = clock
+
+
+class MotiveCsvSensor(MarkerSensorBase):
     """Replays the markers of an OptiTrack Motive CSV take as a shape sensor.
 
     Parameters
@@ -440,21 +466,6 @@ class MotiveCsvSensor:
         self._next_index = 0
         self.finished = False
         self.finish_reason: str | None = None
-
-    @property
-    def arc_lengths_m(self) -> np.ndarray:
-        """Arc lengths of the markers [m] (read-only)."""
-        return self._s
-
-    @property
-    def clock(self) -> Any:
-        """The time base (``None`` until bound or first read)."""
-        return self._clock
-
-    def bind_clock(self, clock: Any) -> None:
-        """Use ``clock`` unless a clock was given explicitly (called by the controller)."""
-        if self._clock is None:
-            self._clock = clock
 
     def positions(self, index: int) -> np.ndarray:
         """World positions of the markers in frame ``index``, shape ``(M, 3)`` [m]."""
