@@ -15,6 +15,7 @@ from softshape.mechanics._rod_kernels import RodKernels
 __all__ = [
     "NUMPY_KERNELS",
     "assemble_np",
+    "distal_moments_np",
     "integrate_np",
     "postprocess_np",
     "shoot_eval_np",
@@ -461,6 +462,78 @@ def station_jacobians_np(
         ],
         axis=1,
     )
+
+
+def distal_moments_np(
+    ls,
+    spec,
+    gravity: np.ndarray,
+    s_nodes: np.ndarray,
+    p_nodes: np.ndarray,
+    p_points: np.ndarray,
+    idx: np.ndarray,
+) -> np.ndarray:
+    """Pure-numpy twin of ``distal_moments_nb`` (called as ``_grid._distal_moments``).
+
+    Moments ``m(s_j)`` at nodes ``idx`` from the balance of the distal loads on a shape.
+
+    ``m(s) = M_tip + sum_{s_i > s} M_i + sum_{s_i > s} (p_i - p(s)) x F_i
+    + int_s^L (p - p(s)) x mu g``; ``p_points`` are the positions of ``ls.pt_force``
+    (weight integrated with the trapezoid rule on the nodes). Returns ``(len(idx), 3)``.
+    """
+    if len(idx) == 1 and idx[0] == 0:  # the base moment: every load counts
+        p0 = p_nodes[0]
+        r = p_points - p0
+        F = ls.pt_force
+        M = ls.moment_sum + np.stack(
+            [
+                r[:, 1] * F[:, 2] - r[:, 2] * F[:, 1],
+                r[:, 2] * F[:, 0] - r[:, 0] * F[:, 2],
+                r[:, 0] * F[:, 1] - r[:, 1] * F[:, 0],
+            ],
+            axis=-1,
+        ).sum(axis=0)
+        if ls.has_weight:
+            ds = s_nodes[1:] - s_nodes[:-1]
+            sec = (
+                np.searchsorted(spec._breaks, 0.5 * (s_nodes[1:] + s_nodes[:-1]), side="right") - 1
+            )
+            np.clip(sec, 0, spec.n_sections - 1, out=sec)
+            w = spec._sec_mu[sec] * ds
+            rc = w @ (0.5 * (p_nodes[1:] + p_nodes[:-1])) - w.sum() * p0
+            M = M + np.cross(rc, gravity)
+        return M[None, :]
+    out = np.empty((len(idx), 3))
+    has_w = ls.has_weight
+    if has_w:
+        ds = s_nodes[1:] - s_nodes[:-1]
+        mid = 0.5 * (s_nodes[1:] + s_nodes[:-1])
+        sec = np.searchsorted(spec._breaks, mid, side="right") - 1
+        np.clip(sec, 0, spec.n_sections - 1, out=sec)
+        w = spec._sec_mu[sec] * ds
+        wp = w[:, None] * (0.5 * (p_nodes[1:] + p_nodes[:-1]))
+        # suffix sums over node intervals
+        W = np.concatenate([np.cumsum(w[::-1])[::-1], [0.0]])
+        WP = np.concatenate([np.cumsum(wp[::-1], axis=0)[::-1], np.zeros((1, 3))])
+    for r, j in enumerate(idx):
+        sj = s_nodes[j]
+        pj = p_nodes[j]
+        sel = ls.pt_s > sj + 1e-15 * spec.length_m
+        rr = p_points[sel] - pj
+        F = ls.pt_force[sel]
+        M = ls.m_tip + ls.iv_jump[ls.iv_b > sj].sum(axis=0) if j > 0 else ls.moment_sum.copy()
+        M = M + np.stack(
+            [
+                rr[:, 1] * F[:, 2] - rr[:, 2] * F[:, 1],
+                rr[:, 2] * F[:, 0] - rr[:, 0] * F[:, 2],
+                rr[:, 0] * F[:, 1] - rr[:, 1] * F[:, 0],
+            ],
+            axis=-1,
+        ).sum(axis=0)
+        if has_w:
+            M = M + np.cross(WP[j] - W[j] * pj, gravity)
+        out[r] = M
+    return out
 
 
 NUMPY_KERNELS = RodKernels(

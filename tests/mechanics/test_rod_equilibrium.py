@@ -8,8 +8,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from _support.rod_cases import CBHA_G, FEA_G, cbha, cbha_payload_loads, fea1, fea2
-from _support.rod_kernels_np import NUMPY_KERNELS
+from _support.rod_kernels_np import NUMPY_KERNELS, distal_moments_np
 from softshape.mechanics import Loads, PointLoad, solve_statics
+from softshape.mechanics._grid import _distal_moments, _load_setup
 
 
 def _skew(v):
@@ -163,6 +164,25 @@ def test_numba_kernels_agree_with_the_numpy_reference(segments):
     for name in ("tip", "position", "tangent", "tangent_rate", "rotation"):
         ja, jb = getattr(a.jacobians, name), getattr(b.jacobians, name)
         np.testing.assert_allclose(ja, jb, rtol=1e-10, atol=1e-12 * np.abs(jb).max())
+
+
+def test_distal_moment_kernel_agrees_with_the_numpy_reference():
+    spec, P, loads = _loaded_cbha()
+    sol = solve_statics(spec, P, loads)
+    ls = _load_setup(spec, loads)
+    pts = sol.at(ls.pt_s)
+    for idx in ([0], [0, 5, 17, len(sol.s_m) - 2], [3]):
+        idx = np.array(idx, dtype=np.int64)
+        a = _distal_moments(ls, spec, loads.gravity, sol.s_m, sol.p, pts, idx)
+        b = distal_moments_np(ls, spec, loads.gravity, sol.s_m, sol.p, pts, idx)
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14 * np.abs(b).max())
+    # on the equilibrium, the balance of the distal loads is the internal moment itself (to
+    # the trapezoid rule of the weight on the solver's grid)
+    np.testing.assert_allclose(
+        _distal_moments(ls, spec, loads.gravity, sol.s_m, sol.p, pts, np.array([0]))[0],
+        sol.m[0],
+        atol=1e-4 * np.abs(sol.m[0]).max(),
+    )
 
 
 def test_warm_start_gives_the_same_solution_in_fewer_iterations():

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .._jit_notice import watch_compiles
 from ..io.points_csv import read_points_csv
 from ..models.checks import collect_input_warnings
 from ..models.inverse import target_points
@@ -36,8 +37,10 @@ def run(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
     target = read_points_csv(args.target)
     loads = loads_from_args(robot, args)
+    compiled_before = watch_compiles().count
     with collect_input_warnings() as notes:
         res = robot.inverse(target, loads=loads, method=args.method, allow_short=args.allow_short)
+        compiled = watch_compiles().count > compiled_before
         if args.plot:
             pts, _, _ = target_points(robot, target, allow_short=args.allow_short)
     for note in notes:
@@ -59,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
                     "status": res.status,
                     "message": res.message,
                     "time_s": res.time_s,
+                    "time_includes_compilation": compiled,
                     "control_points_m": res.target_fit.control_points,
                     "warnings": notes,
                 }
@@ -82,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
         f"shape mean error {fmt(res.sme_m * 1e3)} mm ({fmt(100 * res.sme_m / L, 3)} % L), "
         f"tip error {fmt(res.mte_m * 1e3)} mm, max {fmt(res.max_error_m * 1e3)} mm; "
         f"{fmt(res.time_s * 1e3)} ms"
+        + (" (including the first-run compilation of the numerical kernels)" if compiled else "")
     )
     con.print(f"{'ok' if res.success else 'NOT REACHED'}: {res.message}")
     if args.plot:

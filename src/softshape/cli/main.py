@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from importlib import import_module
 
 from .. import __version__
+from .._jit_notice import watch_compiles
 from .._validation import SoftshapeError
 from ._common import DefaultsHelpFormatter
 
@@ -77,6 +78,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
+    watch_compiles()  # one line on stderr if numba compiles (an empty or stale cache)
     try:
         return int(args.func(args) or 0)
     except SoftshapeError as exc:

@@ -288,16 +288,15 @@ def _nb_energy_rule(P, a, b, X, W):  # pragma: no cover - compiled
 def _nb_energy_adaptive(P, rtol, cutoff, edges):  # pragma: no cover - compiled
     """Adaptive energy (bisection, 10-point Gauss rule); returns (energy, edge count).
 
-    With ``edges=None`` it stops early once the energy exceeds cutoff and returns an edge count
-    of 0. With edges (>= 257,) it accepts at most 63 intervals and writes their edges (sorted,
-    closed with 1) into edges, for a frozen quadrature (:func:`_nb_energy_mesh`). (numba
-    compiles the two cases separately, each without the other's branches.)
+    With an empty ``edges`` it stops early once the energy exceeds cutoff and returns an edge
+    count of 0. With edges (>= 257,) it accepts at most 63 intervals and writes their edges
+    (sorted, closed with 1) into edges, for a frozen quadrature (:func:`_nb_energy_mesh`).
     """
     sa = np.empty(256)
     sb = np.empty(256)
     sv = np.empty(256)
     nl = 0
-    if edges is not None:
+    if edges.shape[0] > 0:
         la = np.empty(256)
     sa[0] = 0.0
     sb[0] = 1.0
@@ -314,11 +313,11 @@ def _nb_energy_adaptive(P, rtol, cutoff, edges):  # pragma: no cover - compiled
         vl = _nb_energy_rule(P, a, m, _X10, _W10)
         vr = _nb_energy_rule(P, m, b, _X10, _W10)
         accept = abs(vl + vr - v) <= rtol * max(est, total) or b - a < 1e-12 or n >= 252
-        if edges is not None:
+        if edges.shape[0] > 0:
             accept = accept or nl >= 126
         if accept:
             total += vl + vr
-            if edges is not None:
+            if edges.shape[0] > 0:
                 la[nl] = a
                 la[nl + 1] = m
                 nl += 2
@@ -335,7 +334,7 @@ def _nb_energy_adaptive(P, rtol, cutoff, edges):  # pragma: no cover - compiled
             sb[n] = b
             sv[n] = vr
             n += 1
-    if edges is None:
+    if edges.shape[0] == 0:
         return total, 0
     # accepted intervals [la[k], next] tile [0, 1]: sort the left ends, close with 1
     srt = np.sort(la[:nl])
@@ -370,7 +369,7 @@ def _nb_energy_accurate(P, cutoff):  # pragma: no cover - compiled
     e32 = _nb_energy_rule(P, 0.0, 1.0, _X32, _W32)
     if abs(e32 - e24) <= _AGREE * e32:
         return e32
-    return _nb_energy_adaptive(P, _ADAPT_RTOL, cutoff, None)[0]
+    return _nb_energy_adaptive(P, _ADAPT_RTOL, cutoff, np.empty(0))[0]
 
 
 @njit(cache=True)
@@ -580,7 +579,7 @@ def _nb_polish(kind, td, x, y, delta, A, P):  # pragma: no cover - compiled
         # quadratic model is then limited by the finite-difference error, ~1e-6 rad)
         if sn < 1e-9 or (shrunk >= 2 and sn < _SHORT):
             break
-    e = _nb_objective(kind, td, x, y, True, 1e300, A, P)
+    e = _nb_objective(kind, td, x, y, np.bool_(True), 1e300, A, P)
     return x, y, e, nfev + 1
 
 
@@ -591,7 +590,7 @@ def _nb_minimise(kind, td, G, K, A, P):  # pragma: no cover - compiled
     step = _TWO_PI / G
     for i in range(G):
         for j in range(G):
-            E[i, j] = _nb_objective(kind, td, i * step, j * step, False, 1e300, A, P)
+            E[i, j] = _nb_objective(kind, td, i * step, j * step, np.bool_(False), 1e300, A, P)
     best_v = np.full(K, np.inf)
     best_i = np.zeros(K, np.int64)
     best_j = np.zeros(K, np.int64)
@@ -641,7 +640,7 @@ def _nb_planar_best(td, A, P):  # pragma: no cover - compiled
     for k in range(4):
         p0 = h if k < 2 else 3.0 * h
         p2 = h if k % 2 == 0 else 3.0 * h
-        e = _nb_family_energy(td, p0, p2, True, best, A, P)
+        e = _nb_family_energy(td, p0, p2, np.bool_(True), best, A, P)
         if e < best:
             best = e
             ib = k

@@ -37,8 +37,9 @@ def _nb_chain(
     if k0 == 0:
         p = pb.copy()
         t = tb.copy()
-        poses[0, 0] = pb
-        poses[0, 1] = tb
+        for d in range(3):
+            poses[0, 0, d] = pb[d]
+            poses[0, 1, d] = tb[d]
     else:
         p = poses[k0, 0].copy()
         t = poses[k0, 1].copy()
@@ -50,7 +51,7 @@ def _nb_chain(
         L = lens[k]
         psi0 = 0.0
         psi2 = 0.0
-        mode = 0
+        mode = np.int64(0)  # not a literal: one compiled _nb_g1 for every caller
         if planar:
             y0 = x[3 * k]
             y1 = x[3 * k + 1]
@@ -98,7 +99,9 @@ def _nb_chain(
                 t1[d] = cw * refs[k, 0, d] + sw * (w1 * refs[k, 1, d] + w2 * refs[k, 2, d])
             psi0 = x[o + 5]
             psi2 = x[o + 6]
-            st = _nb_g1(p, t, p1, t1, L, 0, psi0, psi2, nref[k], A[k], cp[k], arc[k], info, checks)
+            st = _nb_g1(
+                p, t, p1, t1, L, mode, psi0, psi2, nref[k], A[k], cp[k], arc[k], info, checks
+            )
             if st != 0:
                 return st
         for d in range(3):
@@ -376,7 +379,24 @@ def _nb_jac(x, planar, pb, tb, lens, E, refs, nref, cand, sec, tloc, stage, end,
     arcP = np.empty((nsec, 6))
     cout = np.empty(nsec, np.int64)
     poses = np.empty((nsec + 1, 2, 3))
-    _nb_chain(x, planar, pb, tb, lens, E, refs, nref, cand, False, A, cp0, arc0, cout, poses)
+    _nb_chain(
+        x,
+        planar,
+        pb,
+        tb,
+        lens,
+        E,
+        refs,
+        nref,
+        cand,
+        np.bool_(False),
+        A,
+        cp0,
+        arc0,
+        cout,
+        poses,
+        np.int64(0),
+    )
     # per point: section, local parameter, basis, hodograph / speed
     B = np.empty((N, 6))
     hs = np.empty((N, 3))
@@ -415,9 +435,26 @@ def _nb_jac(x, planar, pb, tb, lens, E, refs, nref, cand, sec, tloc, stage, end,
         xp[i] = x[i] + hi
         hi = xp[i] - x[i]
         inv = 1.0 / hi
-        posesP[owner] = poses[owner]
+        for a in range(2):
+            for d in range(3):
+                posesP[owner, a, d] = poses[owner, a, d]
         _nb_chain(
-            xp, planar, pb, tb, lens, E, refs, nref, cand, False, A, cpP, arcP, cout, posesP, owner
+            xp,
+            planar,
+            pb,
+            tb,
+            lens,
+            E,
+            refs,
+            nref,
+            cand,
+            np.bool_(False),
+            A,
+            cpP,
+            arcP,
+            cout,
+            posesP,
+            owner,
         )
         xp[i] = x[i]
         for k in range(owner, nsec):

@@ -56,7 +56,7 @@ class Chain:
     def build(self, x: np.ndarray, cand: np.ndarray) -> int:
         """Build the sections of x with the planar candidates cand; nonzero on failure."""
         return _nb_chain(
-            x, *self.args, cand, False, self.A, self.cp, self.arc, self.cout, self.poses
+            x, *self.args, cand, False, self.A, self.cp, self.arc, self.cout, self.poses, 0
         )
 
     def choose(self, x: np.ndarray) -> bool:

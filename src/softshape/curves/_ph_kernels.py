@@ -237,7 +237,7 @@ def _nb_g1(p0, t0, p1, t1, L, mode, psi0, psi2, nref, A, cp, arc, info, checks):
         psi2 = h if ib % 2 == 0 else 3.0 * h
         info[_I_ENERGY] = e / D
     elif mode == 2:
-        psi0, psi2, e, _ = _nb_minimise(0, td, GRID, STARTS, Ac, P)
+        psi0, psi2, e, _ = _nb_minimise(np.int64(0), td, np.int64(GRID), np.int64(STARTS), Ac, P)
         info[_I_ENERGY] = e / D
     rho = _nb_coeffs(td, math.cos(psi0), math.sin(psi0), math.cos(psi2), math.sin(psi2), Ac)
     if not rho > 0.0:
@@ -269,7 +269,7 @@ def _nb_g1_batch(p0, t0, p1, t1, L, mode, psi, nref, A, cp, arc, info, status): 
             cp[n],
             arc[n],
             info[n],
-            True,
+            np.bool_(True),
         )
 
 
@@ -312,7 +312,7 @@ def _nb_c1(p0, d0, p1, d1, mode, phi0, phi2, A, cp, arc, info):  # pragma: no co
         td[8 + k] = 120.0 * (p1[k] - p0[k]) - 15.0 * (d0[k] + d1[k])
     P = np.empty(6, np.complex128)
     if mode == 1:
-        phi0, phi2, _, _ = _nb_minimise(1, td, 24, STARTS, A, P)
+        phi0, phi2, _, _ = _nb_minimise(np.int64(1), td, np.int64(24), np.int64(STARTS), A, P)
     _nb_c1_coeffs(td, math.cos(phi0), math.sin(phi0), math.cos(phi2), math.sin(phi2), A)
     _nb_control_points(p0, A, cp)
     _nb_arc_bezier(A, arc)

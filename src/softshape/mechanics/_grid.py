@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import SoftshapeError
+from ._rod_kernels import distal_moments_nb
 from ._spec import RodSpec
 from .loads import Loads
 
@@ -25,12 +26,6 @@ _LOAD_SCALE_CURV = 1.0
 _KL_SINGLE = 2.0
 _KL_SEGMENT = 0.75
 _MAX_STEPS_TOTAL = 200_000
-
-
-def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
 
 
 @dataclass
@@ -239,58 +234,25 @@ def _distal_moments(
     + int_s^L (p - p(s)) x mu g``; ``p_points`` are the positions of ``ls.pt_force``
     (weight integrated with the trapezoid rule on the nodes). Returns ``(len(idx), 3)``.
     """
-    if len(idx) == 1 and idx[0] == 0:  # the base moment: every load counts
-        p0 = p_nodes[0]
-        r = p_points - p0
-        F = ls.pt_force
-        M = ls.moment_sum + np.stack(
-            [
-                r[:, 1] * F[:, 2] - r[:, 2] * F[:, 1],
-                r[:, 2] * F[:, 0] - r[:, 0] * F[:, 2],
-                r[:, 0] * F[:, 1] - r[:, 1] * F[:, 0],
-            ],
-            axis=-1,
-        ).sum(axis=0)
-        if ls.has_weight:
-            ds = s_nodes[1:] - s_nodes[:-1]
-            sec = (
-                np.searchsorted(spec._breaks, 0.5 * (s_nodes[1:] + s_nodes[:-1]), side="right") - 1
-            )
-            np.clip(sec, 0, spec.n_sections - 1, out=sec)
-            w = spec._sec_mu[sec] * ds
-            rc = w @ (0.5 * (p_nodes[1:] + p_nodes[:-1])) - w.sum() * p0
-            M = M + _cross3(rc, gravity)
-        return M[None, :]
     out = np.empty((len(idx), 3))
-    has_w = ls.has_weight
-    if has_w:
-        ds = s_nodes[1:] - s_nodes[:-1]
-        mid = 0.5 * (s_nodes[1:] + s_nodes[:-1])
-        sec = np.searchsorted(spec._breaks, mid, side="right") - 1
-        np.clip(sec, 0, spec.n_sections - 1, out=sec)
-        w = spec._sec_mu[sec] * ds
-        wp = w[:, None] * (0.5 * (p_nodes[1:] + p_nodes[:-1]))
-        # suffix sums over node intervals
-        W = np.concatenate([np.cumsum(w[::-1])[::-1], [0.0]])
-        WP = np.concatenate([np.cumsum(wp[::-1], axis=0)[::-1], np.zeros((1, 3))])
-    for r, j in enumerate(idx):
-        sj = s_nodes[j]
-        pj = p_nodes[j]
-        sel = ls.pt_s > sj + 1e-15 * spec.length_m
-        rr = p_points[sel] - pj
-        F = ls.pt_force[sel]
-        M = ls.m_tip + ls.iv_jump[ls.iv_b > sj].sum(axis=0) if j > 0 else ls.moment_sum.copy()
-        M = M + np.stack(
-            [
-                rr[:, 1] * F[:, 2] - rr[:, 2] * F[:, 1],
-                rr[:, 2] * F[:, 0] - rr[:, 0] * F[:, 2],
-                rr[:, 0] * F[:, 1] - rr[:, 1] * F[:, 0],
-            ],
-            axis=-1,
-        ).sum(axis=0)
-        if has_w:
-            M = M + _cross3(WP[j] - W[j] * pj, gravity)
-        out[r] = M
+    distal_moments_nb(
+        s_nodes,
+        np.ascontiguousarray(p_nodes),
+        spec._breaks,
+        spec._sec_mu,
+        gravity,
+        ls.has_weight,
+        ls.pt_s,
+        np.ascontiguousarray(p_points),
+        ls.pt_force,
+        ls.iv_b,
+        ls.iv_jump,
+        ls.m_tip,
+        ls.moment_sum,
+        np.asarray(idx, dtype=np.int64),
+        1e-15 * spec.length_m,
+        out,
+    )
     return out
 
 

@@ -53,7 +53,9 @@ __all__ = [
     "NUMBA_KERNELS",
     "RodKernels",
     "assemble_nb",
+    "distal_moments_nb",
     "integrate_nb",
+    "newton_step_nb",
     "postprocess_nb",
     "shoot_eval_nb",
     "station_jacobians_nb",
@@ -200,9 +202,11 @@ def integrate_nb(
     K = seg_node.shape[0]
     y = np.zeros(nst)
     dy = np.zeros((nst, ncol))
-    y[0:3] = p0
-    y[3:7] = seg_q[0]
-    y[7:10] = seg_m[0]
+    for r in range(3):
+        y[r] = p0[r]
+        y[7 + r] = seg_m[0, r]
+    for r in range(4):
+        y[3 + r] = seg_q[0, r]
     _seed(dy, seg_q[0], nloc, ncol)
     k1 = np.empty(nst)
     k2 = np.empty(nst)
@@ -525,7 +529,6 @@ def step_measures_nb(step, nloc, length, end_y, end_dy):
     return pred + length * rotsum, rotmax
 
 
-@njit(cache=True, error_model="numpy")
 def shoot_eval_nb(
     p0,
     seg_node,
@@ -559,6 +562,9 @@ def shoot_eval_nb(
 ):
     """One (multiple-)shooting evaluation and its Newton step.
 
+    Two compiled calls, :func:`integrate_nb` and :func:`newton_step_nb` (one compiled
+    function holding both would compile the integration a second time).
+
     Returns
     -------
     out : (6,) ``[|F|, predicted error of the step [m], ok, largest rotation of the step,
@@ -589,6 +595,15 @@ def shoot_eval_nb(
         end_y,
         end_dy,
     )
+    return newton_step_nb(seg_q, seg_m, nloc, ncol, m_tip, length, end_y, end_dy, F, Jz, Jp, step)
+
+
+@njit(cache=True, error_model="numpy")
+def newton_step_nb(seg_q, seg_m, nloc, ncol, m_tip, length, end_y, end_dy, F, Jz, Jp, step):
+    """Residual, Jacobians and Newton step from the segment ends of an integration.
+
+    Returns ``out`` as :func:`shoot_eval_nb`.
+    """
     assemble_nb(seg_q, seg_m, nloc, ncol, m_tip, end_y, end_dy, F, Jz, Jp)
     out = np.zeros(6)
     nz = F.shape[0]
@@ -694,6 +709,19 @@ def _focal_test(A):
 
 
 @njit(cache=True, error_model="numpy")
+def _matmul_6x6_6x3(A, B):
+    """``A @ B`` for a (6, 6) and a (6, 3) matrix (no BLAS call to compile)."""
+    C = np.zeros((6, 3))
+    for r in range(6):
+        for c in range(3):
+            acc = 0.0
+            for j in range(6):
+                acc += A[r, j] * B[j, c]
+            C[r, c] = acc
+    return C
+
+
+@njit(cache=True, error_model="numpy")
 def unstable_node_nb(node_dy, seg_node, nloc, end_y, end_dy):
     """First node where ``A(s) = dm(s)/dm(0)`` (along the whole rod) shows a focal point, or -1.
 
@@ -727,7 +755,7 @@ def unstable_node_nb(node_dy, seg_node, nloc, end_y, end_dy):
                 Phi[2, j] = o2
                 for r in range(3):
                     Phi[3 + r, j] = end_dy[kseg, 7 + r, lc]
-            T = Phi @ T
+            T = _matmul_6x6_6x3(Phi, T)
             kseg += 1
         for r in range(3):
             for c in range(3):
@@ -833,6 +861,82 @@ def station_jacobians_nb(
             rot[n, 1, c] = o1
             rot[n, 2, c] = o2
         _ = u2
+
+
+@njit(cache=True, error_model="numpy")
+def distal_moments_nb(
+    s_nodes,
+    p_nodes,
+    breaks,
+    sec_mu,
+    gravity,
+    has_weight,
+    pt_s,
+    pt_p,
+    pt_force,
+    iv_b,
+    iv_jump,
+    m_tip,
+    moment_sum,
+    idx,
+    eps_s,
+    out,
+):
+    """Moments ``m(s_j)`` at nodes ``idx`` from the balance of the distal loads on a shape.
+
+    ``m(s) = M_tip + sum_{s_i > s} M_i + sum_{s_i > s} (p_i - p(s)) x F_i
+    + int_s^L (p - p(s)) x mu g``: ``pt_p`` are the positions of the point forces ``pt_force``
+    at ``pt_s``; the weight is integrated with the trapezoid rule on the nodes (the section of a
+    node interval from its midpoint and ``breaks``). At node 0 every load counts
+    (``moment_sum``). Fills ``out`` (len(idx), 3).
+    """
+    N = s_nodes.shape[0]
+    nsec = sec_mu.shape[0]
+    W = np.zeros(N)  # suffix sums over node intervals: weight / g and its first moment
+    WP = np.zeros((N, 3))
+    if has_weight:
+        k = nsec - 1
+        for j in range(N - 2, -1, -1):
+            mid = 0.5 * (s_nodes[j] + s_nodes[j + 1])
+            while k > 0 and breaks[k] > mid:
+                k -= 1
+            w = sec_mu[k] * (s_nodes[j + 1] - s_nodes[j])
+            W[j] = W[j + 1] + w
+            for d in range(3):
+                WP[j, d] = WP[j + 1, d] + w * 0.5 * (p_nodes[j, d] + p_nodes[j + 1, d])
+    g0, g1, g2 = gravity[0], gravity[1], gravity[2]
+    for r in range(idx.shape[0]):
+        j = idx[r]
+        sj = s_nodes[j]
+        pj0, pj1, pj2 = p_nodes[j, 0], p_nodes[j, 1], p_nodes[j, 2]
+        if j > 0:
+            M0, M1, M2 = m_tip[0], m_tip[1], m_tip[2]
+            for i in range(iv_b.shape[0]):
+                if iv_b[i] > sj:
+                    M0 += iv_jump[i, 0]
+                    M1 += iv_jump[i, 1]
+                    M2 += iv_jump[i, 2]
+        else:
+            M0, M1, M2 = moment_sum[0], moment_sum[1], moment_sum[2]
+        for i in range(pt_s.shape[0]):
+            if pt_s[i] > sj + eps_s:
+                r0 = pt_p[i, 0] - pj0
+                r1 = pt_p[i, 1] - pj1
+                r2 = pt_p[i, 2] - pj2
+                F0, F1, F2 = pt_force[i, 0], pt_force[i, 1], pt_force[i, 2]
+                M0 += r1 * F2 - r2 * F1
+                M1 += r2 * F0 - r0 * F2
+                M2 += r0 * F1 - r1 * F0
+        if has_weight:
+            c0 = WP[j, 0] - W[j] * pj0
+            c1 = WP[j, 1] - W[j] * pj1
+            c2 = WP[j, 2] - W[j] * pj2
+            M0 += c1 * g2 - c2 * g1
+            M1 += c2 * g0 - c0 * g2
+            M2 += c0 * g1 - c1 * g0
+        out[r, 0] = M0
+        out[r, 1] = M1
+        out[r, 2] = M2
 
 
 class RodKernels(NamedTuple):

@@ -220,6 +220,7 @@ class RodSpec:
         lens = np.array([s.length_m for s in secs])
         set_(self, "_sec_len", lens)
         set_(self, "_breaks", np.concatenate([[0.0], np.cumsum(lens)]))
+        set_(self, "_length", float(self._breaks[-1]))
         set_(self, "_sec_E", np.array([s.youngs_modulus_pa for s in secs]))
         set_(self, "_sec_G", np.array([s.shear_modulus_pa for s in secs]))
         set_(self, "_sec_I", np.array([s.second_moment_m4 for s in secs]))
@@ -228,7 +229,7 @@ class RodSpec:
         set_(self, "_ch_sec", np.array([c.section for c in chs], dtype=np.int64))
         set_(self, "_ch_dir", np.array([c.moment_per_pa for c in chs]).reshape(-1, 3))
         # the kernels' own conversion (Shepperd), so the initial state is that of the kernels
-        set_(self, "_q0", quaternion_from_matrix(np.ascontiguousarray(R0)))
+        set_(self, "_q0", quaternion_from_matrix(np.array(R0, dtype=float)))
         I2 = self._sec_I
         nsec = len(secs)
         set_(self, "_sec_I3", np.stack([I2[:, 0], I2[:, 1], np.zeros(nsec)], axis=-1))
@@ -259,7 +260,7 @@ class RodSpec:
     @property
     def length_m(self) -> float:
         """Total length ``L`` [m]."""
-        return float(self._breaks[-1])
+        return self._length
 
     @property
     def section_breaks_m(self) -> np.ndarray:
