@@ -11,6 +11,7 @@ from _support.rod_cases import CBHA_G, FEA_G, cbha, cbha_payload_loads, fea1, fe
 from _support.rod_kernels_np import NUMPY_KERNELS, distal_moments_np
 from softshape.mechanics import Loads, PointLoad, solve_statics
 from softshape.mechanics._grid import _distal_moments, _load_setup
+from softshape.mechanics._spec import _section_params, _stiffness
 
 
 def _skew(v):
@@ -183,6 +184,20 @@ def test_distal_moment_kernel_agrees_with_the_numpy_reference():
         sol.m[0],
         atol=1e-4 * np.abs(sol.m[0]).max(),
     )
+
+
+def test_section_parameter_kernel_agrees_with_the_batched_numpy_stiffness():
+    spec, _, _ = _loaded_cbha()
+    rng = np.random.default_rng(3)
+    P = rng.uniform(-20e3, 150e3, size=(4, spec.n_chambers))
+    kinv_b, ustar_b = _stiffness(spec, P)
+    for i in range(len(P)):
+        kinv, ustar, ch_a, ch_b = _section_params(spec, P[i])
+        np.testing.assert_allclose(kinv, kinv_b[i], rtol=1e-14)
+        np.testing.assert_allclose(ustar, ustar_b[i], rtol=1e-13, atol=1e-15)
+        cs = spec._ch_sec
+        np.testing.assert_allclose(ch_a, kinv_b[i][cs] * spec._ch_dir, rtol=1e-14)
+        np.testing.assert_allclose(ch_b, kinv_b[i][cs] * spec._sec_S[cs], rtol=1e-14)
 
 
 def test_warm_start_gives_the_same_solution_in_fewer_iterations():

@@ -47,6 +47,8 @@ class _LoadSetup:
     moment_sum: np.ndarray  # (3,) all concentrated moments incl. the tip moment
     has_weight: bool
     n_bound0: float  # bound of |n| at the base [N]
+    load_moment_scale: float = 0.0  # moment scale of the loads alone [N m] (residual floor)
+    steps_input: tuple = ()  # per interval (section, length [m], m_bound [N m]) as floats
 
 
 def _load_setup(spec: RodSpec, loads: Loads) -> _LoadSetup:
@@ -140,6 +142,12 @@ def _load_setup(spec: RodSpec, loads: Loads) -> _LoadSetup:
         moment_sum=moment_sum,
         has_weight=bool(gn > 0 and np.any(mu > 0)),
         n_bound0=float(nbound),
+        load_moment_scale=float(
+            np.abs(moment_sum).sum()
+            + sum(float(np.abs(F).sum()) for F in pt_force) * L
+            + float(np.abs(g).sum()) * float(spec._sec_mu @ spec._sec_len) * L
+        ),
+        steps_input=tuple(zip(iv_sec.tolist(), lens.tolist(), m_bound.tolist(), strict=True)),
     )
     cache["rod_setup"] = (spec, setup)
     return setup
@@ -163,27 +171,33 @@ def _build_grid(
     steps: int | None,
 ) -> _Grid:
     L = spec.length_m
-    sec = ls.iv_sec
     if steps is None:
-        us = ustar[sec]
-        ub = np.sqrt((us * us).sum(axis=-1)) + ls.m_bound * kinv[sec].max(axis=-1)
-        ub += _LOAD_SCALE_CURV / L  # the loads vary on the scale of L
+        # a handful of intervals: plain floats are faster than numpy here
         h_theta = min(_STEP_ANGLE_MAX, _STEP_COEF * (tol_m / L) ** 0.25)
-        iv_steps = np.maximum(_MIN_STEPS, np.ceil(ls.iv_len * ub / h_theta)).astype(np.int64)
+        us = ustar.tolist()
+        kmax = kinv.max(axis=1).tolist()
+        counts = []
+        for k, length, mb in ls.steps_input:
+            u = us[k]
+            ub = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) + mb * kmax[k]
+            ub += _LOAD_SCALE_CURV / L  # the loads vary on the scale of L
+            counts.append(max(_MIN_STEPS, math.ceil(length * ub / h_theta)))
     else:
-        frac = ls.iv_len / spec._sec_len[sec]
-        iv_steps = np.maximum(1, np.round(frac * steps)).astype(np.int64)
-    total = int(iv_steps.sum())
+        counts = [
+            max(1, round(length / spec._sec_len[k] * steps)) for k, length, _ in ls.steps_input
+        ]
+    total = sum(counts)
     if total > _MAX_STEPS_TOTAL:
         raise SoftshapeError(
             f"tol_m = {tol_m:.3g} m asks for {total} integration steps "
             f"(more than {_MAX_STEPS_TOTAL}); use a looser tolerance or give steps"
         )
-    first = np.zeros(len(iv_steps) + 1, dtype=np.int64)
+    iv_steps = np.array(counts, dtype=np.int64)
+    first = np.zeros(len(counts) + 1, dtype=np.int64)
     np.cumsum(iv_steps + 1, out=first[1:])
     n_nodes = int(first[-1])
     first[-1] = n_nodes - 1
-    node_iv = np.repeat(np.arange(len(iv_steps), dtype=np.int64), iv_steps + 1)
+    node_iv = np.repeat(np.arange(len(counts), dtype=np.int64), iv_steps + 1)
     return _Grid(ls=ls, iv_steps=iv_steps, iv_first=first, node_iv=node_iv, n_nodes=n_nodes)
 
 
@@ -199,23 +213,31 @@ def _segment_nodes(grid: _Grid, spec: RodSpec, K: int) -> np.ndarray:
     if K <= 1:
         return np.zeros(1, dtype=np.int64)
     ls = grid.ls
-    steps = grid.iv_steps
-    first = grid.iv_first[:-1]
-    frac = np.concatenate([np.arange(1, n) / n for n in steps]) if steps.size else np.zeros(0)
-    idx = np.concatenate([f + np.arange(1, n) for f, n in zip(first, steps, strict=True)])
-    iv = np.repeat(np.arange(len(steps)), steps - 1)
-    s = ls.iv_a[iv] + frac * ls.iv_len[iv]
+    # interior nodes of every interval (plain floats: a few dozen nodes)
+    idx: list[int] = []
+    s: list[float] = []
+    for first, n, a, length in zip(
+        grid.iv_first[:-1].tolist(),
+        grid.iv_steps.tolist(),
+        ls.iv_a.tolist(),
+        ls.iv_len.tolist(),
+        strict=True,
+    ):
+        for i in range(1, n):
+            idx.append(first + i)
+            s.append(a + i / n * length)
     chosen = [0]
     L = spec.length_m
     for j in range(1, K):
-        ok = idx > chosen[-1] + 1
-        if not np.any(ok):
+        target = j * L / K
+        best = -1
+        dist = math.inf
+        for c, node in enumerate(idx):  # the first of equally near candidates
+            if node > chosen[-1] + 1 and abs(s[c] - target) < dist:
+                best, dist = c, abs(s[c] - target)
+        if best < 0 or idx[best] >= grid.n_nodes - 2:
             break
-        cand = np.flatnonzero(ok)
-        c = cand[np.argmin(np.abs(s[cand] - j * L / K))]
-        if idx[c] >= grid.n_nodes - 2:
-            break
-        chosen.append(int(idx[c]))
+        chosen.append(idx[best])
     return np.array(chosen, dtype=np.int64)
 
 

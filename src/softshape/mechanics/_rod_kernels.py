@@ -57,6 +57,7 @@ __all__ = [
     "integrate_nb",
     "newton_step_nb",
     "postprocess_nb",
+    "section_params_nb",
     "shoot_eval_nb",
     "station_jacobians_nb",
     "step_measures_nb",
@@ -861,6 +862,45 @@ def station_jacobians_nb(
             rot[n, 1, c] = o1
             rot[n, 2, c] = o2
         _ = u2
+
+
+@njit(cache=True, error_model="numpy")
+def section_params_nb(
+    P, ch_sec, ch_dir, sec_E, sec_stiff, sec_I3, sec_GJ3, sec_S, kinv, ustar, ch_a, ch_b
+):
+    """Inverse stiffness, intrinsic curvature and pressure-sensitivity terms of one pressure
+    vector ``P`` (n_chambers,) [Pa] (fills ``kinv``, ``ustar`` (nsec, 3), ``ch_a``, ``ch_b``
+    (nc, 3)).
+
+    Returns the first section whose effective modulus ``E + P_k`` is not positive, or -1.
+    """
+    nsec = sec_E.shape[0]
+    nc = P.shape[0]
+    for k in range(nsec):
+        Pk = 0.0
+        M0 = 0.0
+        M1 = 0.0
+        M2 = 0.0
+        for j in range(nc):
+            if ch_sec[j] == k:
+                Pk += P[j]
+                M0 += P[j] * ch_dir[j, 0]
+                M1 += P[j] * ch_dir[j, 1]
+                M2 += P[j] * ch_dir[j, 2]
+        Eeff = sec_E[k] + Pk * sec_stiff[k]
+        if not Eeff > 0.0:
+            return k
+        for d in range(3):
+            kinv[k, d] = 1.0 / (Eeff * sec_I3[k, d] + sec_GJ3[k, d])
+        ustar[k, 0] = kinv[k, 0] * M0
+        ustar[k, 1] = kinv[k, 1] * M1
+        ustar[k, 2] = kinv[k, 2] * M2
+    for j in range(nc):
+        k = ch_sec[j]
+        for d in range(3):
+            ch_a[j, d] = kinv[k, d] * ch_dir[j, d]
+            ch_b[j, d] = kinv[k, d] * sec_S[k, d]
+    return -1
 
 
 @njit(cache=True, error_model="numpy")

@@ -34,6 +34,7 @@ from .loads import Loads
 __all__ = ["RodSolution", "solve_statics"]
 
 _MAX_STEP_ROT = 1.0  # [rad] largest frame rotation of one Newton step
+DEFAULT_TOL_M = 1e-7  # [m] default accuracy of a solve
 
 
 @dataclass(frozen=True, eq=False)
@@ -322,13 +323,7 @@ def _check_arguments(spec, loads, tol_m, max_iter, steps, segments, initial) -> 
 
 def _residual_floor(spec: RodSpec, loads: Loads, ls: _LoadSetup, kinv, ustar) -> float:
     """Round-off floor of the shooting residual [N m], from a moment scale of the problem."""
-    L = spec.length_m
-    mscale = float(
-        np.abs(ls.moment_sum).sum()
-        + np.abs(ls.pt_force).sum() * L
-        + np.abs(loads.gravity).sum() * float(spec._sec_mu @ spec._sec_len) * L
-        + np.abs(ustar / kinv).sum()
-    )
+    mscale = ls.load_moment_scale + float(np.abs(ustar / kinv).sum())
     return 1e-13 * max(mscale, 1e-300)
 
 
@@ -555,7 +550,7 @@ def solve_statics(
     pressures_pa: object,
     loads: Loads,
     *,
-    tol_m: float = 1e-7,
+    tol_m: float = DEFAULT_TOL_M,
     initial: RodSolution | None = None,
     max_iter: int = 100,
     jacobian: bool = False,
@@ -614,8 +609,38 @@ def solve_statics(
     """
     tol = _check_arguments(spec, loads, tol_m, max_iter, steps, segments, initial)
     kernels = _kernel_set(backend)
-    # ---- the problem on its grid
     P = spec.check_pressures(pressures_pa)
+    return _solve_statics(
+        spec,
+        P,
+        loads,
+        tol_m=tol,
+        initial=initial,
+        max_iter=int(max_iter),
+        jacobian=bool(jacobian),
+        steps=steps,
+        segments=segments,
+        kernels=kernels,
+    )
+
+
+def _solve_statics(
+    spec: RodSpec,
+    P: np.ndarray,
+    loads: Loads,
+    *,
+    tol_m: float,
+    initial: RodSolution | None = None,
+    max_iter: int = 100,
+    jacobian: bool = False,
+    steps: int | None = None,
+    segments: int | None = None,
+    kernels: RodKernels = NUMBA_KERNELS,
+) -> RodSolution:
+    """:func:`solve_statics` on checked arguments (``P`` a float64 (n_chambers,) array, ``loads``
+    resolved, ``tol_m`` a positive float): the entry of callers that validated their input."""
+    tol = tol_m
+    # ---- the problem on its grid
     kinv, ustar, ch_a, ch_b = _section_params(spec, P)
     ls = _load_setup(spec, loads)
     grid = _build_grid(spec, ls, ustar, kinv, tol, steps)

@@ -9,6 +9,7 @@ import numpy as np
 
 from .._geometry_nb import quaternion_from_matrix
 from .._validation import SoftshapeError, as_array, as_finite_float
+from ._rod_kernels import section_params_nb
 
 __all__ = ["RodChamber", "RodSection", "RodSpec", "intrinsic_curvature"]
 
@@ -364,8 +365,25 @@ def intrinsic_curvature(spec: RodSpec, pressures_pa: object) -> np.ndarray:
 def _section_params(spec: RodSpec, P: np.ndarray):
     """Inverse stiffness, intrinsic curvature and explicit pressure-sensitivity terms of one
     validated pressure vector ``P`` (n_chambers,)."""
-    kinv, ustar = _stiffness(spec, P)
-    cs = spec._ch_sec
-    ch_a = kinv[cs] * spec._ch_dir
-    ch_b = kinv[cs] * spec._sec_S[cs]
+    nsec, nc = spec.n_sections, spec.n_chambers
+    kinv = np.empty((nsec, 3))
+    ustar = np.empty((nsec, 3))
+    ch_a = np.empty((nc, 3))
+    ch_b = np.empty((nc, 3))
+    bad = section_params_nb(
+        P,
+        spec._ch_sec,
+        spec._ch_dir,
+        spec._sec_E,
+        spec._sec_stiff,
+        spec._sec_I3,
+        spec._sec_GJ3,
+        spec._sec_S,
+        kinv,
+        ustar,
+        ch_a,
+        ch_b,
+    )
+    if bad >= 0:
+        _stiffness(spec, P)  # raises the error that names the section
     return kinv, ustar, ch_a, ch_b

@@ -161,7 +161,13 @@ def lift_ratio(robot: RobotDescription, loads: Loads) -> tuple[float, int]:
 
 def check_loads(robot: RobotDescription, loads: Loads) -> None:
     """Warn when the external loads exceed :data:`LIFT_FACTOR` times what the chambers hold."""
-    ratio, k = lift_ratio(robot, loads)
+    # robots and loads are immutable: the ratio of a pair is computed once
+    hit = loads._cache.get("lift_ratio")
+    if hit is not None and hit[0] is robot:
+        ratio, k = hit[1]
+    else:
+        ratio, k = lift_ratio(robot, loads)
+        loads._cache["lift_ratio"] = (robot, (ratio, k))
     if ratio <= LIFT_FACTOR:
         return
     g = float(np.linalg.norm(robot.gravity_m_s2))

@@ -18,10 +18,11 @@ import numpy as np
 
 from .._geometry import smallest_rotations
 from .._status import RodStatus
-from .._validation import SoftshapeError, as_array
+from .._validation import SoftshapeError, as_array, as_finite_float
 from ..curves import PHSpline
+from ..mechanics._solver import DEFAULT_TOL_M, _solve_statics
 from ..mechanics.loads import Loads
-from ..mechanics.rod import RodSolution, solve_statics
+from ..mechanics.rod import RodSolution
 from ..robots.robot import RobotDescription
 from .arcs import section_end_poses
 from .checks import check_loads, check_pressure_units
@@ -123,23 +124,27 @@ def curve_shape(
     kb = (np.cross(r1, r2) / (sig**3)[..., None]).reshape(-1, 3)
     arcs = np.stack([np.asarray(q._arc) for q in curve.sections])  # (n, 6)
     s = (breaks[:-1, None] + arcs @ _B5.T).reshape(-1)
-    shp = PHShape(
+    # every array is built here (float64, the documented shapes): no checks needed
+    return PHShape._trusted(
         s_m=s,
         p=(_B5 @ cps).reshape(-1, 3),
         R=R,
         u=np.einsum("nji,nj->ni", R, kb),
         curve=curve,
-        model=model,
-        pressures_pa=np.zeros(0) if pressures_pa is None else pressures_pa,
-        success=success,
-        status=status,
-        message=message,
-        residual=residual,
-        nit=nit,
-        nfev=nfev,
+        model=str(model),
+        pressures_pa=(
+            np.zeros(0)
+            if pressures_pa is None
+            else as_array(pressures_pa, "pressures_pa", unit="Pa").reshape(-1)
+        ),
+        success=bool(success),
+        status=RodStatus(int(status)),
+        message=str(message),
+        residual=float(residual),
+        nit=int(nit),
+        nfev=int(nfev),
         solution=solution,
     )
-    return shp
 
 
 class PHShape(Shape):
@@ -186,12 +191,17 @@ def forward(
     ld = resolve_loads(robot, loads)
     check_loads(robot, ld)
     spec = robot.rod_spec()
-    kw: dict[str, Any] = {}
-    if tol_m is not None:
-        kw["tol_m"] = float(tol_m)
+    # checked here once; the solver trusts them
+    tol = (
+        DEFAULT_TOL_M if tol_m is None else as_finite_float(tol_m, "tol_m", unit="m", positive=True)
+    )
     warm = getattr(initial, "solution", initial)
+    if warm is not None and not isinstance(warm, RodSolution):
+        raise SoftshapeError(
+            f"initial = {type(initial).__name__}: expected a Shape or a RodSolution"
+        )
     if model == "rod":
-        sol = solve_statics(spec, p, ld, initial=warm, jacobian=jacobian, **kw)
+        sol = _solve_statics(spec, p, ld, tol_m=tol, initial=warm, jacobian=bool(jacobian))
         return Shape.from_rod_solution(sol, pressures_pa=p)
 
     # PH-EB
@@ -217,7 +227,7 @@ def forward(
             # angle search, in each arc's own plane
             angles, normal = "planar", arc_plane_normals(ustar, rots)
     else:
-        sol = solve_statics(spec, p, ld, initial=warm, **kw)
+        sol = _solve_statics(spec, p, ld, tol_m=tol, initial=warm)
         # the section ends are stations of the rod solution: take them exactly
         idx = np.searchsorted(sol.s_m, robot.section_breaks_m, side="left")
         idx = np.minimum(idx, sol.s_m.shape[0] - 1)

@@ -10,7 +10,7 @@ with :class:`softshape.mechanics.RodSolution`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -131,6 +131,23 @@ class Shape(StationCurveMixin):
         set_(self, "nfev", int(self.nfev))
 
     @classmethod
+    def _trusted(cls, **values: Any) -> Shape:
+        """A shape from arrays a model built itself (float64, the documented shapes, plain
+        Python scalars and a :class:`~softshape.RodStatus`): no checks, arrays shared as
+        read-only views. Missing fields take their defaults."""
+        obj = object.__new__(cls)
+        set_ = object.__setattr__
+        for name, default, factory in _field_defaults(cls):
+            if name in values:
+                v = values[name]
+                if name in _ARRAY_FIELDS:
+                    v = _ro(v)
+            else:
+                v = factory() if factory is not None else default
+            set_(obj, name, v)
+        return obj
+
+    @classmethod
     def from_rod_solution(
         cls, sol: RodSolution, *, pressures_pa: object = None, model: str = "rod", curve: Any = None
     ) -> Shape:
@@ -149,8 +166,12 @@ class Shape(StationCurveMixin):
         """
         if not isinstance(sol, RodSolution):
             raise SoftshapeError(f"sol = {type(sol).__name__}: expected a RodSolution")
-        P = sol.pressures_pa if pressures_pa is None else pressures_pa
-        return cls(
+        if pressures_pa is None:
+            P = sol.pressures_pa
+        else:
+            P = as_array(pressures_pa, "pressures_pa", unit="Pa").reshape(-1)
+        # a RodSolution holds checked float64 arrays of the right shapes: trusted
+        return cls._trusted(
             s_m=sol.s_m,
             p=sol.p,
             R=sol.R,
@@ -163,9 +184,9 @@ class Shape(StationCurveMixin):
             success=sol.success,
             status=sol.status,
             message=sol.message,
-            residual=sol.residual,
-            nit=sol.nit,
-            nfev=sol.nfev,
+            residual=float(sol.residual),
+            nit=int(sol.nit),
+            nfev=int(sol.nfev),
             jacobians=sol.jacobians,
             solution=sol,
             _cache=sol._cache,
@@ -187,3 +208,21 @@ class Shape(StationCurveMixin):
             f"Shape(model={self.model!r}, stations={len(self.s_m)}, "
             f"length={self.length_m * 1e3:.4g} mm, tip={tip} mm, success={self.success})"
         )
+
+
+_ARRAY_FIELDS = frozenset(("s_m", "p", "R", "n", "m", "u", "pressures_pa"))
+
+
+def _field_defaults(cls: type) -> tuple[tuple[str, Any, Any], ...]:
+    """``(name, default, default_factory or None)`` of every field of a Shape class."""
+    hit = _FIELD_DEFAULTS.get(cls)
+    if hit is None:
+        hit = tuple(
+            (f.name, f.default, None if f.default_factory is MISSING else f.default_factory)
+            for f in fields(cls)
+        )
+        _FIELD_DEFAULTS[cls] = hit
+    return hit
+
+
+_FIELD_DEFAULTS: dict[type, tuple[tuple[str, Any, Any], ...]] = {}

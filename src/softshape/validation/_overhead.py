@@ -1,0 +1,99 @@
+"""Where a call's time goes: compiled kernels against the Python around them (cProfile).
+
+numba reports every call of a compiled function from Python to an active profiler under the
+code object of its Python source, so ``cProfile`` sees each kernel call from Python as one
+function whose own time is the kernel's (kernels called by kernels run inside it). The kernel
+time of a call is the sum of those own times; the rest of the profiled time is Python
+(validation, set-up, result objects). The profiler adds its own cost to every Python call, so
+the Python share it reports is an upper bound; the unprofiled median time is reported too.
+"""
+
+from __future__ import annotations
+
+import cProfile
+import importlib
+import pstats
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from numba.core.registry import CPUDispatcher
+
+__all__ = ["KERNEL_MODULES", "kernel_split"]
+
+#: modules holding softshape's compiled kernels
+KERNEL_MODULES = (
+    "softshape._geometry_nb",
+    "softshape.mechanics._rod_kernels",
+    "softshape.curves._angle_kernels",
+    "softshape.curves._fit_kernels",
+    "softshape.curves._ph_kernels",
+    "softshape.curves._ph_eval",
+    "softshape.curves.quaternion",
+    "softshape.curves.ph_spline",
+)
+
+
+def _kernel_keys() -> set[tuple[str, int, str]]:
+    """pstats keys ``(file, first line, name)`` of every compiled function of softshape."""
+    keys = set()
+    for name in KERNEL_MODULES:
+        mod = importlib.import_module(name)
+        for obj in vars(mod).values():
+            if isinstance(obj, CPUDispatcher):
+                code = obj.py_func.__code__
+                keys.add((code.co_filename, code.co_firstlineno, code.co_name))
+    return keys
+
+
+def kernel_split(
+    fn: Callable[..., Any], args: Sequence[tuple] = ((),), *, calls: int = 200
+) -> dict[str, float]:
+    """Time per call of ``fn`` split into compiled kernels and Python, measured with cProfile.
+
+    Parameters
+    ----------
+    fn : callable
+    args : sequence of tuples
+        Argument tuples cycled through (call ``i`` uses ``args[i % len(args)]``).
+    calls : int
+        Number of profiled calls (after one untimed warm-up call per argument tuple).
+
+    Returns
+    -------
+    dict
+        ``median_s`` (unprofiled median of one call), ``profiled_s`` (mean under the
+        profiler), ``kernel_s`` (mean time in compiled kernels), ``python_s``
+        (``profiled_s - kernel_s``), ``python_over_kernel`` (their ratio), ``kernel_calls``
+        (kernel calls from Python per call), all times [s].
+    """
+    args = list(args) or [()]
+    for a in args:
+        fn(*a)
+    keys = _kernel_keys()
+    times = []
+    for i in range(max(calls // 4, len(args))):
+        a = args[i % len(args)]
+        t0 = time.perf_counter()
+        fn(*a)
+        times.append(time.perf_counter() - t0)
+    prof = cProfile.Profile()
+    t0 = time.perf_counter()
+    prof.enable()
+    for i in range(calls):
+        fn(*args[i % len(args)])
+    prof.disable()
+    profiled = (time.perf_counter() - t0) / calls
+    stats = pstats.Stats(prof).stats  # key -> (primitive calls, calls, own time, cumulative, _)
+    own = [(v[1], v[2]) for k, v in stats.items() if k in keys]
+    kernel = sum(t for _, t in own) / calls
+    python = max(profiled - kernel, 0.0)
+    return {
+        "median_s": float(np.median(times)),
+        "profiled_s": profiled,
+        "kernel_s": kernel,
+        "python_s": python,
+        "python_over_kernel": python / kernel if kernel > 0 else float("inf"),
+        "kernel_calls": sum(n for n, _ in own) / calls,
+    }
