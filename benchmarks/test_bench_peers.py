@@ -5,7 +5,7 @@
 - ``test_ratio_solve_statics_vs_bvp``: softshape's :func:`solve_statics` and
   :func:`solve_statics_bvp` on the same 10 cases, each at the loosest setting that puts every
   station within 1e-6 L of a very fine solve; prints the median times and their ratio (run
-  with ``-s`` to see it). No timing assertion.
+  with ``-s`` to see it) and guards the ratio (>= 20; both timed in this run).
 - ``test_bench_pyelastica``: PyElastica (optional ``peers`` extra,
   :mod:`softshape.validation._peers`) settling one TPU case with 50 elements; slow (seconds),
   so it runs only with ``SOFTSHAPE_PEERS=1``.
@@ -111,6 +111,8 @@ def test_ratio_solve_statics_vs_bvp(problems) -> None:
         f"median over the 10 cases: solve_bvp {tb * 1e3:.2f} ms, solve_statics "
         f"{tm * 1e3:.3f} ms, ratio {tb / tm:.1f}"
     )
+    # regression guard on a ratio of two timings of this run (never on absolute times)
+    assert tb / tm >= 20.0
 
 
 @pytest.mark.skipif(os.environ.get("SOFTSHAPE_PEERS") != "1", reason="slow: SOFTSHAPE_PEERS=1")

@@ -302,7 +302,19 @@ def test_bench_json_quick(capsys):
     rc = _run_cli(["bench", "--json", "--quick"])
     assert rc == 0
     res = _strict_json(capsys.readouterr().out)
-    assert {"machine", "rows", "bvp_ratio", "pyelastica", "quick", "wall_time_s"} <= set(res)
+    assert {
+        "machine",
+        "rows",
+        "overhead",
+        "bvp_ratio",
+        "pyelastica",
+        "quick",
+        "wall_time_s",
+    } <= set(res)
+    for o in res["overhead"]:
+        # kernel and Python time of the same profiled calls
+        assert o["kernel_s"] > 0 and o["python_s"] >= 0 and o["median_s"] > 0
+        assert o["python_over_kernel"] == pytest.approx(o["python_s"] / o["kernel_s"])
     assert res["quick"] is True
     names = " | ".join(r["name"] for r in res["rows"])
     for part in (

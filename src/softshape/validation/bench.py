@@ -37,6 +37,7 @@ from ..curves import CurveWarning, PHQuintic, fit_ph
 from ..io.sorosim import SOROSIM_RODS, load_sorosim_statics, sorosim_loads, sorosim_rod_spec
 from ..mechanics import Loads, solve_statics
 from ..mechanics.bvp_reference import solve_statics_bvp
+from ._overhead import kernel_split
 from ._peers import run_pyelastica_sorosim
 
 __all__ = [
@@ -85,7 +86,9 @@ def machine_info() -> dict[str, Any]:
         ``platform``, ``machine``, ``cpu_model`` (from ``/proc/cpuinfo``), ``cores``
         (``os.cpu_count()``), ``cores_available`` (the process's CPU affinity), ``python``,
         versions of numpy, scipy, numba, matplotlib, softshape (and pyelastica, plotly when
-        installed; ``None`` otherwise), ``date_utc`` (ISO 8601).
+        installed; ``None`` otherwise), ``date_utc`` (ISO 8601), ``load_1min`` (the 1-minute
+        load average at the time, ``None`` where the OS has none: other processes on the
+        machine slow every timing).
     """
     try:
         available = len(os.sched_getaffinity(0))
@@ -106,7 +109,15 @@ def machine_info() -> dict[str, Any]:
         "plotly": _version("plotly"),
         "softshape": __version__,
         "date_utc": _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat(),
+        "load_1min": _load_average(),
     }
+
+
+def _load_average() -> float | None:
+    try:
+        return float(os.getloadavg()[0])
+    except (AttributeError, OSError):  # pragma: no cover - not Unix
+        return None
 
 
 def median_time(
@@ -458,6 +469,37 @@ def _curve_jobs(
     ]
 
 
+def _overhead_jobs(cbha: Any, fea2: Any, no: Loads, pay: Loads) -> list[_Job]:
+    """Calls whose kernel and Python times are split (:func:`kernel_split`)."""
+    spec = cbha.rod_spec()
+    ld = pay.resolved(np.asarray(cbha.gravity_m_s2))
+    P = np.array([150e3, 0, 0, 0, 0, 0])
+    spl = {rb.name: _spline_targets(rb, no, 5, 104) for rb in (cbha, fea2)}
+    return [
+        (
+            "solve_statics, cbha, gravity + 200 g",
+            "overhead",
+            lambda: solve_statics(spec, P, ld),
+            ((),),
+        ),
+        (
+            "forward rod, cbha, gravity + 200 g",
+            "overhead",
+            lambda: cbha.forward(P, loads=pay),
+            ((),),
+        ),
+        *[
+            (
+                f"inverse ph-eb, {rb.name} free, PHSpline target, pressures only",
+                "overhead",
+                lambda t, rb=rb: rb.inverse(t, loads=no, evaluate=False),
+                [(t,) for t in spl[rb.name]],
+            )
+            for rb in (fea2, cbha)
+        ],
+    ]
+
+
 def run_bench(*, quick: bool = False, peers: bool = False) -> dict[str, Any]:
     """Median times of every model and method (the ``softshape bench`` table).
 
@@ -473,8 +515,10 @@ def run_bench(*, quick: bool = False, peers: bool = False) -> dict[str, Any]:
     -------
     dict
         ``machine`` (:func:`machine_info`), ``rows`` (list of ``{"name", "group",
-        "median_s", "n_calls", "note"}``), ``bvp_ratio`` (:func:`bvp_ratio`), ``pyelastica``
-        (:func:`pyelastica_peer` or ``{"skipped": reason}``), ``quick``, ``wall_time_s``.
+        "median_s", "n_calls", "note"}``), ``overhead`` (list of ``{"name"}`` plus the keys
+        of :func:`softshape.validation._overhead.kernel_split`: kernel and Python time of one
+        call), ``bvp_ratio`` (:func:`bvp_ratio`), ``pyelastica`` (:func:`pyelastica_peer` or
+        ``{"skipped": reason}``), ``quick``, ``wall_time_s``.
     """
     t_start = time.perf_counter()
     budget = 0.1 if quick else 0.4
@@ -499,12 +543,17 @@ def run_bench(*, quick: bool = False, peers: bool = False) -> dict[str, Any]:
         for name, group, fn, args in jobs:
             med, n = median_time(fn, args, min_repeats=mr, budget_s=budget)
             rows.append({"name": name, "group": group, "median_s": med, "n_calls": n, "note": ""})
+        overhead = [
+            {"name": name, **kernel_split(fn, args, calls=60 if quick else 300)}
+            for name, _, fn, args in _overhead_jobs(cbha, fea2, no, pay)
+        ]
         ratio = bvp_ratio(cases_per_rod=1 if quick else 3, repeats=3 if quick else 5)
         peer = pyelastica_peer() if peers else {"skipped": "not requested (use --peers)"}
     return {
         "machine": machine_info(),
         "quick": bool(quick),
         "rows": rows,
+        "overhead": overhead,
         "bvp_ratio": ratio,
         "pyelastica": peer,
         "wall_time_s": time.perf_counter() - t_start,
