@@ -19,7 +19,7 @@ from .loads import Loads
 # Auto step rule: steps of an interval = ceil(length * curvature bound / h_theta) with
 # h_theta = _STEP_COEF * (tol_m / L) ** 0.25 (RK4: error ~ L (h kappa)^4), clipped below.
 _STEP_COEF = 3.0
-_STEP_ANGLE_MAX = 0.25  # [rad] never coarser than this
+_STEP_ANGLE_MAX = 0.5  # [rad] never coarser than this
 _MIN_STEPS = 2
 _LOAD_SCALE_CURV = 1.0
 # multiple shooting: one segment while k L <= _KL_SINGLE (k^2 = |n| / EI), else k L / _KL_SEGMENT

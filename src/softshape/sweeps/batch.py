@@ -129,8 +129,14 @@ class BatchEvaluator:
                     prev = sol
                 rod_ok[i] = sol.success
                 rod_msg[i] = "" if sol.success else sol.message
-                end_pos[i] = sol.at(br)
-                end_tan[i] = sol.tangents(br)
+                # the section ends are stations of the solution: taken exactly, as in forward
+                idx = np.minimum(np.searchsorted(sol.s_m, br, side="left"), len(sol.s_m) - 1)
+                if np.abs(sol.s_m[idx] - br).max() <= 1e-12:
+                    end_pos[i] = sol.p[idx]
+                    end_tan[i] = sol.R[idx, :, 2]
+                else:  # pragma: no cover - the solver always places stations there
+                    end_pos[i] = sol.at(br)
+                    end_tan[i] = sol.tangents(br)
                 if rec is not None:
                     rec.record(i, sol, n_points, dt)
         if "ph-eb" in models:

@@ -53,7 +53,7 @@ __all__ = [
 BENCH_ACCURACY = 1e-6
 
 _BVP_TOLS = (1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7)
-_ROD_TOLS = (1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 3e-8, 1e-8, 3e-9)
+_ROD_TOLS = (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 3e-8, 1e-8, 3e-9)
 
 
 # ------------------------------------------------------------------------------------------
@@ -521,6 +521,7 @@ def run_bench(*, quick: bool = False, peers: bool = False) -> dict[str, Any]:
         ``{"skipped": reason}``), ``quick``, ``wall_time_s``.
     """
     t_start = time.perf_counter()
+    machine = machine_info()  # before the run: its load average is the one the timings met
     budget = 0.1 if quick else 0.4
     mr = 3 if quick else 7
     n_t = 3 if quick else 5
@@ -550,7 +551,7 @@ def run_bench(*, quick: bool = False, peers: bool = False) -> dict[str, Any]:
         ratio = bvp_ratio(cases_per_rod=1 if quick else 3, repeats=3 if quick else 5)
         peer = pyelastica_peer() if peers else {"skipped": "not requested (use --peers)"}
     return {
-        "machine": machine_info(),
+        "machine": machine,
         "quick": bool(quick),
         "rows": rows,
         "overhead": overhead,
