@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
 from .._jit_notice import watch_compiles
 from ..io.points_csv import read_points_csv
@@ -11,8 +10,8 @@ from ..models.checks import collect_input_warnings
 from ..models.inverse import target_points
 from ..models.robot import load_robot
 from ..plotting.shapes import plot_inverse
-from ._common import add_load_options, add_robot_option, loads_from_args
-from ._output import console, dump_json, fmt, output_file, table
+from ._common import add_load_options, add_robot_option, loads_from_args, loads_json, loads_line
+from ._output import cli_message, console, dump_json, fmt, output_file, print_warning, table
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,7 +23,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="CSV of ordered points from the base to the tip (x_mm,y_mm,z_mm or x_m,y_m,z_m)",
     )
     add_load_options(p)
-    p.add_argument("--method", choices=["ph-eb", "ph-eb-paper", "optimal"], default="ph-eb")
+    p.add_argument(
+        "--method",
+        choices=["ph-eb", "ph-eb-paper", "optimal"],
+        default="ph-eb",
+        help="ph-eb: the PH-EB inverse (a PH fit of the target, each section's mean curvature, "
+        "the pressures in closed form; fast); ph-eb-paper: the paper's Eq. 41 as printed, for "
+        "comparison; optimal: least squares of the rod model's shape against the target, "
+        "started from the PH-EB answer (slower; closer under loads)",
+    )
     p.add_argument(
         "--allow-short", action="store_true", help="accept a target shorter than the robot"
     )
@@ -44,9 +51,9 @@ def run(args: argparse.Namespace) -> int:
         if args.plot:
             pts, _, _ = target_points(robot, target, allow_short=args.allow_short)
     for note in notes:
-        print(f"softshape inverse: warning: {note}", file=sys.stderr)
+        print_warning("inverse", note)
     if args.plot:
-        plot_inverse(robot, res, pts, out=output_file(args.plot, option="--plot"))
+        plot_inverse(robot, res, pts, loads=loads, out=output_file(args.plot, option="--plot"))
     if args.json:
         print(
             dump_json(
@@ -60,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
                     "saturated": res.saturated,
                     "success": res.success,
                     "status": res.status,
-                    "message": res.message,
+                    "message": cli_message(res.message),
+                    "loads": {**loads_json(loads), "payload_kg": args.payload_kg},
                     "time_s": res.time_s,
                     "time_includes_compilation": compiled,
                     "control_points_m": res.target_fit.control_points,
@@ -88,7 +96,8 @@ def run(args: argparse.Namespace) -> int:
         f"{fmt(res.time_s * 1e3)} ms"
         + (" (including the first-run compilation of the numerical kernels)" if compiled else "")
     )
-    con.print(f"{'ok' if res.success else 'NOT REACHED'}: {res.message}")
+    con.print(loads_line(loads, args))
+    con.print(f"{'ok' if res.success else 'NOT REACHED'}: {cli_message(res.message)}")
     if args.plot:
         con.print(f"wrote {args.plot}")
     return 0 if res.success else 1

@@ -4,15 +4,18 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from collections.abc import Sequence
 from importlib import import_module
 
 from .. import __version__
 from .._jit_notice import watch_compiles
 from .._validation import SoftshapeError
-from ._common import DefaultsHelpFormatter
+from ._common import DefaultsHelpFormatter, negative_numbers_as_values
+from ._output import cli_message, print_warning
 
-# command name -> module in softshape.cli (each defines ``register(subparsers)``)
+# command name -> module in softshape.cli, ``cmd_`` + the name with ``_`` for ``-`` (each
+# defines ``register(subparsers)``)
 _COMMANDS = (
     "demo",
     "robots",
@@ -24,6 +27,8 @@ _COMMANDS = (
     "validate",
     "bench",
     "run",
+    "view-log",
+    "app",
 )
 
 
@@ -47,7 +52,7 @@ def build_parser(commands: Sequence[str] = _COMMANDS) -> argparse.ArgumentParser
     parser.add_argument("--version", action="version", version=f"softshape {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in commands:
-        import_module(f"softshape.cli.cmd_{name}").register(sub)
+        import_module(f"softshape.cli.cmd_{name.replace('-', '_')}").register(sub)
     for p in sub.choices.values():
         p.formatter_class = DefaultsHelpFormatter  # --help names every option's default
     return parser
@@ -74,15 +79,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         commands = _COMMANDS
     parser = build_parser(commands)
-    args = parser.parse_args(argv)
+    args = parser.parse_args(negative_numbers_as_values(argv))
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
     watch_compiles()  # one line on stderr if numba compiles (an empty or stale cache)
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            # every warning of a command: one line, no source path
+            warnings.showwarning = lambda message, *_, **__: print_warning(args.command, message)
+            return int(args.func(args) or 0)
     except SoftshapeError as exc:
-        print(f"softshape {args.command}: error: {exc}", file=sys.stderr)
+        print(f"softshape {args.command}: error: {cli_message(exc)}", file=sys.stderr)
         return 2
     except OSError as exc:  # a file the command reads or writes: never a traceback
         print(f"softshape {args.command}: error: {describe_os_error(exc)}", file=sys.stderr)

@@ -23,7 +23,7 @@ the base and its bending direction (away from the chambers) to the contour's inw
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -33,7 +33,9 @@ from .._validation import SoftshapeError, as_finite_float, as_int
 from ..mechanics.loads import Loads
 from ..models.inverse import InverseResult
 from ..models.robot import Robot, load_robot
+from .contact_grasp import ContactGrasp, press_grasp
 from .contour import Contour, contour_from_points
+from .fairing import Bridge, convex_envelope, fair_contour
 from .objects import builtin_object
 
 __all__ = ["FingerPlan", "GraspError", "GraspPlan", "plan_grasp"]
@@ -88,6 +90,7 @@ class FingerPlan:
     status: GraspStatus
     message: str
     inverse: InverseResult = field(repr=False)
+    bridges: tuple[Bridge, ...] = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,6 +104,8 @@ class GraspPlan:
     width_m: float
     fingers: tuple[FingerPlan, FingerPlan]
     gravity: bool
+    envelope: Contour | None = field(default=None, repr=False)
+    contact: ContactGrasp | None = field(default=None, repr=False)
 
     @property
     def success(self) -> bool:
@@ -125,7 +130,20 @@ class GraspPlan:
         return float(np.mean([f.sme_m for f in self.fingers]))
 
     def to_dict(self) -> dict:
-        """JSON-ready summary (SI units)."""
+        """JSON-ready summary (SI units); with contact also per finger ``contacts`` and
+        ``grip_force_n``, and ``holds`` and ``contact`` for the plan."""
+        out = self._plan_dict()
+        if self.contact is not None:
+            pressed = self.contact.to_dict()
+            out["holds"] = pressed["holds"]
+            out["contact"] = {k: v for k, v in pressed.items() if k != "fingers"}
+            for f, pf in zip(out["fingers"], pressed["fingers"], strict=False):
+                f["grip_force_n"] = pf["grip_force_n"]
+                f["contacts"] = pf["contacts"]
+                f["pressed_pressures_pa"] = pf["pressures_pa"]
+        return out
+
+    def _plan_dict(self) -> dict:
         return {
             "object": self.object_name,
             "robot": self.robot_name,
@@ -149,6 +167,7 @@ class GraspPlan:
                     "success": f.success,
                     "status": int(f.status),
                     "message": f.message,
+                    "bridged_m": [[b.s_start_m, b.s_end_m] for b in f.bridges],
                 }
                 for f in self.fingers
             ],
@@ -187,7 +206,11 @@ def plan_grasp(
     gravity: bool = False,
     method: str = "ph-eb",
     n_points: int = 200,
-    smooth_m: float | None = None,
+    noise_m: float | None = None,
+    contact: bool = False,
+    grip_force_n: float | None = None,
+    object_mass_kg: float | None = None,
+    friction: float | None = None,
 ) -> GraspPlan:
     """Plan a two-finger enclosure grasp of an object with a planar soft finger robot.
 
@@ -209,11 +232,22 @@ def plan_grasp(
         Inverse method for each finger.
     n_points : int
         Points of the desired and predicted shapes in the plan.
-    smooth_m : float, optional
-        Gaussian smoothing along the contour [m] used for the clamp tangent, the inward normal
-        and the curvature check (the pixel staircase of an image contour would otherwise tilt
-        the clamp tangent by degrees); the desired shape itself follows the contour as given.
-        Default: six times the median vertex spacing; ``0`` for none.
+    noise_m : float, optional
+        Edge noise of the contour [m]: it becomes a smooth closed curve by a periodic
+        smoothing spline with this noise (:func:`~softshape.planning.fairing.fair_contour`;
+        default: estimated from the contour itself, near zero for exact outlines), and its
+        concave stretches are bridged (:func:`~softshape.planning.fairing.convex_envelope`).
+        Every length, tangent and curvature of the plan is measured on that curve.
+    contact : bool
+        Also press each finger onto the object (contact statics,
+        :func:`~softshape.planning.contact_grasp.press_grasp`): its shape, contact points and
+        forces, in ``plan.contact`` (``docs/contact.md``).
+    grip_force_n : float, optional
+        With ``contact``: raise the pressures until each finger pushes on the object with this
+        force [N].
+    object_mass_kg, friction : float, optional
+        With ``contact``: check whether friction (coefficient ``friction``) holds an object of
+        this mass [kg]; without ``friction`` the check reports the coefficient needed.
 
     Returns
     -------
@@ -229,20 +263,19 @@ def plan_grasp(
     """
     n_points = as_int(n_points, "n_points", minimum=2)
     contour = _as_contour(contour_or_object)
-    if smooth_m is None:
-        smooth_m = 6.0 * float(np.median(contour.segment_lengths_m))
-    smooth_m = as_finite_float(smooth_m, "smooth_m", unit="m", nonnegative=True)
-    smoothed = contour.smooth(smooth_m) if smooth_m > 0 else contour
+    if noise_m is not None:
+        noise_m = as_finite_float(noise_m, "noise_m", unit="m", nonnegative=True)
+    env, bridges = convex_envelope(fair_contour(contour, noise_m=noise_m))
     robot = load_robot(robot)
     if not robot.is_planar:
         raise GraspError(
             f"robot {robot.name!r} is not a planar finger: grasp planning needs fingers that "
             "bend in the grasp plane (e.g. fea-1, fea-2)"
         )
-    pts2 = np.asarray(contour.points_m)
-    centroid = np.asarray(contour.centroid_m)
+    pts2 = np.asarray(env.points_m)
+    centroid = np.asarray(env.centroid_m)
     if approach is None:
-        a = np.asarray(contour.principal_axis, dtype=float)
+        a = np.asarray(env.principal_axis, dtype=float)
         proj = (pts2 - centroid) @ a
         if abs(proj.max()) < abs(proj.min()):
             a = -a
@@ -271,18 +304,19 @@ def plan_grasp(
                 f"{object_width * 1e3:.1f} mm)"
             )
     L = robot.length_m
-    if L > 0.5 * contour.length_m:
+    if L > 0.5 * env.length_m:
         raise GraspError(
             f"finger length {L * 1e3:.1f} mm exceeds half the contour length "
-            f"({contour.length_m * 500:.1f} mm of {contour.name!r}): the two fingers would "
+            f"({env.length_m * 500:.1f} mm of {contour.name!r}): the two fingers would "
             "overlap; use a larger object or shorter fingers"
         )
+    _check_enclosure(env, robot, a=a, b=b, centroid=centroid, half=half, name=contour.name)
     fingers = []
     for side in (1, -1):
         fingers.append(
             _plan_finger(
-                contour,
-                smoothed,
+                env,
+                bridges,
                 robot,
                 a=a,
                 b=b,
@@ -294,7 +328,7 @@ def plan_grasp(
                 n_points=n_points,
             )
         )
-    return GraspPlan(
+    plan = GraspPlan(
         object_name=contour.name,
         robot_name=robot.name,
         contour=contour,
@@ -302,7 +336,51 @@ def plan_grasp(
         width_m=w,
         fingers=(fingers[0], fingers[1]),
         gravity=gravity,
+        envelope=env,
     )
+    if not contact:
+        if grip_force_n is not None or object_mass_kg is not None or friction is not None:
+            raise GraspError(
+                "grip_force_n, object_mass_kg and friction need contact=True (the fingers "
+                "pressed onto the object)"
+            )
+        return plan
+    pressed = press_grasp(
+        plan, robot, grip_force_n=grip_force_n, object_mass_kg=object_mass_kg, friction=friction
+    )
+    return replace(plan, contact=pressed)
+
+
+def _check_enclosure(
+    env: Contour,
+    robot: Robot,
+    *,
+    a: np.ndarray,
+    b: np.ndarray,
+    centroid: np.ndarray,
+    half: float,
+    name: str,
+) -> None:
+    """Each finger must reach past the object's widest point on its side to enclose it."""
+    L = robot.length_m
+    pts = np.asarray(env.points_m)
+    lat = (pts - centroid) @ b
+    width = float(lat.max() - lat.min())
+    for side in (1, -1):
+        s0 = _base_on_contour(env, a=a, b=b, centroid=centroid, offset=side * half)
+        t = _chord_tangent(env, s0)
+        direction = 1 if float(t @ b) * side > 0 else -1
+        # the nearest point as wide as the widest (within 1 % of the width: flat flanks)
+        wide = side * lat >= float(np.max(side * lat)) - 0.01 * width
+        arcs = np.mod(direction * (np.asarray(env.s_m)[wide] - s0), env.length_m)
+        arc = float(arcs.min())
+        if arc > L:
+            raise GraspError(
+                f"{name!r} is {width * 1e3:.0f} mm wide across the approach: too large for this "
+                f"gripper: finger {side:+d} ({L * 1e3:.0f} mm) ends {(arc - L) * 1e3:.0f} mm "
+                "before the object's widest point on its side, so the fingers cannot enclose "
+                "it; check the scale (--mm-per-px, --marker-mm) or use longer fingers"
+            )
 
 
 def _base_on_contour(
@@ -327,8 +405,8 @@ def _base_on_contour(
 
 
 def _plan_finger(
-    contour: Contour,
-    smoothed: Contour,
+    env: Contour,
+    bridges: tuple[Bridge, ...],
     robot: Robot,
     *,
     a: np.ndarray,
@@ -341,21 +419,19 @@ def _plan_finger(
     n_points: int,
 ) -> FingerPlan:
     L = robot.length_m
-    s0 = _base_on_contour(contour, a=a, b=b, centroid=centroid, offset=offset)
-    # the same place on the smoothed contour (smoothing shrinks it slightly)
-    s0_sm = float(np.asarray(smoothed.closest_s(np.asarray(contour.point_at(s0))[None]))[0])
-    t = np.asarray(smoothed.tangent_at(s0_sm))
+    s0 = _base_on_contour(env, a=a, b=b, centroid=centroid, offset=offset)
+    t = _chord_tangent(env, s0)
     # run around this finger's side: away from the axis first
     direction = 1 if float(t @ b) * side > 0 else -1
-    arc = contour.arc(s0, L, direction=direction, n=max(400, n_points))
+    arc = env.arc(s0, L, direction=direction, n=max(400, n_points, math.ceil(L / 2e-4)))
     ht = float(robot.half_thickness_m)
     if ht > 0:
-        sarc = s0_sm + direction * np.linspace(0.0, L, arc.shape[0])
-        arc = arc + ht * np.asarray(smoothed.normal_at(sarc))
+        sarc = s0 + direction * np.linspace(0.0, L, arc.shape[0])
+        arc = arc + ht * np.asarray(env.normal_at(sarc))
     desired = np.column_stack([arc, np.zeros(arc.shape[0])])
     base = desired[0]
     tan3 = np.array([*(direction * t), 0.0])
-    inward = np.array([*(-np.asarray(smoothed.normal_at(s0_sm))), 0.0])
+    inward = np.array([-t[1], t[0], 0.0])  # the tangent turned +90 deg: into the CCW contour
     # rigid motion robot frame -> object frame: tangent to tangent, bending to inward normal
     f_obj = _frame(tan3, inward)
     f_rob = _frame(np.asarray(robot.base_tangent), _bending_direction(robot))
@@ -378,8 +454,9 @@ def _plan_finger(
     cps = to_object(res.target_fit.control_points.reshape(-1, 3)).reshape(-1, 6, 3)
     msg = res.message
     status = GraspStatus.PLANNED if res.success else GraspStatus.INVERSE_FAILED
-    # the contour's own curvature along the finger, against each section's reach
-    kap = _arc_curvature(smoothed, s0_sm, direction, L)
+    # the envelope's curvature along the finger, against each section's reach
+    kap = _arc_curvature(env, s0, direction, L)
+    mine = _bridges_along(bridges, env, s0, direction, L)
     br = robot.section_breaks_m
     reach = robot.max_curvatures_1_m
     sl = np.linspace(0.0, L, kap.size)
@@ -400,6 +477,8 @@ def _plan_finger(
             f"the contour's curvature is beyond the finger's reach ({res.message}); the "
             "object may be too small for this finger"
         )
+    if mine:
+        msg = f"{msg}; " + "; ".join(mine)
     return FingerPlan(
         side=side,
         base_position_m=base,
@@ -416,22 +495,66 @@ def _plan_finger(
         status=status,
         message=msg,
         inverse=res,
+        bridges=tuple(b for b, _ in _mine_raw(bridges, env, s0, direction, L)),
     )
 
 
-def _arc_curvature(contour: Contour, s0: float, direction: int, length: float) -> np.ndarray:
-    """Curvature magnitude of the contour along the finger's arc (bending towards the object).
+def _chord_tangent(contour: Contour, s: float, half_m: float = 2.5e-3) -> np.ndarray:
+    """Unit tangent (increasing ``s``) at ``s`` from the chord over ``s -+ half_m``.
 
-    Convex parts (positive signed curvature of the counter-clockwise contour) are what the
-    finger must bend to follow; concave parts bend it the other way (reported as large).
+    The clamp sets the whole finger's direction; the chord over 5 mm averages the ripples of a
+    photographed outline that would tilt a pointwise tangent (and the finger) by a degree.
     """
-    kv = np.asarray(contour.curvature())
-    sv = np.asarray(contour.s_m)
-    L = contour.length_m
-    s = np.mod(s0 + direction * np.linspace(0.0, length, 200), L)
-    k = np.interp(s, np.concatenate([sv, [L]]), np.concatenate([kv, kv[:1]]))
-    # a one-sided finger cannot follow concave parts: count them as beyond reach
-    return np.where(k >= 0, k, np.inf)
+    p0, p1 = np.asarray(contour.point_at(np.array([s - half_m, s + half_m])))
+    d = p1 - p0
+    return d / np.linalg.norm(d)
+
+
+def _arc_curvature(contour: Contour, s0: float, direction: int, length: float) -> np.ndarray:
+    """Curvature of the (convex) envelope along the finger's arc [1/m], shape (200,).
+
+    The turning of the envelope's chords over 5 mm steps of arc length: a finger section
+    (tens of millimetres long) does not follow ripples a few millimetres long, and the
+    outline of a photographed object carries such ripples (a curvature of tens of 1/m at the
+    pixel scale, from edge noise); the envelope turns one way only, so negative values are
+    rounding.
+    """
+    ds, h = 5e-3, 2.5e-4
+    w = round(ds / h)
+    u = np.arange(-w, math.ceil(length / h) + w + 1) * h  # along the finger [m]
+    p = np.asarray(contour.point_at(s0 + direction * u))
+    c = p[w:] - p[:-w]  # chords of 5 mm
+    ang = np.unwrap(np.arctan2(c[:, 1], c[:, 0]))
+    k = direction * (ang[w:] - ang[:-w]) / ds  # turning between chords 5 mm apart
+    sk = u[w : w + len(k)]  # the middle of the two chords
+    return np.maximum(np.interp(np.linspace(0.0, length, 200), sk, k), 0.0)
+
+
+def _mine_raw(
+    bridges: tuple[Bridge, ...], env: Contour, s0: float, direction: int, length: float
+) -> list[tuple[Bridge, tuple[float, float]]]:
+    """The bridges under the finger, with where they lie along it [m from the base]."""
+    out = []
+    Le = env.length_m
+    for br in bridges:
+        ends = np.asarray(env.closest_s(br.ends_m))
+        along = np.mod(direction * (ends - s0), Le)
+        lo, hi = float(along.min()), float(along.max())
+        if hi - lo > 0.5 * Le:  # the bridge wraps past the base
+            lo, hi = hi - Le, lo
+        if hi > 0 and lo < length:
+            out.append((br, (max(lo, 0.0), min(hi, length))))
+    return out
+
+
+def _bridges_along(
+    bridges: tuple[Bridge, ...], env: Contour, s0: float, direction: int, length: float
+) -> list[str]:
+    return [
+        f"concave stretch of {br.stretch_m * 1e3:.1f} mm bridged ({br.depth_m * 1e3:.1f} mm deep, "
+        f"{lo * 1e3:.0f}-{hi * 1e3:.0f} mm along the finger)"
+        for br, (lo, hi) in _mine_raw(bridges, env, s0, direction, length)
+    ]
 
 
 def _resample(points: np.ndarray, s: np.ndarray) -> np.ndarray:
