@@ -32,6 +32,7 @@ KERNEL_MODULES = (
     "softshape.curves._ph_eval",
     "softshape.curves.quaternion",
     "softshape.curves.ph_spline",
+    "softshape.models._redundancy_kernels",
 )
 
 
