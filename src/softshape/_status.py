@@ -81,6 +81,8 @@ class CalibrationStatus(IntEnum):
     NO_EFFECT = 3
     #: the optimiser stopped on an error of its own (scipy ``least_squares`` status -1)
     OPTIMIZER_FAILED = 4
+    #: no parameter set within the bounds explains the data (forced: ``force=True``)
+    UNEXPLAINED = 5
 
 
 class GraspStatus(IntEnum):
@@ -120,6 +122,8 @@ class RunStatus(IntEnum):
     #: the trajectory were invalid (out of reach within the pressure bounds, non-finite or
     #: rejected by the inverse); the message says how many and the messages why
     TARGETS_HELD = 5
+    #: the shape sensor gave too many implausible measurements in a row (plausibility gate)
+    IMPLAUSIBLE_MEASUREMENT = 6
 
 
 class FitStatus(IntEnum):

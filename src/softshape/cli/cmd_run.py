@@ -16,10 +16,12 @@ from rich.text import Text
 from .._validation import SoftshapeError
 from ..control.clock import RealClock, SimClock
 from ..control.controller import Controller
+from ..control.gates import PlausibilityGate
 from ..control.setup import make_driver, make_sensor
 from ..control.trajectory import Trajectory, demo_trajectory
+from ..io.motive import Y_UP_TO_Z_UP, rotation_matrix
 from ..models.robot import load_robot
-from ._common import add_load_options, add_robot_option, loads_from_args
+from ._common import add_load_options, add_robot_option, loads_from_args, motive_types
 from ._output import cli_message, console, dump_json, fmt, output_file, table
 from .cmd_view_log import add_view_options, open_view
 from .main import main as cli_main
@@ -51,6 +53,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="sim (simulated robot, default), fake (simulated microcontroller on a "
         "pseudo-terminal, needs pyserial) or serial:PORT (e.g. serial:/dev/ttyACM0)",
     )
+    p.add_argument(
+        "--sim-plant",
+        choices=["inline", "process"],
+        default="inline",
+        help="--driver sim: solve the simulated plant in the loop's process (default) or in a "
+        "worker process, so that the loop's timing is its own (real clock only)",
+    )
     p.add_argument("--rate", type=float, default=500.0, help="control rate [Hz] (default 500)")
     p.add_argument(
         "--duration",
@@ -62,11 +71,52 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--sensor",
         default=None,
-        help="none, sim (simulated motion capture at 120 Hz, the default with --driver sim) or "
-        "motive:FILE.csv (replay of an OptiTrack Motive export)",
+        help="none, sim (simulated motion capture at 120 Hz, the default with --driver sim), "
+        "motive:FILE.csv (replay of an OptiTrack Motive export) or natnet://HOST[:PORT] (live "
+        "from Motive's NatNet stream; options ?multicast=GROUP&version=4.1, docs/hardware.md)",
     )
     p.add_argument(
-        "--markers", default=None, help="Motive markers of the robot, base to tip, comma-separated"
+        "--markers",
+        default=None,
+        help="Motive markers of the robot, base to tip, comma-separated (NatNet: SET, SET#k or "
+        "rb:ID)",
+    )
+    p.add_argument(
+        "--motive-types",
+        default="Marker",
+        help="Motive column types to read, comma-separated (default Marker; e.g. 'Rigid Body "
+        "Marker' or 'Rigid Body' for a take without labelled markers)",
+    )
+    p.add_argument(
+        "--motive-rotation",
+        default=None,
+        help="rotation from Motive's axes to the robot's world (motive and natnet sensors): "
+        "identity, y-up-to-z-up or a quaternion w,x,y,z (default: Motive's +Y onto the "
+        "robot's up axis)",
+    )
+    p.add_argument(
+        "--motive-translation-mm",
+        default=None,
+        help="Motive's origin in the world frame, x,y,z [mm] (default: the marker at arc "
+        "length 0, if any, on the robot's base)",
+    )
+    p.add_argument(
+        "--gate-mm",
+        type=float,
+        default=None,
+        help="plausibility gate: largest mean distance of the markers to the model [mm] "
+        "(default half the robot's length)",
+    )
+    p.add_argument(
+        "--gate-rejections",
+        type=int,
+        default=10,
+        help="implausible measurements in a row that stop the run, vented (default 10)",
+    )
+    p.add_argument(
+        "--no-gate",
+        action="store_true",
+        help="use every measurement, plausible or not (no plausibility gate)",
     )
     p.add_argument(
         "--marker-s-mm",
@@ -137,6 +187,35 @@ def _floats(text: str, name: str, scale: float = 1.0) -> np.ndarray:
     return np.asarray(vals)
 
 
+def _motive_rotation(text: str | None) -> np.ndarray | None:
+    if text is None:
+        return None
+    named = {"identity": np.eye(3), "y-up-to-z-up": Y_UP_TO_Z_UP}
+    if text.strip().lower() in named:
+        return np.array(named[text.strip().lower()])
+    q = _floats(text, "--motive-rotation")
+    if q.size != 4:
+        raise SoftshapeError(
+            f"--motive-rotation = {text!r}: expected identity, y-up-to-z-up or a quaternion "
+            "w,x,y,z (four numbers)"
+        )
+    return rotation_matrix(q, name="--motive-rotation")
+
+
+def _gate(args: argparse.Namespace, robot: Any) -> PlausibilityGate | bool:
+    if args.no_gate:
+        return False
+    if args.gate_mm is not None and not args.gate_mm > 0:
+        raise SoftshapeError(f"--gate-mm = {args.gate_mm}: expected a positive distance [mm]")
+    if args.gate_rejections < 1:
+        raise SoftshapeError(f"--gate-rejections = {args.gate_rejections}: expected at least 1")
+    return PlausibilityGate(
+        robot,
+        max_model_distance_m=None if args.gate_mm is None else args.gate_mm * 1e-3,
+        max_rejections=args.gate_rejections,
+    )
+
+
 class _Status:
     """The live status line (rich, on stderr, only on a terminal)."""
 
@@ -203,13 +282,27 @@ def run(args: argparse.Namespace) -> int:
             stiffness_scale=1.0 + args.mismatch,
             psi_scale=1.0 + args.psi_mismatch,
             seed=args.seed,
+            plant=args.sim_plant,
         )
         markers = None if args.markers is None else [m.strip() for m in args.markers.split(",")]
         s_mm = (
             None if args.marker_s_mm is None else _floats(args.marker_s_mm, "--marker-s-mm", 1e-3)
         )
         sensor = make_sensor(
-            args.sensor, robot, driver, markers=markers, arc_lengths_m=s_mm, seed=args.seed + 1
+            args.sensor,
+            robot,
+            driver,
+            markers=markers,
+            arc_lengths_m=s_mm,
+            motive_types=motive_types(args.motive_types),
+            rotation=_motive_rotation(args.motive_rotation),
+            translation_m=(
+                None
+                if args.motive_translation_mm is None
+                else _floats(args.motive_translation_mm, "--motive-translation-mm", 1e-3)
+            ),
+            seed=args.seed + 1,
+            stack=stack,
         )
         view = open_view(args, robot, loads, stack=stack)
         if view is not None:
@@ -225,6 +318,7 @@ def run(args: argparse.Namespace) -> int:
             ki=args.ki,
             watchdog_s=args.watchdog_ms * 1e-3,
             clock=clock,
+            gate=_gate(args, robot),
         )
         if view is not None:
             view.attach(ctl, traj)

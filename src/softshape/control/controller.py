@@ -22,8 +22,10 @@ from ..models.forward import resolve_loads
 from ..models.inverse import METHODS
 from .clock import make_clock
 from .drivers import DriverError, DriverTimeout, check_driver
-from .integral import IntegralAction, marker_error, measurement_dt
+from .gates import PlausibilityGate
+from .integral import IntegralAction
 from .log import LOG_FLAGS, CsvLog, read_log
+from .observe import Observation
 from .plan import (
     FeedForwardPlan,
     PlanSettings,
@@ -56,10 +58,8 @@ __all__ = [
     "read_log",
 ]
 
-_SME_TRUE_EVERY_S = 0.05  # interval of the plant-truth SME (simulated drivers) [s]
 
-
-class Controller:
+class Controller(Observation):
     """Shape controller of a pressure-driven soft robot (design in ``docs/control.md``).
 
     Parameters
@@ -99,6 +99,9 @@ class Controller:
     clock : clock, optional
         Time base; default the driver's ``clock`` attribute if it has one (a simulated robot),
         else :class:`~softshape.control.simulated.RealClock`.
+    gate : PlausibilityGate, bool
+        Plausibility gate of the sensor's measurements (:mod:`softshape.control.gates`):
+        ``True`` (default) a gate with its default limits, ``False`` none.
     """
 
     def __init__(
@@ -118,6 +121,7 @@ class Controller:
         residual_tolerance_pa: float = 1e3,
         target_fit: str = "poses",
         clock: Any = None,
+        gate: PlausibilityGate | bool = True,
     ) -> None:
         self.robot = robot
         self.driver = driver
@@ -140,6 +144,15 @@ class Controller:
                 "arc_lengths_m)"
             )
         self.sensor = sensor
+        if gate is True:
+            gate = PlausibilityGate(robot)
+        elif gate is False or gate is None:
+            gate = None
+        elif not isinstance(gate, PlausibilityGate):
+            raise SoftshapeError(
+                f"gate = {type(gate).__name__}: expected a PlausibilityGate, True or False"
+            )
+        self.gate: PlausibilityGate | None = gate
         sl = as_array(slew_pa_s, "slew_pa_s", unit="Pa/s")
         sl = np.full(nc, float(sl)) if sl.ndim == 0 else np.array(sl, dtype=np.float64)
         if sl.shape != (nc,) or np.any(sl <= 0):
@@ -265,6 +278,9 @@ class Controller:
         self._stop_requested = False
         self._messages: list[str] = list(plan.messages)
         self._held_reported = False
+        self._sensor_end_reported = False
+        if self.gate is not None:
+            self.gate.reset()
         self._watchdog = Watchdog(self.watchdog_s, self._on_watchdog)
         self._watchdog.feed(self._t_run0)
         self._slot_end: float | None = None
@@ -358,6 +374,10 @@ class Controller:
             rtt = float(ack.rtt_s)
         if phase == "control" and self._t_ctrl0 is not None:
             self._observe(now, p_ff, flags)  # after the command: not on the latency path
+            if self._stop_reason is not None:  # the plausibility gate tripped
+                self._emergency_vent()
+                self._log_row(now, [*flags, "vent", "stop"], latency, rtt)
+                raise ControlStopped(self._stop_reason, self._status)
         if phase == "rampend" and not np.any(cmd > 0.0):
             self._set_stop(RunStatus.COMPLETED, "completed")
             self._emergency_vent()
@@ -482,62 +502,6 @@ class Controller:
             self._log_row(now, [*flags, "vent", "stop"], latency, math.nan, cmd=cmd)
             raise ControlStopped(self._stop_reason, self._status)
         return ack, latency
-
-    def _observe(self, now: float, p_ff: np.ndarray | None, flags: list[str]) -> None:
-        """Stage 5: a new sensor measurement updates the integral; else the plant truth."""
-        assert self._t_ctrl0 is not None
-        m = self.sensor.read() if self.sensor is not None else None
-        if m is not None:
-            flags.append("meas")
-            self._count.measurements += 1
-            self._on_measurement(m, p_ff)
-        elif self._has_truth and now - self._t_last_truth >= _SME_TRUE_EVERY_S - 1e-9:
-            self._t_last_truth = now
-            self._truth_sme(now - self._t_ctrl0)
-
-    def _node_at(self, t: float) -> int:
-        j = bisect_right(self._pl_times, t) - 1
-        return min(max(j, 0), self._G - 1)
-
-    def _on_measurement(self, m: Any, p_ff: np.ndarray | None) -> None:
-        """A new measurement: the marker error, then the integral (with a feed-forward, a
-        gain and a valid plan node at the measurement's time)."""
-        plan = self._plan
-        assert self._t_ctrl0 is not None
-        tm = float(m.time_s) - self._t_ctrl0
-        err = marker_error(m.points_m, self._W_sen @ plan.trajectory.points_at(tm))
-        if err.any_visible:
-            self._sme_sensor = err.sme_m
-        if not self._has_truth:
-            self._count.sme_times_s.append(tm)
-            self._count.sme_m.append(self._sme_sensor)
-        dt = measurement_dt(tm, self._t_last_meas)
-        self._t_last_meas = tm
-        if p_ff is None or self.ki == 0.0 or dt == 0.0 or plan.gains is None:
-            return
-        g = self._node_at(tm)
-        if not (err.any_visible and self._pl_valid[g]):
-            return
-        J = plan.jacobians[g]  # type: ignore[index]
-        if np.all(np.isfinite(J)):
-            self._z = self._integral.update(
-                self._z, p_ff, err, jacobian=J, gain=plan.gains[g], dt_s=dt
-            )
-
-    def _truth_sme(self, t: float) -> None:
-        # with a sensor the plant was just solved for its frame: reuse that solve (no cost)
-        fresh = self.sensor is None
-        try:
-            x = np.asarray(self.driver.true_points(self._plan.sme_arc_lengths_m, fresh=fresh))
-        except Exception:  # pragma: no cover - a plant failure must not stop the loop
-            return
-        if not fresh:
-            assert self._t_ctrl0 is not None
-            t = self.driver.plant_time_s - self._t_ctrl0
-        tgt = self._W_sme @ self._plan.trajectory.points_at(t)
-        self._sme_true = float(np.mean(np.sqrt(np.sum((x - tgt) ** 2, axis=1))))
-        self._count.sme_times_s.append(t)
-        self._count.sme_m.append(self._sme_true)
 
     def _current_sme(self) -> float:
         return self._sme_true if self._has_truth else self._sme_sensor
@@ -778,6 +742,12 @@ class Controller:
             self._sme_final = self._current_sme()
             self._sme_sensor_final = self._sme_sensor
         reason = self._stop_reason or "completed"
+        messages = list(self._messages)
+        if self.gate is not None and self.gate.n_rejected:
+            messages.append(
+                f"{self.gate.n_rejected} measurement(s) rejected as implausible (the first: "
+                f"{self.gate.first_reason})"
+            )
         src = "plant" if self._has_truth else ("sensor" if self.sensor is not None else "none")
         status, message = self._count.outcome(self._status, reason, self._plan)
         return RunSummary(
@@ -789,7 +759,7 @@ class Controller:
             duration_s=float(self._count.t_last_s - self._t_run0),
             stop_reason=reason,
             success=status == RunStatus.COMPLETED,
-            messages=tuple(dict.fromkeys(self._messages)),
+            messages=tuple(dict.fromkeys(messages)),
             log_path=self._log_path,
             final_command_pa=readonly(self._prev),
             status=status,

@@ -1,5 +1,5 @@
 """Drivers and sensors from short specifications (``sim``, ``fake``, ``serial:PORT``,
-``none``, ``sim``, ``motive:FILE.csv``), as the ``softshape run`` command takes them."""
+``none``, ``sim``, ``motive:FILE.csv``, ``natnet://HOST``), as ``softshape run`` takes them."""
 
 from __future__ import annotations
 
@@ -9,8 +9,11 @@ from typing import Any
 import numpy as np
 
 from .._validation import SoftshapeError
+from ..io.motive import MotiveFormatError
 from .drivers import DriverError
 from .fake_device import FakeDevice
+from .natnet import NatNetSensor
+from .plant_process import ProcessPlantRobot
 from .sensors import MotiveCsvSensor, SimulatedShapeSensor
 from .serial_driver import SerialDriver  # pyserial is imported when a driver opens
 from .simulated import SimulatedRobot
@@ -28,6 +31,7 @@ def make_driver(
     stiffness_scale: float = 1.0,
     psi_scale: float = 1.0,
     seed: int = 0,
+    plant: str = "inline",
 ) -> Any:
     """The pressure driver of ``spec``, closed by ``stack``.
 
@@ -45,6 +49,10 @@ def make_driver(
     stiffness_scale, psi_scale : float
         Mismatch of the simulated plant (``sim`` only).
     seed : int
+    plant : {"inline", "process"}
+        Where the simulated plant is solved (``sim`` only): in the loop's process, or in a
+        worker process (:class:`~softshape.control.plant_process.ProcessPlantRobot`, real
+        clock only).
 
     Raises
     ------
@@ -52,8 +60,15 @@ def make_driver(
         Bad specification, or the port cannot be opened / the device does not answer.
     """
     simulated = bool(getattr(clock, "simulated", False))
+    if plant not in ("inline", "process"):
+        raise SoftshapeError(f"--sim-plant = {plant!r}: expected inline or process")
+    if plant == "process" and (spec != "sim" or simulated):
+        raise SoftshapeError(
+            "--sim-plant process needs --driver sim and the real clock (not --sim-clock)"
+        )
     if spec == "sim":
-        sim = SimulatedRobot(
+        cls = ProcessPlantRobot if plant == "process" else SimulatedRobot
+        sim = cls(
             robot,
             loads=loads,
             stiffness_scale=stiffness_scale,
@@ -99,12 +114,20 @@ def make_sensor(
     *,
     markers: list[str] | None = None,
     arc_lengths_m: np.ndarray | None = None,
+    motive_types: tuple[str, ...] = ("Marker",),
+    rotation: object = None,
+    translation_m: object = None,
     seed: int = 0,
+    stack: contextlib.ExitStack | None = None,
 ) -> Any:
     """The shape sensor of ``spec`` (``None``: ``sim`` with a simulated driver, else none).
 
     ``"sim"`` observes a driver that knows its plant (a simulated robot); ``"motive:FILE"``
-    replays an OptiTrack Motive export (``markers`` base to tip, at ``arc_lengths_m``).
+    replays an OptiTrack Motive export (``markers`` base to tip, at ``arc_lengths_m``, the
+    positions of the columns of type ``motive_types``); ``"natnet://HOST[:PORT][?...]"``
+    streams live from Motive (:class:`~softshape.control.natnet.NatNetSensor`, closed by
+    ``stack``). ``rotation`` and ``translation_m`` are the Motive-to-world transform of both
+    (defaults: the sensors').
 
     Raises
     ------
@@ -125,8 +148,35 @@ def make_sensor(
     if spec.startswith("motive:") and len(spec) > len("motive:"):
         try:
             return MotiveCsvSensor(
-                spec[len("motive:") :], robot, markers=markers, arc_lengths_m=arc_lengths_m
+                spec[len("motive:") :],
+                robot,
+                markers=markers,
+                arc_lengths_m=arc_lengths_m,
+                types=motive_types,
+                rotation=rotation,
+                translation_m=translation_m,
             )
         except OSError as exc:
             raise SoftshapeError(f"--sensor = {spec!r}: {exc}") from None
-    raise SoftshapeError(f"--sensor = {spec!r}: expected none, sim or motive:FILE.csv")
+        except MotiveFormatError as exc:
+            hint = (
+                " (choose the column types with --motive-types)"
+                if "types in the file" in str(exc)
+                else ""
+            )
+            raise SoftshapeError(f"--sensor = {spec!r}: {exc}{hint}") from None
+    if spec.startswith("natnet://"):
+        sensor = NatNetSensor(
+            spec,
+            robot,
+            markers=markers,
+            arc_lengths_m=arc_lengths_m,
+            rotation=rotation,
+            translation_m=translation_m,
+        )
+        if stack is not None:
+            stack.callback(sensor.close)
+        return sensor
+    raise SoftshapeError(
+        f"--sensor = {spec!r}: expected none, sim, motive:FILE.csv or natnet://HOST[:PORT]"
+    )

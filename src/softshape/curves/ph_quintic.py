@@ -36,12 +36,12 @@ from ._ph_build import (
 from ._ph_eval import (
     _bernstein,
     _bezier,
-    _nb_darboux,
     _nb_energy_batch,
     _nb_points,
     _nb_points_batch,
     _np_parameter_at,
-    _power_hodograph,
+    _np_turning,
+    _speed_stretches,
 )
 from ._ph_kernels import _F_LOOP, _F_SLOW, _I_FLAGS, _nb_g1
 from ._ph_kernels import LOOP_MIN_ARC as LOOP_MIN_ARC
@@ -576,6 +576,10 @@ class PHQuintic:
         ``kappa_eq = 1/(s1 - s0) int_{s0}^{s1} kappa b ds
         = 1/(s1 - s0) int_{t(s0)}^{t(s1)} (r' x r'') / |r'|^2 dt`` in the world frame [1/m].
         For a planar curve it is the turning angle over ``s1 - s0`` times the plane normal.
+        Where the parametric speed falls below ``SPEED_WARN`` (1e-2) of its mean (a near-cusp,
+        e.g. a length barely above the chord; a :class:`CurveWarning` says so at construction)
+        the tangent may turn a full circle within a vanishing arc length: each such stretch
+        contributes the smallest rotation between the tangents at its ends instead.
 
         Parameters
         ----------
@@ -598,16 +602,22 @@ class PHQuintic:
             )
         return self._integral_darboux(a, b, mean=True)
 
+    def _near_cusp(self) -> np.ndarray:
+        """Whether the parametric speed falls below ``SPEED_WARN`` of its mean, bool (...)."""
+        arcf = self._arc.reshape(-1, 6)
+        out = np.array(
+            [any(sl for _, _, sl in _speed_stretches(a, 0.0, 1.0, SPEED_WARN * a[5])) for a in arcf]
+        )
+        return out.reshape(self.shape)
+
     def _integral_darboux(self, a: float, b: float | None, *, mean: bool) -> np.ndarray:
         cpf = self.control_points.reshape(-1, 6, 3)
         arcf = self._arc.reshape(-1, 6)
         out = np.empty((cpf.shape[0], 3))
-        v = np.empty(3)
         for k in range(cpf.shape[0]):
             bk = arcf[k, 5] if b is None else min(b, arcf[k, 5])
             ta = 0.0 if a <= 0 else _np_parameter_at(arcf[k], np.array([a]))[0]
             tb = 1.0 if bk >= arcf[k, 5] else _np_parameter_at(arcf[k], np.array([bk]))[0]
-            H = _power_hodograph(cpf[k])
-            _nb_darboux(H, ta, tb, v)
+            v = _np_turning(cpf[k], arcf[k], ta, tb, SPEED_WARN * float(arcf[k, 5]))
             out[k] = v / (bk - a) if mean else v
         return out.reshape((*self.shape, 3))
