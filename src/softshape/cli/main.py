@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from importlib import import_module
 
 from .. import __version__
+from .._jit_notice import watch_compiles
 from .._validation import SoftshapeError
 from ._common import DefaultsHelpFormatter, negative_numbers_as_values
 from ._output import cli_message, print_warning
@@ -82,6 +83,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
+    watch_compiles()  # one line on stderr if numba compiles (an empty or stale cache)
     try:
         with warnings.catch_warnings():
             # every warning of a command: one line, no source path

@@ -9,6 +9,7 @@ import numpy as np
 
 from .._geometry_nb import quaternion_from_matrix
 from .._validation import SoftshapeError, as_array, as_finite_float
+from ._rod_kernels import section_params_nb
 
 __all__ = ["RodChamber", "RodSection", "RodSpec", "intrinsic_curvature"]
 
@@ -220,6 +221,7 @@ class RodSpec:
         lens = np.array([s.length_m for s in secs])
         set_(self, "_sec_len", lens)
         set_(self, "_breaks", np.concatenate([[0.0], np.cumsum(lens)]))
+        set_(self, "_length", float(self._breaks[-1]))
         set_(self, "_sec_E", np.array([s.youngs_modulus_pa for s in secs]))
         set_(self, "_sec_G", np.array([s.shear_modulus_pa for s in secs]))
         set_(self, "_sec_I", np.array([s.second_moment_m4 for s in secs]))
@@ -228,7 +230,7 @@ class RodSpec:
         set_(self, "_ch_sec", np.array([c.section for c in chs], dtype=np.int64))
         set_(self, "_ch_dir", np.array([c.moment_per_pa for c in chs]).reshape(-1, 3))
         # the kernels' own conversion (Shepperd), so the initial state is that of the kernels
-        set_(self, "_q0", quaternion_from_matrix(np.ascontiguousarray(R0)))
+        set_(self, "_q0", quaternion_from_matrix(np.array(R0, dtype=float)))
         I2 = self._sec_I
         nsec = len(secs)
         set_(self, "_sec_I3", np.stack([I2[:, 0], I2[:, 1], np.zeros(nsec)], axis=-1))
@@ -259,7 +261,7 @@ class RodSpec:
     @property
     def length_m(self) -> float:
         """Total length ``L`` [m]."""
-        return float(self._breaks[-1])
+        return self._length
 
     @property
     def section_breaks_m(self) -> np.ndarray:
@@ -363,8 +365,25 @@ def intrinsic_curvature(spec: RodSpec, pressures_pa: object) -> np.ndarray:
 def _section_params(spec: RodSpec, P: np.ndarray):
     """Inverse stiffness, intrinsic curvature and explicit pressure-sensitivity terms of one
     validated pressure vector ``P`` (n_chambers,)."""
-    kinv, ustar = _stiffness(spec, P)
-    cs = spec._ch_sec
-    ch_a = kinv[cs] * spec._ch_dir
-    ch_b = kinv[cs] * spec._sec_S[cs]
+    nsec, nc = spec.n_sections, spec.n_chambers
+    kinv = np.empty((nsec, 3))
+    ustar = np.empty((nsec, 3))
+    ch_a = np.empty((nc, 3))
+    ch_b = np.empty((nc, 3))
+    bad = section_params_nb(
+        P,
+        spec._ch_sec,
+        spec._ch_dir,
+        spec._sec_E,
+        spec._sec_stiff,
+        spec._sec_I3,
+        spec._sec_GJ3,
+        spec._sec_S,
+        kinv,
+        ustar,
+        ch_a,
+        ch_b,
+    )
+    if bad >= 0:
+        _stiffness(spec, P)  # raises the error that names the section
     return kinv, ustar, ch_a, ch_b
