@@ -3,6 +3,7 @@ the loads applied, held trajectories, help texts; all through the real entry poi
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import re
 import warnings
@@ -164,3 +165,32 @@ def test_default_sweep_output_is_git_ignored():
     lines = (ROOT / ".gitignore").read_text().splitlines()
     for pattern in ("sweep.parquet", "sweep.parquet.parts/", "sweep.parquet.lock", "sweep.png"):
         assert pattern in lines
+
+
+def test_missing_take_and_port_are_named_without_raw_errno(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code = main(
+        [
+            "run",
+            "--robot",
+            "fea-2",
+            "--driver",
+            "sim",
+            "--sensor",
+            "motive:gone.csv",
+            "--duration",
+            "1",
+        ]
+    )
+    err = capsys.readouterr().err
+    assert code == 2
+    assert f"cannot read the Motive take {str(tmp_path / 'gone.csv')!r}" in err
+    assert "No such file or directory" in err and "[Errno" not in err
+    if importlib.util.find_spec("serial") is not None:
+        code = main(
+            ["run", "--robot", "fea-2", "--driver", "serial:/dev/no-such-port", "--duration", "1"]
+        )
+        err = capsys.readouterr().err
+        assert code == 2
+        assert "cannot open serial port '/dev/no-such-port'" in err
+        assert "[Errno" not in err and "list_ports" in err

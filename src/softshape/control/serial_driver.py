@@ -148,7 +148,12 @@ class SerialDriver(DriverBase):
         try:
             self._ser = serial.serial_for_url(port, **kwargs)
         except (serial.SerialException, OSError, ValueError) as exc:
-            raise DriverError(f"cannot open serial port {port!r}: {exc}") from exc
+            code = getattr(exc, "errno", None)
+            reason = os.strerror(code) if isinstance(code, int) else str(exc)
+            raise DriverError(
+                f"cannot open serial port {port!r}: {reason} (is the device connected? "
+                "`python -m serial.tools.list_ports` lists the ports)"
+            ) from exc
         self._fd: int | None = None
         if os.name == "posix":
             try:

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import contextlib
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -157,7 +158,11 @@ def make_sensor(
                 translation_m=translation_m,
             )
         except OSError as exc:
-            raise SoftshapeError(f"--sensor = {spec!r}: {exc}") from None
+            where = str(Path(exc.filename).resolve()) if exc.filename else spec[len("motive:") :]
+            raise SoftshapeError(
+                f"--sensor = {spec!r}: cannot read the Motive take {where!r}: "
+                f"{exc.strerror or exc}"
+            ) from None
         except MotiveFormatError as exc:
             hint = (
                 " (choose the column types with --motive-types)"
