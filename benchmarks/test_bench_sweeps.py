@@ -58,7 +58,12 @@ EVALUATORS = {
 }
 
 
-@pytest.mark.parametrize("workers", [1, 2], ids=["in-process", "2-workers"])
+@pytest.mark.parametrize(
+    "workers",
+    # the process pool's start-up costs seconds: the 2-worker runs go with the slow tests
+    [1, pytest.param(2, marks=pytest.mark.slow)],
+    ids=["in-process", "2-workers"],
+)
 @pytest.mark.parametrize("model", ["null", "toy"])
 def test_bench_sweep_throughput(benchmark, tmp_path, model, workers):
     n = 4096 * workers
