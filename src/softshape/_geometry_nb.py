@@ -23,6 +23,7 @@ __all__ = [
     "qmul_pure",
     "quaternion_exp",
     "quaternion_from_matrix",
+    "rotation_vector_of_change",
 ]
 
 
@@ -160,3 +161,10 @@ def quaternion_from_matrix(R):  # pragma: no cover - compiled
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     q /= n
     return q
+
+
+@njit(cache=True)
+def rotation_vector_of_change(q, a, b, c, d):  # pragma: no cover - compiled
+    """World rotation vector ``2 vec(dq conj(q))`` of a change ``dq = (a, b, c, d)`` of ``q``."""
+    _, ox, oy, oz = qmul_conj(a, b, c, d, q[0], q[1], q[2], q[3])
+    return 2.0 * ox, 2.0 * oy, 2.0 * oz

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import SoftshapeError
-from ._rod_kernels import distal_moments_nb
+from ._rod_setup_kernels import distal_moments_nb
 from ._spec import RodSpec
 from .loads import Loads
 

@@ -1,9 +1,10 @@
 """Compiled kernels of the rod solver (numba).
 
-This kernel file is longer than 800 lines on purpose: the kernels (integration with its
-tangent columns, the shooting residual and its Newton step, the stability test, the station
-Jacobians) are one compiled unit written out component by component, so that numba emits
-straight-line code without temporary arrays; splitting it would scatter one scheme.
+The integration with its tangent columns, the shooting residual and its Newton step are one
+compiled scheme written out component by component, so that numba emits straight-line code
+without temporary arrays. The stability test and the station Jacobians, which read the tangent
+columns this scheme leaves behind, are in :mod:`._rod_stability_kernels`; the per-solve set-up
+kernels in :mod:`._rod_setup_kernels`.
 
 The state integrated from the clamped base is ``y = (p, q, m)`` (10 numbers): the centreline
 position ``p`` [m], the unit quaternion ``q`` (scalar first) of the material frame
@@ -47,17 +48,17 @@ from .._geometry_nb import (
     pure_qmul,
     qmul_conj,
     qmul_pure,
+    rotation_vector_of_change,
 )
+from ._rod_stability_kernels import station_jacobians_nb, unstable_node_nb
 
 __all__ = [
     "NUMBA_KERNELS",
     "RodKernels",
     "assemble_nb",
-    "distal_moments_nb",
     "integrate_nb",
     "newton_step_nb",
     "postprocess_nb",
-    "section_params_nb",
     "shoot_eval_nb",
     "station_jacobians_nb",
     "step_measures_nb",
@@ -475,13 +476,6 @@ def assemble_nb(seg_q, seg_m, nloc, ncol, m_tip, end_y, end_dy, F, Jz, Jp):
 
 
 @njit(cache=True, error_model="numpy")
-def _omega(q, a, b, c, d):
-    """World rotation vector ``2 vec(dq conj(q))`` of a change ``dq = (a, b, c, d)`` of ``q``."""
-    _, ox, oy, oz = qmul_conj(a, b, c, d, q[0], q[1], q[2], q[3])
-    return 2.0 * ox, 2.0 * oy, 2.0 * oz
-
-
-@njit(cache=True, error_model="numpy")
 def step_measures_nb(step, nloc, length, end_y, end_dy):
     """Predicted position change [m] and largest rotation [rad] of a Newton step.
 
@@ -522,7 +516,7 @@ def step_measures_nb(step, nloc, length, end_y, end_dy):
             qc += end_dy[k, 5, c] * sj
             qd += end_dy[k, 6, c] * sj
         pred += np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-        o0, o1, o2 = _omega(end_y[k, 3:7], qa, qb, qc, qd)
+        o0, o1, o2 = rotation_vector_of_change(end_y[k, 3:7], qa, qb, qc, qd)
         om = np.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
         rotmax = max(rotmax, om)
         if k == K - 1:
@@ -682,301 +676,6 @@ def postprocess_nb(
         for c in range(3):
             v = R[0, c] * node_y[k, 7] + R[1, c] * node_y[k, 8] + R[2, c] * node_y[k, 9]
             u_out[k, c] = sec_ustar[sec, c] + sec_kinv[sec, c] * v
-
-
-@njit(cache=True, error_model="numpy")
-def _focal_test(A):
-    """True if the 3x3 matrix ``A`` has ``det <= 0`` or a negative real eigenvalue."""
-    a00, a01, a02 = A[0, 0], A[0, 1], A[0, 2]
-    a10, a11, a12 = A[1, 0], A[1, 1], A[1, 2]
-    a20, a21, a22 = A[2, 0], A[2, 1], A[2, 2]
-    det = (
-        a00 * (a11 * a22 - a12 * a21)
-        - a01 * (a10 * a22 - a12 * a20)
-        + a02 * (a10 * a21 - a11 * a20)
-    )
-    if not det > 0.0:
-        return True
-    tr = a00 + a11 + a22
-    c2 = (a00 * a11 - a01 * a10) + (a00 * a22 - a02 * a20) + (a11 * a22 - a12 * a21)
-    # characteristic polynomial l^3 - tr l^2 + c2 l - det: with det > 0 a negative real root
-    # means two, i.e. the local maximum (smaller critical point) is negative with value >= 0
-    disc = tr * tr - 3.0 * c2
-    if disc >= 0.0:
-        lc = (tr - np.sqrt(disc)) / 3.0
-        if lc < 0.0 and ((lc - tr) * lc + c2) * lc - det >= 0.0:
-            return True
-    return False
-
-
-@njit(cache=True, error_model="numpy")
-def _matmul_6x6_6x3(A, B):
-    """``A @ B`` for a (6, 6) and a (6, 3) matrix (no BLAS call to compile)."""
-    C = np.zeros((6, 3))
-    for r in range(6):
-        for c in range(3):
-            acc = 0.0
-            for j in range(6):
-                acc += A[r, j] * B[j, c]
-            C[r, c] = acc
-    return C
-
-
-@njit(cache=True, error_model="numpy")
-def unstable_node_nb(node_dy, seg_node, nloc, end_y, end_dy):
-    """First node where ``A(s) = dm(s)/dm(0)`` (along the whole rod) shows a focal point, or -1.
-
-    ``A(0) = I``; an eigenvalue of ``A`` reaching zero (a focal point of the clamped-free
-    problem with dead loads) makes the equilibrium unstable. Flagged when ``det A <= 0`` or
-    ``A`` has a negative real eigenvalue (a double crossing, as in symmetric buckling, keeps
-    ``det A > 0``). With several segments the segment maps are chained.
-    """
-    K = seg_node.shape[0]
-    N = node_dy.shape[0]
-    T = np.zeros((6, 3))  # (dtheta, dm) at the current segment start per unit dm(0)
-    for i in range(3):
-        T[3 + i, i] = 1.0
-    A = np.empty((3, 3))
-    Phi = np.zeros((6, 6))
-    off = 6 - nloc  # local column of perturbation j is j - off
-    kseg = 0
-    for n in range(1, N):
-        if kseg + 1 < K and n == seg_node[kseg + 1]:
-            for j in range(off, 6):
-                lc = j - off
-                o0, o1, o2 = _omega(
-                    end_y[kseg, 3:7],
-                    end_dy[kseg, 3, lc],
-                    end_dy[kseg, 4, lc],
-                    end_dy[kseg, 5, lc],
-                    end_dy[kseg, 6, lc],
-                )
-                Phi[0, j] = o0
-                Phi[1, j] = o1
-                Phi[2, j] = o2
-                for r in range(3):
-                    Phi[3 + r, j] = end_dy[kseg, 7 + r, lc]
-            T = _matmul_6x6_6x3(Phi, T)
-            kseg += 1
-        for r in range(3):
-            for c in range(3):
-                acc = 0.0
-                for j in range(off, 6):
-                    acc += node_dy[n, 7 + r, j - off] * T[j, c]
-                A[r, c] = acc
-        if _focal_test(A):
-            return n
-    return -1
-
-
-@njit(cache=True, error_model="numpy")
-def station_jacobians_nb(
-    node_y,
-    node_dy,
-    seg_node,
-    nloc,
-    D,
-    end_dy,
-    Rn,
-    un,
-    node_sec,
-    kinv,
-    ch_sec,
-    ch_a,
-    ch_b,
-    dpos,
-    dtan,
-    dpp,
-    rot,
-):
-    """Total pressure derivatives at the nodes (fills ``dpos, dtan, dpp, rot``, (N, 3, nc)).
-
-    ``D[k]`` (nloc, nc) are the derivatives of segment ``k``'s unknowns with respect to the
-    pressures (implicit function theorem); the node tangents combine them with the direct
-    pressure columns; positions add the chord changes of the previous segments.
-    """
-    N = node_y.shape[0]
-    K = seg_node.shape[0]
-    nc = D.shape[2]
-    T = np.empty((10, nc))
-    off = np.zeros((3, nc))
-    dR = np.empty((3, 3))
-    R = np.empty((3, 3))
-    kseg = 0
-    for n in range(N):
-        if kseg + 1 < K and n == seg_node[kseg + 1]:
-            for r in range(3):
-                for c in range(nc):
-                    acc = end_dy[kseg, r, nloc + c]
-                    for j in range(nloc):
-                        acc += end_dy[kseg, r, j] * D[kseg, j, c]
-                    off[r, c] += acc
-            kseg += 1
-        for r in range(10):
-            for c in range(nc):
-                acc = node_dy[n, r, nloc + c]
-                for j in range(nloc):
-                    acc += node_dy[n, r, j] * D[kseg, j, c]
-                T[r, c] = acc
-        for r in range(3):
-            for c in range(nc):
-                T[r, c] += off[r, c]
-        q = node_y[n, 3:7]
-        for r in range(3):
-            for cc in range(3):
-                R[r, cc] = Rn[n, r, cc]
-        sec = node_sec[n]
-        m0, m1, m2 = node_y[n, 7], node_y[n, 8], node_y[n, 9]
-        u0, u1, u2 = un[n, 0], un[n, 1], un[n, 2]
-        for c in range(nc):
-            a, b, cq, d = T[3, c], T[4, c], T[5, c], T[6, c]
-            matrix_from_quaternion_derivative(q[0], q[1], q[2], q[3], a, b, cq, d, R, dR)
-            e0, e1, e2 = T[7, c], T[8, c], T[9, c]
-            dv0 = (
-                dR[0, 0] * m0
-                + dR[1, 0] * m1
-                + dR[2, 0] * m2
-                + R[0, 0] * e0
-                + R[1, 0] * e1
-                + R[2, 0] * e2
-            )
-            dv1 = (
-                dR[0, 1] * m0
-                + dR[1, 1] * m1
-                + dR[2, 1] * m2
-                + R[0, 1] * e0
-                + R[1, 1] * e1
-                + R[2, 1] * e2
-            )
-            du0 = kinv[sec, 0] * dv0
-            du1 = kinv[sec, 1] * dv1
-            if ch_sec[c] == sec:
-                du0 += ch_a[c, 0] - ch_b[c, 0] * u0
-                du1 += ch_a[c, 1] - ch_b[c, 1] * u1
-            for r in range(3):
-                dpos[n, r, c] = T[r, c]
-                dtan[n, r, c] = dR[r, 2]
-                dpp[n, r, c] = du1 * R[r, 0] + u1 * dR[r, 0] - du0 * R[r, 1] - u0 * dR[r, 1]
-            o0, o1, o2 = _omega(q, a, b, cq, d)
-            rot[n, 0, c] = o0
-            rot[n, 1, c] = o1
-            rot[n, 2, c] = o2
-        _ = u2
-
-
-@njit(cache=True, error_model="numpy")
-def section_params_nb(
-    P, ch_sec, ch_dir, sec_E, sec_stiff, sec_I3, sec_GJ3, sec_S, kinv, ustar, ch_a, ch_b
-):
-    """Inverse stiffness, intrinsic curvature and pressure-sensitivity terms of one pressure
-    vector ``P`` (n_chambers,) [Pa] (fills ``kinv``, ``ustar`` (nsec, 3), ``ch_a``, ``ch_b``
-    (nc, 3)).
-
-    Returns the first section whose effective modulus ``E + P_k`` is not positive, or -1.
-    """
-    nsec = sec_E.shape[0]
-    nc = P.shape[0]
-    for k in range(nsec):
-        Pk = 0.0
-        M0 = 0.0
-        M1 = 0.0
-        M2 = 0.0
-        for j in range(nc):
-            if ch_sec[j] == k:
-                Pk += P[j]
-                M0 += P[j] * ch_dir[j, 0]
-                M1 += P[j] * ch_dir[j, 1]
-                M2 += P[j] * ch_dir[j, 2]
-        Eeff = sec_E[k] + Pk * sec_stiff[k]
-        if not Eeff > 0.0:
-            return k
-        for d in range(3):
-            kinv[k, d] = 1.0 / (Eeff * sec_I3[k, d] + sec_GJ3[k, d])
-        ustar[k, 0] = kinv[k, 0] * M0
-        ustar[k, 1] = kinv[k, 1] * M1
-        ustar[k, 2] = kinv[k, 2] * M2
-    for j in range(nc):
-        k = ch_sec[j]
-        for d in range(3):
-            ch_a[j, d] = kinv[k, d] * ch_dir[j, d]
-            ch_b[j, d] = kinv[k, d] * sec_S[k, d]
-    return -1
-
-
-@njit(cache=True, error_model="numpy")
-def distal_moments_nb(
-    s_nodes,
-    p_nodes,
-    breaks,
-    sec_mu,
-    gravity,
-    has_weight,
-    pt_s,
-    pt_p,
-    pt_force,
-    iv_b,
-    iv_jump,
-    m_tip,
-    moment_sum,
-    idx,
-    eps_s,
-    out,
-):
-    """Moments ``m(s_j)`` at nodes ``idx`` from the balance of the distal loads on a shape.
-
-    ``m(s) = M_tip + sum_{s_i > s} M_i + sum_{s_i > s} (p_i - p(s)) x F_i
-    + int_s^L (p - p(s)) x mu g``: ``pt_p`` are the positions of the point forces ``pt_force``
-    at ``pt_s``; the weight is integrated with the trapezoid rule on the nodes (the section of a
-    node interval from its midpoint and ``breaks``). At node 0 every load counts
-    (``moment_sum``). Fills ``out`` (len(idx), 3).
-    """
-    N = s_nodes.shape[0]
-    nsec = sec_mu.shape[0]
-    W = np.zeros(N)  # suffix sums over node intervals: weight / g and its first moment
-    WP = np.zeros((N, 3))
-    if has_weight:
-        k = nsec - 1
-        for j in range(N - 2, -1, -1):
-            mid = 0.5 * (s_nodes[j] + s_nodes[j + 1])
-            while k > 0 and breaks[k] > mid:
-                k -= 1
-            w = sec_mu[k] * (s_nodes[j + 1] - s_nodes[j])
-            W[j] = W[j + 1] + w
-            for d in range(3):
-                WP[j, d] = WP[j + 1, d] + w * 0.5 * (p_nodes[j, d] + p_nodes[j + 1, d])
-    g0, g1, g2 = gravity[0], gravity[1], gravity[2]
-    for r in range(idx.shape[0]):
-        j = idx[r]
-        sj = s_nodes[j]
-        pj0, pj1, pj2 = p_nodes[j, 0], p_nodes[j, 1], p_nodes[j, 2]
-        if j > 0:
-            M0, M1, M2 = m_tip[0], m_tip[1], m_tip[2]
-            for i in range(iv_b.shape[0]):
-                if iv_b[i] > sj:
-                    M0 += iv_jump[i, 0]
-                    M1 += iv_jump[i, 1]
-                    M2 += iv_jump[i, 2]
-        else:
-            M0, M1, M2 = moment_sum[0], moment_sum[1], moment_sum[2]
-        for i in range(pt_s.shape[0]):
-            if pt_s[i] > sj + eps_s:
-                r0 = pt_p[i, 0] - pj0
-                r1 = pt_p[i, 1] - pj1
-                r2 = pt_p[i, 2] - pj2
-                F0, F1, F2 = pt_force[i, 0], pt_force[i, 1], pt_force[i, 2]
-                M0 += r1 * F2 - r2 * F1
-                M1 += r2 * F0 - r0 * F2
-                M2 += r0 * F1 - r1 * F0
-        if has_weight:
-            c0 = WP[j, 0] - W[j] * pj0
-            c1 = WP[j, 1] - W[j] * pj1
-            c2 = WP[j, 2] - W[j] * pj2
-            M0 += c1 * g2 - c2 * g1
-            M1 += c2 * g0 - c0 * g2
-            M2 += c0 * g1 - c1 * g0
-        out[r, 0] = M0
-        out[r, 1] = M1
-        out[r, 2] = M2
 
 
 class RodKernels(NamedTuple):

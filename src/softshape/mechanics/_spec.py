@@ -9,7 +9,7 @@ import numpy as np
 
 from .._geometry_nb import quaternion_from_matrix
 from .._validation import SoftshapeError, as_array, as_finite_float
-from ._rod_kernels import section_params_nb
+from ._rod_setup_kernels import section_params_nb
 
 __all__ = ["RodChamber", "RodSection", "RodSpec", "intrinsic_curvature"]
 
