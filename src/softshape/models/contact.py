@@ -8,8 +8,6 @@ contacts.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 from .._validation import SoftshapeError
 from ..mechanics.contact import ContactSolution, solve_contact_statics
 from ..mechanics.loads import Loads
@@ -67,18 +65,26 @@ def forward_contact(
         tol_m=tol_m,
         initial=warm if isinstance(warm, RodSolution) else None,
     )
-    shape = Shape.from_rod_solution(cs.rod, pressures_pa=p)
-    return replace(
-        shape,
+    sol = cs.rod
+    # the contact solve's arrays are the solver's own: no second validation
+    return Shape._trusted(
+        s_m=sol.s_m,
+        p=sol.p,
+        R=sol.R,
+        n=sol.n,
+        m=sol.m,
+        u=sol.u,
+        model="rod",
+        pressures_pa=p,
         success=cs.success,
         status=cs.status,
         message=cs.message,
-        residual=cs.residual_m,
-        nit=cs.nit,
-        nfev=cs.nfev,
+        residual=float(cs.residual_m),
+        nit=int(cs.nit),
+        nfev=int(cs.nfev),
         solution=cs,
         contacts=cs.contacts,
         obstacle_forces_n=cs.obstacle_forces_n,
-        max_penetration_m=cs.max_penetration_m,
-        _cache={},
+        max_penetration_m=float(cs.max_penetration_m),
+        _cache=sol._cache,
     )
