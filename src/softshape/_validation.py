@@ -17,6 +17,7 @@ __all__ = [
     "as_finite_float",
     "as_int",
     "as_unit_vector",
+    "kernel_input",
     "optional_import",
     "readonly",
 ]
@@ -195,6 +196,30 @@ def readonly(a: object, dtype: object = np.float64, *, copy: bool = True) -> np.
     out = np.array(a, dtype=dtype) if copy else np.asarray(a, dtype=dtype).view()
     out.setflags(write=False)
     return out
+
+
+def kernel_input(a: np.ndarray) -> np.ndarray:
+    """``a`` as the one argument layout softshape's numba kernels are compiled for.
+
+    numba compiles a separate machine-code variant of a kernel (and of every kernel it calls)
+    for each combination of argument layouts it meets: read-only, non-contiguous or
+    non-float64 arrays each add one, and every variant costs seconds of compilation on a first
+    run. Input arrays therefore reach a kernel as C-contiguous, writable float64: ``a`` itself
+    when it is one already, else a copy.
+
+    Parameters
+    ----------
+    a : ndarray
+        An array already checked at the public edge.
+
+    Returns
+    -------
+    ndarray
+        ``a`` or a C-contiguous, writable float64 copy of it.
+    """
+    if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=np.float64, order="C")
 
 
 def optional_import(

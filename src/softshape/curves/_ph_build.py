@@ -12,7 +12,7 @@ import warnings
 
 import numpy as np
 
-from .._validation import SoftshapeError, as_array
+from .._validation import SoftshapeError, as_array, kernel_input
 from ._ph_kernels import (
     _E_LENGTH,
     _E_NONFINITE,
@@ -145,9 +145,9 @@ def _angle_pairs(value: object, name: str, batch: tuple[int, ...]) -> np.ndarray
 
 
 def _flat(a: np.ndarray, batch: tuple[int, ...], trailing: tuple[int, ...]) -> np.ndarray:
-    """a broadcast to batch + trailing, flattened to (n, *trailing), C-contiguous."""
+    """a broadcast to batch + trailing, flattened to (n, *trailing), as a kernel input."""
     n = int(np.prod(batch, dtype=np.int64))
-    return np.ascontiguousarray(np.broadcast_to(a, batch + trailing).reshape((n, *trailing)))
+    return kernel_input(np.broadcast_to(a, batch + trailing).reshape((n, *trailing)))
 
 
 def _work(n: int) -> tuple[np.ndarray, ...]:

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._status import FitStatus
-from .._validation import SoftshapeError, as_array, as_unit_vector
+from .._validation import SoftshapeError, as_array, as_unit_vector, kernel_input
 from ._angle_kernels import _nb_canonical
 from ._fit_init import (
     FitPoints,
@@ -155,9 +155,11 @@ def fit_ph(
         ``success``, ``status``, ``message``, ``nit``, ``nfev``, ...
     """
     q = as_array(points, "points", shape=(None, 3), unit="m")
-    lens = as_array(lengths, "lengths", shape=(None,), unit="m")
-    pb = as_array(base_position, "base_position", shape=(3,), unit="m")
-    tb = as_unit_vector(as_array(base_tangent, "base_tangent", shape=(3,)), "base_tangent")
+    lens = kernel_input(as_array(lengths, "lengths", shape=(None,), unit="m"))
+    pb = kernel_input(as_array(base_position, "base_position", shape=(3,), unit="m"))
+    tb = kernel_input(
+        as_unit_vector(as_array(base_tangent, "base_tangent", shape=(3,)), "base_tangent")
+    )
     nsec = lens.shape[0]
     N = q.shape[0]
     if nsec < 1:

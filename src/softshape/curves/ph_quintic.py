@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import SoftshapeError, as_array, as_finite_float
+from .._validation import SoftshapeError, as_array, as_finite_float, kernel_input
 from ._ph_build import (
     _MODES,
     _ZERO3,
@@ -157,10 +157,10 @@ class PHQuintic:
             psi0 = psi2 = 0.0
         else:
             mode = -2
-        p0a = np.asarray(p0, dtype=np.float64)
-        t0a = np.asarray(t0, dtype=np.float64)
-        p1a = np.asarray(p1, dtype=np.float64)
-        t1a = np.asarray(t1, dtype=np.float64)
+        p0a = kernel_input(np.asarray(p0, dtype=np.float64))
+        t0a = kernel_input(np.asarray(t0, dtype=np.float64))
+        p1a = kernel_input(np.asarray(p1, dtype=np.float64))
+        t1a = kernel_input(np.asarray(t1, dtype=np.float64))
         single = (
             p0a.shape == (3,)
             and t0a.shape == (3,)
@@ -180,7 +180,7 @@ class PHQuintic:
                 L = float(length)  # type: ignore[arg-type]
             except (TypeError, ValueError):
                 raise SoftshapeError(f"length = {length!r}: expected a number [m]") from None
-            nref = _ZERO3 if normal is None else np.asarray(normal, dtype=np.float64)
+            nref = _ZERO3 if normal is None else kernel_input(np.asarray(normal, dtype=np.float64))
             A = np.empty((3, 4))
             cp = np.empty((6, 3))
             arc = np.empty(6)
@@ -565,7 +565,7 @@ class PHQuintic:
 
     def bending_energy(self) -> np.ndarray:
         """``int kappa^2 ds`` [1/m] (multiply by ``EI / 2`` for the elastic energy), (...)."""
-        A = np.ascontiguousarray(self.coefficients.reshape(-1, 3, 4))
+        A = kernel_input(self.coefficients.reshape(-1, 3, 4))
         out = np.empty(A.shape[0])
         _nb_energy_batch(A, out)
         return out.reshape(self.shape)[()]
