@@ -12,6 +12,7 @@ if _TESTS not in sys.path:
 
 import pytest  # noqa: E402
 
+from _support.parallel import pytest_cmdline_main, pytest_configure  # noqa: E402, F401
 from softshape import load_robot  # noqa: E402
 
 
