@@ -53,7 +53,11 @@ def point_force_compliance(
 
 
 def point_force_compliance_blocks(
-    spec: RodSpec, sol: RodSolution, s_m: np.ndarray, kinv_sections: np.ndarray | None = None
+    spec: RodSpec,
+    sol: RodSolution,
+    s_m: np.ndarray,
+    kinv_sections: np.ndarray | None = None,
+    base_moments: np.ndarray | None = None,
 ) -> np.ndarray:
     """Full compliance blocks ``d p(s_i) / d F_j`` [m/N] of point forces at ``s_j``.
 
@@ -68,6 +72,9 @@ def point_force_compliance_blocks(
     kinv_sections : ndarray, shape (n_sections, 3), optional
         The inverse section stiffnesses ``1 / K`` [1/(N m^2)] at the solution's pressures, when
         the caller has them (computed otherwise).
+    base_moments : ndarray, shape (M, 3, 3), optional
+        Filled with the change of the base moment ``m(0)`` per unit force vector at ``s_j``
+        [m] (float64, C-contiguous), when given.
 
     Returns
     -------
@@ -101,6 +108,7 @@ def point_force_compliance_blocks(
     sec = np.searchsorted(spec.section_breaks_m, 0.5 * (grid[1:] + grid[:-1])) - 1
     kinv = np.ascontiguousarray(kinv_sections[np.clip(sec, 0, spec.n_sections - 1)])
     G = np.empty((M, 3, M, 3))
+    dm0 = np.empty((M, 3, 3)) if base_moments is None else base_moments
     ok = compliance_blocks_nb(
         np.ascontiguousarray(grid),
         np.ascontiguousarray(R),
@@ -109,6 +117,7 @@ def point_force_compliance_blocks(
         kinv,
         at,
         G,
+        dm0,
     )
     if not ok or not np.isfinite(G).all():
         raise np.linalg.LinAlgError("the clamped rod has no unique linear response")

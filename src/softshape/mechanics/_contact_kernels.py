@@ -110,14 +110,16 @@ def _solve_small(A, B):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def compliance_blocks_nb(s, R, m, n, kinv, at, G):  # pragma: no cover - compiled
+def compliance_blocks_nb(s, R, m, n, kinv, at, G, dm0):  # pragma: no cover - compiled
     """Full compliance blocks of point forces at grid stations (fills ``G`` (M, 3, M, 3)).
 
     ``s`` (N,) grid arc lengths [m] (non-decreasing; a repeated station is an empty
     interval), ``R`` (N, 3, 3), ``m``, ``n`` (N, 3) the equilibrium there (at a repeated
     station the proximal then the distal limit), ``kinv`` (N-1, 3) the inverse stiffness of each
     interval, ``at`` (M,) the grid index of each force (> 0). ``G[i, :, j, :]`` is the
-    displacement of station ``at[i]`` per unit force vector at ``at[j]`` [m/N].
+    displacement of station ``at[i]`` per unit force vector at ``at[j]`` [m/N]; ``dm0[j]``
+    (M, 3, 3) is filled with the change of the base moment per unit force vector at ``at[j]``
+    [m].
 
     Returns False when the tip moment does not depend on the base moment (an unstable
     equilibrium without a unique linear response).
@@ -158,7 +160,6 @@ def compliance_blocks_nb(s, R, m, n, kinv, at, G):  # pragma: no cover - compile
     # the response beyond each force: the fundamental matrix carries its forced state on;
     # X = Phi^-1 Z with Phi = [[Phi6, 0], [Pp, I]] (the displacement does not feed back)
     X = np.empty((M, 9, 3))
-    dm0 = np.empty((M, 3, 3))
     tipm = np.empty((3, 3))
     for j in range(M):
         aj = at[j]

@@ -125,6 +125,9 @@ class Problem:
         ei = min(s.youngs_modulus_pa * float(np.min(s.second_moment_m4)) for s in spec.sections)
         self.force_limit = _FORCE_LIMIT * ei / L**2  # [N] far beyond what bends the rod
         self._kinv = None
+        # the linear response of the base moment about the last linearised rod: (solution,
+        # station arc lengths (M,), forces (M, 3) [N], d m(0) / d F (M, 3, 3) [m])
+        self._base_response = None
 
     def scaled(self, alpha: float) -> Problem:
         return Problem(
@@ -160,10 +163,29 @@ class Problem:
             point_loads=tuple(self.loads.point_loads) + tuple(pls),
         )
         self.nfev += 1
+        initial = self._predicted(initial, st, F, ld)
         try:
             return _solve_statics(self.spec, self.P, ld, tol_m=self.rod_tol, initial=initial)
         except SoftshapeError as exc:  # forces so large that the grid cannot resolve them
             raise _Unstable(str(exc)) from None
+
+    def _predicted(self, initial, st: State, F: np.ndarray, ld: Loads):
+        """``initial`` with its base moment moved by the linear response to the change of the
+        contact forces (a single-segment solution linearised last), as a warm start for
+        ``ld``; else ``initial`` itself."""
+        hit = self._base_response
+        if hit is None or hit[0] is not initial or initial.segments != 1:
+            return initial
+        _sol, s_lin, F_lin, dm0 = hit
+        if len(st.active) != len(s_lin) or any(
+            a[0] != b for a, b in zip(st.active, s_lin.tolist(), strict=True)
+        ):
+            return initial
+        m = initial.m.copy()
+        m[0] += np.einsum("jac,jc->a", dm0, F - F_lin)
+        values = dict(initial.__dict__)
+        values.update(m=m, loads=ld, jacobians=None, _cache={})
+        return RodSolution._trusted(values)
 
     def query(self, sol, st: State):
         """Gaps (M,) [m], normals (M, 3) and positions (M, 3) [m] of the candidates."""
@@ -218,9 +240,11 @@ def _blocks(prob: Problem, st: State, sol: RodSolution) -> np.ndarray:
     try:
         if prob._kinv is None:
             prob._kinv = 1.0 / prob.spec.section_stiffness(prob.P)[0]
-        G = point_force_compliance_blocks(prob.spec, sol, s, prob._kinv)
+        dm0 = np.empty((len(s), 3, 3))
+        G = point_force_compliance_blocks(prob.spec, sol, s, prob._kinv, dm0)
     except np.linalg.LinAlgError:
         raise _Unstable("the rod has no unique linear response (an unstable equilibrium)") from None
+    prob._base_response = (sol, s, st.forces(), dm0)
     M = len(s)
     G2 = G.reshape(3 * M, 3 * M)
     return (0.5 * (G2 + G2.T)).reshape(M, 3, M, 3)
@@ -448,10 +472,13 @@ def active_set(prob: Problem, st: State, sol: RodSolution, dense: np.ndarray, ma
     st.sets += 1
     add_candidates(prob, st, sol, dense, margin)
     cdiag = None
+    known = None  # the violation of (st, sol) from the line search, while st's set holds
     while True:
         if not st.active:
             return st, sol, ContactStatus.CONVERGED, summary(st)
-        viol, merit, angle, g, n_now, pts, _d = violation(prob, st, sol, cdiag, dense)
+        if known is None:
+            known = violation(prob, st, sol, cdiag, dense)
+        viol, merit, angle, g, n_now, pts, _d = known
         if viol <= prob.tol and angle <= _ANGLE_TOL:
             prune(st)
             return st, sol, ContactStatus.CONVERGED, summary(st)
@@ -460,7 +487,7 @@ def active_set(prob: Problem, st: State, sol: RodSolution, dense: np.ndarray, ma
         st.nit += 1
         try:
             target, cdiag = newton_target(prob, st, sol, g, n_now, pts)
-            trial, sol_t, dense, g_t = _line_search(prob, st, sol, target, merit, cdiag)
+            trial, sol_t, known = _line_search(prob, st, sol, target, merit, cdiag)
         except _Unstable as exc:
             return (
                 st,
@@ -480,8 +507,12 @@ def active_set(prob: Problem, st: State, sol: RodSolution, dense: np.ndarray, ma
             )
         trial.nit, trial.sets = st.nit, st.sets
         st, sol = trial, sol_t
-        _drop_far(st, g_t, margin)
+        dense = known[6]
+        n_before = len(st.active)
+        dropped = _drop_far(st, known[3], margin)
         add_candidates(prob, st, sol, dense, margin)
+        if dropped or len(st.active) != n_before:
+            known = None
     return (
         st,
         sol,
@@ -510,17 +541,19 @@ def _line_search(prob, st, sol, target, merit, cdiag):
         if sol_t.success:
             v_t, m_t, _a, _g, _n, _p, dense = violation(prob, trial, sol_t, cdiag)
             if m_t < merit or (v_t <= prob.tol and m_t <= prob.tol):
-                return trial, sol_t, dense, _g
+                return trial, sol_t, (v_t, m_t, _a, _g, _n, _p, dense)
         a *= 0.5
-    return None, None, None, None
+    return None, None, None
 
 
-def _drop_far(st, g, margin) -> None:
+def _drop_far(st, g, margin) -> bool:
     """Forget the unloaded free candidates that have moved away from the obstacles (``g`` their
-    gaps [m])."""
+    gaps [m]); whether any was dropped."""
     keep = (st.lam > 0.0) | (st.mode != FREE) | (g < margin)
-    if not keep.all():
-        st.keep(np.flatnonzero(keep))
+    if keep.all():
+        return False
+    st.keep(np.flatnonzero(keep))
+    return True
 
 
 def add_candidates(prob, st, sol, dense, margin) -> None:
