@@ -93,12 +93,18 @@ def point_force_compliance_blocks(
     hit[inside] = np.abs(s_n[np.minimum(pos, len(s_n) - 1)][inside] - s_m[inside]) <= 1e-12 * L
     new_s = np.unique(s_m[~hit])
     if new_s.size:
-        ins = np.searchsorted(s_n, new_s, side="left")
+        # the merged stations (as ``np.insert`` before each equal station, by fancy indexing)
+        put = np.searchsorted(s_n, new_s, side="left") + np.arange(new_s.size)
+        old = np.ones(s_n.size + new_s.size, dtype=bool)
+        old[put] = False
         Ri, mi, ni = station_fields(sol, new_s)
-        grid = np.insert(s_n, ins, new_s)
-        R = np.insert(sol.R, ins, Ri, axis=0)
-        m = np.insert(sol.m, ins, mi, axis=0)
-        n = np.insert(sol.n, ins, ni, axis=0)
+        grid = np.empty(old.size)
+        R = np.empty((old.size, 3, 3))
+        m = np.empty((old.size, 3))
+        n = np.empty((old.size, 3))
+        for dst, a, b in ((grid, s_n, new_s), (R, sol.R, Ri), (m, sol.m, mi), (n, sol.n, ni)):
+            dst[old] = a
+            dst[put] = b
     else:
         grid, R, m, n = s_n, sol.R, sol.m, sol.n
     at = np.searchsorted(grid, s_m, side="left").astype(np.int64)  # the proximal station

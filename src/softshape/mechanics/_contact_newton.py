@@ -188,14 +188,20 @@ class Problem:
         return RodSolution._trusted(values)
 
     def query(self, sol, st: State):
-        """Gaps (M,) [m], normals (M, 3) and positions (M, 3) [m] of the candidates."""
+        """Gaps (M,) [m], normals (M, 3) and positions (M, 3) [m] of the candidates (looked up
+        in the check stations' fields when every candidate is a check station)."""
         M = len(st.active)
         g = np.zeros(M)
         nrm = np.zeros((M, 3))
         if not M:
             return g, nrm, np.zeros((0, 3))
-        pts = positions(sol, np.array([a[0] for a in st.active]))
-        ks = np.array([a[1] for a in st.active])
+        s = np.array([a[0] for a in st.active])
+        ks = np.array([a[1] for a in st.active], dtype=np.int64)
+        j = np.rint(s / self.s_check[0]).astype(np.int64) - 1
+        if j.min() >= 0 and j.max() < self.n_check and np.array_equal(self.s_check[j], s):
+            dg, dn, dp = self._check_fields(sol)
+            return dg[ks, j], dn[ks, j], dp[j]
+        pts = positions(sol, s)
         for k in np.unique(ks):
             sel = ks == k
             d, n = self.obs[k].signed_distance(pts[sel])
@@ -204,7 +210,24 @@ class Problem:
         return g, nrm, pts
 
     def dense(self, sol):
-        return gaps(self.obs, positions(sol, self.s_check), self.radius)
+        """Gaps (n_obs, n_check) [m] and normals (n_obs, n_check, 3) at the check stations
+        (read-only, kept with ``sol``)."""
+        g, nrm, _p = self._check_fields(sol)
+        return g, nrm
+
+    def _check_fields(self, sol):
+        """Gaps, normals and positions (n_check, 3) [m] at the check stations, computed once
+        per solution (``sol._cache``) for these obstacles, radius and stations."""
+        hit = sol._cache.get("contact_check")
+        if hit is not None and hit[0] is self.obs and hit[1] == self.radius:
+            if hit[2] is self.s_check or np.array_equal(hit[2], self.s_check):
+                return hit[3]
+        pts = positions(sol, self.s_check)
+        g, nrm = gaps(self.obs, pts, self.radius)
+        for a in (g, nrm, pts):
+            a.flags.writeable = False
+        sol._cache["contact_check"] = (self.obs, self.radius, self.s_check, (g, nrm, pts))
+        return g, nrm, pts
 
 
 def lcp(jac: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -556,22 +579,33 @@ def _drop_far(st, g, margin) -> bool:
     return True
 
 
+def _station_keys(prob: Problem, active) -> set[int]:
+    """Keys ``(j + 1) * n_obs + k`` of the candidates (``j`` the nearest check station)."""
+    if not active:
+        return set()
+    a = np.array(active, dtype=float)
+    n_obs = len(prob.obs)
+    j1 = np.rint(a[:, 0] / prob.s_check[0]).astype(np.int64)
+    return set((j1 * n_obs + a[:, 1].astype(np.int64)).tolist())
+
+
 def add_candidates(prob, st, sol, dense, margin) -> None:
     """Add the coarse stations near an obstacle and the deepest penetrations as candidates."""
-    new = _new_contacts(prob, dense, st.active)
+    have = _station_keys(prob, st.active)
+    n_obs = dense.shape[0]
+    new = _new_contacts(prob, dense, have)
     coarse = prob.coarse
-    for k in range(dense.shape[0]):
+    for k in range(n_obs):
         # near the surface (a stretch that may come to lie on it); deeper stations are
         # represented by the deepest of their stretch
-        for j in coarse[np.abs(dense[k, coarse]) < margin]:
-            new.append((float(prob.s_check[j]), k))
-    have = {(round(s / prob.s_check[0]), k) for s, k in st.active}
+        for j in coarse[np.abs(dense[k, coarse]) < margin].tolist():
+            new.append((j, k))
     add = []
-    for s, k in new:
-        key = (round(s / prob.s_check[0]), k)
+    for j, k in new:
+        key = (j + 1) * n_obs + k
         if key not in have:
             have.add(key)
-            add.append((s, k))
+            add.append((float(prob.s_check[j]), k))
     if not add:
         return
     tmp = State(add)
@@ -579,19 +613,20 @@ def add_candidates(prob, st, sol, dense, margin) -> None:
     st.append(add, n_new)
 
 
-def _new_contacts(prob: Problem, dense: np.ndarray, active) -> list[tuple[float, int]]:
-    """The deepest penetrating station of each penetrating stretch, per obstacle."""
-    taken = {(round(s / prob.s_check[0]), k) for s, k in active}
+def _new_contacts(prob: Problem, dense: np.ndarray, taken: set[int]) -> list[tuple[int, int]]:
+    """The deepest penetrating check station ``(j, k)`` of each penetrating stretch, per
+    obstacle, among those not ``taken`` (keys of :func:`_station_keys`)."""
+    n_obs = dense.shape[0]
     out = []
-    for k in range(dense.shape[0]):
+    for k in range(n_obs):
         idx = np.flatnonzero(dense[k] < -prob.tol)
         if not idx.size:
             continue
         for run in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1):
-            free = [j for j in run if (j + 1, k) not in taken]
+            free = [j for j in run.tolist() if (j + 1) * n_obs + k not in taken]
             if free:
                 j = free[int(np.argmin(dense[k, free]))]
-                out.append((float(prob.s_check[j]), k))
+                out.append((j, k))
     return out
 
 
