@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 from scipy.optimize import brentq, fsolve
 
 from softshape import SoftshapeError
@@ -169,13 +170,54 @@ def test_base_resting_on_the_surface_is_allowed(spec):
     assert cs.success and cs.contacts == ()
 
 
-@pytest.mark.slow  # the continuation halves its step down to its limit
-def test_a_buckling_push_is_reported_not_hidden(spec):
-    """Pressed far onto a plane, the sliding tip's force buckles the rod as a dead load."""
-    cs = solve_contact_statics(spec, [40e3], NO_G, [Plane((0, -0.04, 0), (0, 1, 0))])
-    assert not cs.success
-    assert cs.status != ContactStatus.CONVERGED
-    assert "continuation stopped" in cs.message
+def _elastica_tip_on_table(EI, kappa0, L, y_table, guess):
+    """Independent planar elastica (solve_ivp + fsolve): the tip held at height ``y_table`` by
+    a vertical tip force ``f`` (a frictionless table), ``m(L) = 0``; the rod clamped at the
+    origin along +x with natural curvature ``kappa0``. Returns ``(f, m(0), tip, shape)``."""
+
+    def run(x, dense=False):
+        m0, f = x
+
+        def rhs(_s, y):
+            _, _, th, m = y
+            return [np.cos(th), np.sin(th), kappa0 + m / EI, -np.cos(th) * f]
+
+        return solve_ivp(rhs, (0, L), [0, 0, 0, m0], rtol=1e-12, atol=1e-15, dense_output=dense)
+
+    def residual(x):
+        y = run(x).y[:, -1]
+        return [y[3] / (EI / L), (y[1] - y_table) / L]
+
+    x = fsolve(residual, guess, xtol=1e-12)
+    assert np.max(np.abs(residual(x))) < 1e-11
+    out = run(x, dense=True)
+    return x[1], x[0], out.y[:2, -1], out.sol
+
+
+@pytest.mark.slow  # the dead-load continuation halves its step down to its limit first
+def test_a_push_beyond_the_dead_load_limit_holds_the_tip_on_the_table(spec, fea1):
+    """fea-1 at 40 kPa pressed onto a table 40 mm below: as a dead load the tip force buckles
+    the free rod at 87.5 % of the pressure; with the tip held on the table the solve reaches
+    the full pressure, and matches an independent elastica with the tip on the table."""
+    P = 40e3
+    cs = solve_contact_statics(spec, [P], NO_G, [Plane((0, -0.04, 0), (0, 1, 0))])
+    assert cs.success, cs.message
+    assert [c.s_m for c in cs.contacts] == [pytest.approx(spec.length_m)]
+    assert cs.max_penetration_m <= 1e-6 * spec.length_m
+    f = cs.contacts[0].force_n
+    # beyond the 2.01 N at which the dead-load continuation stopped
+    assert f[1] > 2.1 and abs(f[0]) < 1e-12 and abs(f[2]) < 1e-12
+    sec, ch = fea1.sections[0], fea1.chambers[0]
+    EI = (sec.youngs_modulus_pa + P) * sec.second_moment_m4[0]
+    L = fea1.length_m
+    f_ref, m0_ref, tip_ref, shape = _elastica_tip_on_table(
+        EI, -ch.psi_m3 * P / EI, L, -0.04, (0.9 * cs.rod.m[0, 2], 0.9 * f[1])
+    )
+    assert f[1] == pytest.approx(f_ref, rel=1e-7)
+    assert cs.rod.m[0, 2] == pytest.approx(m0_ref, rel=1e-7)
+    np.testing.assert_allclose(cs.rod.p[-1, :2], tip_ref, atol=1e-7 * L)
+    s = np.linspace(0, L, 30)
+    np.testing.assert_allclose(cs.rod.at(s)[:, :2], shape(s)[:2].T, atol=1e-7 * L)
 
 
 def test_contact_force_is_the_energy_derivative_of_the_obstacle_position(spec):

@@ -642,7 +642,10 @@ def summary(st: State) -> str:
 
 
 def continuation(prob: Problem, initial, max_iter: int):
-    """Active-set solves along ``alpha * (P, loads)``, alpha from 0 to 1 in adaptive steps."""
+    """Active-set solves along ``alpha * (P, loads)``, alpha from 0 to 1 in adaptive steps.
+
+    Returns ``(st, sol, status, message, alpha)``: on failure the last converged state and its
+    load factor ``alpha``."""
     sol = prob.scaled(0.0).solve_plain(initial)
     prob.nfev += 1
     st = State()
@@ -686,6 +689,7 @@ def continuation(prob: Problem, initial, max_iter: int):
                         f"{message} (contact continuation stopped at {100 * alpha:.1f} % of the "
                         "pressures and loads)"
                     ),
+                    alpha,
                 )
     st.nit = total
-    return st, sol, ContactStatus.CONVERGED, summary(st)
+    return st, sol, ContactStatus.CONVERGED, summary(st), 1.0

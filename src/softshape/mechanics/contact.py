@@ -20,6 +20,7 @@ from .._status import ContactStatus
 from .._validation import SoftshapeError, as_finite_float
 from ._contact_friction import friction_continuation
 from ._contact_newton import STICK, Problem, State, _Unstable, active_set, continuation, gaps
+from ._contact_tip import tip_held_continuation
 from ._solver import RodSolution, solve_statics
 from ._spec import RodSpec
 from .loads import Loads
@@ -258,7 +259,12 @@ def solve_contact_statics(
     if status != ContactStatus.CONVERGED:
         # the path matters: pressurise (and load) the rod progressively from where it first
         # touches, carrying the active set along
-        st, sol, status, message = continuation(prob, initial, max_iter)
+        st, sol, status, message, alpha = continuation(prob, initial, max_iter)
+        if status != ContactStatus.CONVERGED and alpha > 0.0:
+            # a tip force the free rod cannot carry as a dead load: the tip held instead
+            held = tip_held_continuation(prob, st, sol, alpha)
+            if held is not None and held[2] == ContactStatus.CONVERGED:
+                st, sol, status, message = held
     return _result(prob, sol, st, status, message)
 
 
