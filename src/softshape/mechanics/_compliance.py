@@ -111,8 +111,12 @@ def point_force_compliance_blocks(
     if kinv_sections is None:
         K, _ustar = spec.section_stiffness(sol.pressures_pa)
         kinv_sections = 1.0 / K
-    sec = np.searchsorted(spec.section_breaks_m, 0.5 * (grid[1:] + grid[:-1])) - 1
-    kinv = np.ascontiguousarray(kinv_sections[np.clip(sec, 0, spec.n_sections - 1)])
+    kinv_sections = np.asarray(kinv_sections, dtype=float)
+    if spec.n_sections == 1:
+        kinv = np.repeat(kinv_sections[0:1], grid.size - 1, axis=0)
+    else:
+        sec = np.searchsorted(spec.section_breaks_m, 0.5 * (grid[1:] + grid[:-1])) - 1
+        kinv = kinv_sections.take(sec, axis=0, mode="clip")  # clipped to the sections
     G = np.empty((M, 3, M, 3))
     dm0 = np.empty((M, 3, 3)) if base_moments is None else base_moments
     ok = compliance_blocks_nb(

@@ -19,13 +19,13 @@ __all__ = ["compliance_blocks_nb", "hermite_positions_nb", "station_fields_nb"]
 
 
 @njit(cache=True)
-def _coefficients(Rk, mk, nk, kinv, A):  # pragma: no cover - compiled
-    """The 9x9 coefficient matrix of the variational equations at one station (fills ``A``)."""
+def _coefficients(Rk, mk, nk, kinv, A, C, Sm):  # pragma: no cover - compiled
+    """The 9x9 coefficient matrix of the variational equations at one station (fills ``A``;
+    ``C``, ``Sm`` (3, 3) scratch)."""
     for a in range(9):
         for b in range(9):
             A[a, b] = 0.0
     # C = R diag(kinv) R^T
-    C = np.empty((3, 3))
     for a in range(3):
         for b in range(3):
             acc = 0.0
@@ -33,7 +33,6 @@ def _coefficients(Rk, mk, nk, kinv, A):  # pragma: no cover - compiled
                 acc += Rk[a, c] * kinv[c] * Rk[b, c]
             C[a, b] = acc
     # C [m]x
-    Sm = np.empty((3, 3))
     Sm[0, 0], Sm[0, 1], Sm[0, 2] = 0.0, -mk[2], mk[1]
     Sm[1, 0], Sm[1, 1], Sm[1, 2] = mk[2], 0.0, -mk[0]
     Sm[2, 0], Sm[2, 1], Sm[2, 2] = -mk[1], mk[0], 0.0
@@ -58,9 +57,14 @@ def _coefficients(Rk, mk, nk, kinv, A):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def _heun_rhs(A, Y, out):  # pragma: no cover - compiled
-    """``out = A @ Y`` for the sparsity of the variational equations (9x9 times 9xC)."""
+    """``out = A @ Y`` for the sparsity of the variational equations (9x9 times 9xC); the
+    columns 6-8 (a base displacement, which nothing feeds back) have zero rate."""
     C = Y.shape[1]
     for c in range(C):
+        if 6 <= c < 9:
+            for a in range(9):
+                out[a, c] = 0.0
+            continue
         for a in range(3):
             acc = 0.0
             for b in range(6):
@@ -135,13 +139,15 @@ def compliance_blocks_nb(s, R, m, n, kinv, at, G, dm0):  # pragma: no cover - co
     k1 = np.empty((9, 12))
     k2 = np.empty((9, 12))
     Yt = np.empty((9, 12))
+    Cs = np.empty((3, 3))
+    Ss = np.empty((3, 3))
     for k in range(N - 1):
         h = s[k + 1] - s[k]
         if not h > 0.0:
             Y[k + 1] = Y[k]
             continue
-        _coefficients(R[k], m[k], n[k], kinv[k], A0)
-        _coefficients(R[k + 1], m[k + 1], n[k + 1], kinv[k], A1)
+        _coefficients(R[k], m[k], n[k], kinv[k], A0, Cs, Ss)
+        _coefficients(R[k + 1], m[k + 1], n[k + 1], kinv[k], A1, Cs, Ss)
         _heun_rhs(A0, Y[k], k1)
         for e in range(3):
             for a in range(3):
