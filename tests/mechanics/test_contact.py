@@ -194,7 +194,7 @@ def _elastica_tip_on_table(EI, kappa0, L, y_table, guess):
     return x[1], x[0], out.y[:2, -1], out.sol
 
 
-@pytest.mark.slow  # the dead-load continuation halves its step down to its limit first
+@pytest.mark.slow  # 2-3 s: the direct attempt with dead loads fails slowly first
 def test_a_push_beyond_the_dead_load_limit_holds_the_tip_on_the_table(spec, fea1):
     """fea-1 at 40 kPa pressed onto a table 40 mm below: as a dead load the tip force buckles
     the free rod at 87.5 % of the pressure; with the tip held on the table the solve reaches

@@ -641,11 +641,13 @@ def summary(st: State) -> str:
     return f"contact equilibrium with {n} contact station{'s' if n != 1 else ''}"
 
 
-def continuation(prob: Problem, initial, max_iter: int):
+def continuation(prob: Problem, initial, max_iter: int, held=None):
     """Active-set solves along ``alpha * (P, loads)``, alpha from 0 to 1 in adaptive steps.
 
-    Returns ``(st, sol, status, message, alpha)``: on failure the last converged state and its
-    load factor ``alpha``."""
+    ``held(prob, st, sol, alpha)``, when given, is tried once at the first failed step (the
+    tip held on its obstacle, ``_contact_tip.tip_held_continuation``) and taken when it reaches
+    the full load without penetration. Returns ``(st, sol, status, message, alpha)``: on
+    failure the last converged state and its load factor ``alpha``."""
     sol = prob.scaled(0.0).solve_plain(initial)
     prob.nfev += 1
     st = State()
@@ -677,6 +679,14 @@ def continuation(prob: Problem, initial, max_iter: int):
             st.sets = sets
             step = min(2.0 * step, 0.5)
         else:
+            if held is not None and alpha > 0.0:
+                h = held(prob, st, sol, alpha)
+                held = None  # once
+                if h is not None and h[2] == ContactStatus.CONVERGED:
+                    d_h, _n = prob.dense(h[1])
+                    if not (d_h < -prob.tol).any():
+                        h[0].nit, h[0].sets = total, st.sets
+                        return (*h, 1.0)
             step *= 0.5
             if step < 1.0 / 64 or total >= max_iter:
                 st.nit = total

@@ -259,7 +259,9 @@ def solve_contact_statics(
     if status != ContactStatus.CONVERGED:
         # the path matters: pressurise (and load) the rod progressively from where it first
         # touches, carrying the active set along
-        st, sol, status, message, alpha = continuation(prob, initial, max_iter)
+        st, sol, status, message, alpha = continuation(
+            prob, initial, max_iter, held=tip_held_continuation
+        )
         if status != ContactStatus.CONVERGED and alpha > 0.0:
             # a tip force the free rod cannot carry as a dead load: the tip held instead
             held = tip_held_continuation(prob, st, sol, alpha)
