@@ -53,7 +53,11 @@ def point_force_compliance(
 
 
 def point_force_compliance_blocks(
-    spec: RodSpec, sol: RodSolution, s_m: np.ndarray, kinv_sections: np.ndarray | None = None
+    spec: RodSpec,
+    sol: RodSolution,
+    s_m: np.ndarray,
+    kinv_sections: np.ndarray | None = None,
+    base_moments: np.ndarray | None = None,
 ) -> np.ndarray:
     """Full compliance blocks ``d p(s_i) / d F_j`` [m/N] of point forces at ``s_j``.
 
@@ -68,6 +72,9 @@ def point_force_compliance_blocks(
     kinv_sections : ndarray, shape (n_sections, 3), optional
         The inverse section stiffnesses ``1 / K`` [1/(N m^2)] at the solution's pressures, when
         the caller has them (computed otherwise).
+    base_moments : ndarray, shape (M, 3, 3), optional
+        Filled with the change of the base moment ``m(0)`` per unit force vector at ``s_j``
+        [m] (float64, C-contiguous), when given.
 
     Returns
     -------
@@ -86,21 +93,32 @@ def point_force_compliance_blocks(
     hit[inside] = np.abs(s_n[np.minimum(pos, len(s_n) - 1)][inside] - s_m[inside]) <= 1e-12 * L
     new_s = np.unique(s_m[~hit])
     if new_s.size:
-        ins = np.searchsorted(s_n, new_s, side="left")
+        # the merged stations (as ``np.insert`` before each equal station, by fancy indexing)
+        put = np.searchsorted(s_n, new_s, side="left") + np.arange(new_s.size)
+        old = np.ones(s_n.size + new_s.size, dtype=bool)
+        old[put] = False
         Ri, mi, ni = station_fields(sol, new_s)
-        grid = np.insert(s_n, ins, new_s)
-        R = np.insert(sol.R, ins, Ri, axis=0)
-        m = np.insert(sol.m, ins, mi, axis=0)
-        n = np.insert(sol.n, ins, ni, axis=0)
+        grid = np.empty(old.size)
+        R = np.empty((old.size, 3, 3))
+        m = np.empty((old.size, 3))
+        n = np.empty((old.size, 3))
+        for dst, a, b in ((grid, s_n, new_s), (R, sol.R, Ri), (m, sol.m, mi), (n, sol.n, ni)):
+            dst[old] = a
+            dst[put] = b
     else:
         grid, R, m, n = s_n, sol.R, sol.m, sol.n
     at = np.searchsorted(grid, s_m, side="left").astype(np.int64)  # the proximal station
     if kinv_sections is None:
         K, _ustar = spec.section_stiffness(sol.pressures_pa)
         kinv_sections = 1.0 / K
-    sec = np.searchsorted(spec.section_breaks_m, 0.5 * (grid[1:] + grid[:-1])) - 1
-    kinv = np.ascontiguousarray(kinv_sections[np.clip(sec, 0, spec.n_sections - 1)])
+    kinv_sections = np.asarray(kinv_sections, dtype=float)
+    if spec.n_sections == 1:
+        kinv = np.repeat(kinv_sections[0:1], grid.size - 1, axis=0)
+    else:
+        sec = np.searchsorted(spec.section_breaks_m, 0.5 * (grid[1:] + grid[:-1])) - 1
+        kinv = kinv_sections.take(sec, axis=0, mode="clip")  # clipped to the sections
     G = np.empty((M, 3, M, 3))
+    dm0 = np.empty((M, 3, 3)) if base_moments is None else base_moments
     ok = compliance_blocks_nb(
         np.ascontiguousarray(grid),
         np.ascontiguousarray(R),
@@ -109,6 +127,7 @@ def point_force_compliance_blocks(
         kinv,
         at,
         G,
+        dm0,
     )
     if not ok or not np.isfinite(G).all():
         raise np.linalg.LinAlgError("the clamped rod has no unique linear response")

@@ -19,13 +19,13 @@ __all__ = ["compliance_blocks_nb", "hermite_positions_nb", "station_fields_nb"]
 
 
 @njit(cache=True)
-def _coefficients(Rk, mk, nk, kinv, A):  # pragma: no cover - compiled
-    """The 9x9 coefficient matrix of the variational equations at one station (fills ``A``)."""
+def _coefficients(Rk, mk, nk, kinv, A, C, Sm):  # pragma: no cover - compiled
+    """The 9x9 coefficient matrix of the variational equations at one station (fills ``A``;
+    ``C``, ``Sm`` (3, 3) scratch)."""
     for a in range(9):
         for b in range(9):
             A[a, b] = 0.0
     # C = R diag(kinv) R^T
-    C = np.empty((3, 3))
     for a in range(3):
         for b in range(3):
             acc = 0.0
@@ -33,7 +33,6 @@ def _coefficients(Rk, mk, nk, kinv, A):  # pragma: no cover - compiled
                 acc += Rk[a, c] * kinv[c] * Rk[b, c]
             C[a, b] = acc
     # C [m]x
-    Sm = np.empty((3, 3))
     Sm[0, 0], Sm[0, 1], Sm[0, 2] = 0.0, -mk[2], mk[1]
     Sm[1, 0], Sm[1, 1], Sm[1, 2] = mk[2], 0.0, -mk[0]
     Sm[2, 0], Sm[2, 1], Sm[2, 2] = -mk[1], mk[0], 0.0
@@ -58,9 +57,14 @@ def _coefficients(Rk, mk, nk, kinv, A):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def _heun_rhs(A, Y, out):  # pragma: no cover - compiled
-    """``out = A @ Y`` for the sparsity of the variational equations (9x9 times 9xC)."""
+    """``out = A @ Y`` for the sparsity of the variational equations (9x9 times 9xC); the
+    columns 6-8 (a base displacement, which nothing feeds back) have zero rate."""
     C = Y.shape[1]
     for c in range(C):
+        if 6 <= c < 9:
+            for a in range(9):
+                out[a, c] = 0.0
+            continue
         for a in range(3):
             acc = 0.0
             for b in range(6):
@@ -110,14 +114,16 @@ def _solve_small(A, B):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def compliance_blocks_nb(s, R, m, n, kinv, at, G):  # pragma: no cover - compiled
+def compliance_blocks_nb(s, R, m, n, kinv, at, G, dm0):  # pragma: no cover - compiled
     """Full compliance blocks of point forces at grid stations (fills ``G`` (M, 3, M, 3)).
 
     ``s`` (N,) grid arc lengths [m] (non-decreasing; a repeated station is an empty
     interval), ``R`` (N, 3, 3), ``m``, ``n`` (N, 3) the equilibrium there (at a repeated
     station the proximal then the distal limit), ``kinv`` (N-1, 3) the inverse stiffness of each
     interval, ``at`` (M,) the grid index of each force (> 0). ``G[i, :, j, :]`` is the
-    displacement of station ``at[i]`` per unit force vector at ``at[j]`` [m/N].
+    displacement of station ``at[i]`` per unit force vector at ``at[j]`` [m/N]; ``dm0[j]``
+    (M, 3, 3) is filled with the change of the base moment per unit force vector at ``at[j]``
+    [m].
 
     Returns False when the tip moment does not depend on the base moment (an unstable
     equilibrium without a unique linear response).
@@ -133,13 +139,15 @@ def compliance_blocks_nb(s, R, m, n, kinv, at, G):  # pragma: no cover - compile
     k1 = np.empty((9, 12))
     k2 = np.empty((9, 12))
     Yt = np.empty((9, 12))
+    Cs = np.empty((3, 3))
+    Ss = np.empty((3, 3))
     for k in range(N - 1):
         h = s[k + 1] - s[k]
         if not h > 0.0:
             Y[k + 1] = Y[k]
             continue
-        _coefficients(R[k], m[k], n[k], kinv[k], A0)
-        _coefficients(R[k + 1], m[k + 1], n[k + 1], kinv[k], A1)
+        _coefficients(R[k], m[k], n[k], kinv[k], A0, Cs, Ss)
+        _coefficients(R[k + 1], m[k + 1], n[k + 1], kinv[k], A1, Cs, Ss)
         _heun_rhs(A0, Y[k], k1)
         for e in range(3):
             for a in range(3):
@@ -158,7 +166,6 @@ def compliance_blocks_nb(s, R, m, n, kinv, at, G):  # pragma: no cover - compile
     # the response beyond each force: the fundamental matrix carries its forced state on;
     # X = Phi^-1 Z with Phi = [[Phi6, 0], [Pp, I]] (the displacement does not feed back)
     X = np.empty((M, 9, 3))
-    dm0 = np.empty((M, 3, 3))
     tipm = np.empty((3, 3))
     for j in range(M):
         aj = at[j]

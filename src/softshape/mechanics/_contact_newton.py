@@ -125,6 +125,9 @@ class Problem:
         ei = min(s.youngs_modulus_pa * float(np.min(s.second_moment_m4)) for s in spec.sections)
         self.force_limit = _FORCE_LIMIT * ei / L**2  # [N] far beyond what bends the rod
         self._kinv = None
+        # the linear response of the base moment about the last linearised rod: (solution,
+        # station arc lengths (M,), forces (M, 3) [N], d m(0) / d F (M, 3, 3) [m])
+        self._base_response = None
 
     def scaled(self, alpha: float) -> Problem:
         return Problem(
@@ -160,20 +163,45 @@ class Problem:
             point_loads=tuple(self.loads.point_loads) + tuple(pls),
         )
         self.nfev += 1
+        initial = self._predicted(initial, st, F, ld)
         try:
             return _solve_statics(self.spec, self.P, ld, tol_m=self.rod_tol, initial=initial)
         except SoftshapeError as exc:  # forces so large that the grid cannot resolve them
             raise _Unstable(str(exc)) from None
 
+    def _predicted(self, initial, st: State, F: np.ndarray, ld: Loads):
+        """``initial`` with its base moment moved by the linear response to the change of the
+        contact forces (a single-segment solution linearised last), as a warm start for
+        ``ld``; else ``initial`` itself."""
+        hit = self._base_response
+        if hit is None or hit[0] is not initial or initial.segments != 1:
+            return initial
+        _sol, s_lin, F_lin, dm0 = hit
+        if len(st.active) != len(s_lin) or any(
+            a[0] != b for a, b in zip(st.active, s_lin.tolist(), strict=True)
+        ):
+            return initial
+        m = initial.m.copy()
+        m[0] += np.einsum("jac,jc->a", dm0, F - F_lin)
+        values = dict(initial.__dict__)
+        values.update(m=m, loads=ld, jacobians=None, _cache={})
+        return RodSolution._trusted(values)
+
     def query(self, sol, st: State):
-        """Gaps (M,) [m], normals (M, 3) and positions (M, 3) [m] of the candidates."""
+        """Gaps (M,) [m], normals (M, 3) and positions (M, 3) [m] of the candidates (looked up
+        in the check stations' fields when every candidate is a check station)."""
         M = len(st.active)
         g = np.zeros(M)
         nrm = np.zeros((M, 3))
         if not M:
             return g, nrm, np.zeros((0, 3))
-        pts = positions(sol, np.array([a[0] for a in st.active]))
-        ks = np.array([a[1] for a in st.active])
+        s = np.array([a[0] for a in st.active])
+        ks = np.array([a[1] for a in st.active], dtype=np.int64)
+        j = np.rint(s / self.s_check[0]).astype(np.int64) - 1
+        if j.min() >= 0 and j.max() < self.n_check and np.array_equal(self.s_check[j], s):
+            dg, dn, dp = self._check_fields(sol)
+            return dg[ks, j], dn[ks, j], dp[j]
+        pts = positions(sol, s)
         for k in np.unique(ks):
             sel = ks == k
             d, n = self.obs[k].signed_distance(pts[sel])
@@ -182,7 +210,24 @@ class Problem:
         return g, nrm, pts
 
     def dense(self, sol):
-        return gaps(self.obs, positions(sol, self.s_check), self.radius)
+        """Gaps (n_obs, n_check) [m] and normals (n_obs, n_check, 3) at the check stations
+        (read-only, kept with ``sol``)."""
+        g, nrm, _p = self._check_fields(sol)
+        return g, nrm
+
+    def _check_fields(self, sol):
+        """Gaps, normals and positions (n_check, 3) [m] at the check stations, computed once
+        per solution (``sol._cache``) for these obstacles, radius and stations."""
+        hit = sol._cache.get("contact_check")
+        if hit is not None and hit[0] is self.obs and hit[1] == self.radius:
+            if hit[2] is self.s_check or np.array_equal(hit[2], self.s_check):
+                return hit[3]
+        pts = positions(sol, self.s_check)
+        g, nrm = gaps(self.obs, pts, self.radius)
+        for a in (g, nrm, pts):
+            a.flags.writeable = False
+        sol._cache["contact_check"] = (self.obs, self.radius, self.s_check, (g, nrm, pts))
+        return g, nrm, pts
 
 
 def lcp(jac: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -218,9 +263,11 @@ def _blocks(prob: Problem, st: State, sol: RodSolution) -> np.ndarray:
     try:
         if prob._kinv is None:
             prob._kinv = 1.0 / prob.spec.section_stiffness(prob.P)[0]
-        G = point_force_compliance_blocks(prob.spec, sol, s, prob._kinv)
+        dm0 = np.empty((len(s), 3, 3))
+        G = point_force_compliance_blocks(prob.spec, sol, s, prob._kinv, dm0)
     except np.linalg.LinAlgError:
         raise _Unstable("the rod has no unique linear response (an unstable equilibrium)") from None
+    prob._base_response = (sol, s, st.forces(), dm0)
     M = len(s)
     G2 = G.reshape(3 * M, 3 * M)
     return (0.5 * (G2 + G2.T)).reshape(M, 3, M, 3)
@@ -448,10 +495,13 @@ def active_set(prob: Problem, st: State, sol: RodSolution, dense: np.ndarray, ma
     st.sets += 1
     add_candidates(prob, st, sol, dense, margin)
     cdiag = None
+    known = None  # the violation of (st, sol) from the line search, while st's set holds
     while True:
         if not st.active:
             return st, sol, ContactStatus.CONVERGED, summary(st)
-        viol, merit, angle, g, n_now, pts, _d = violation(prob, st, sol, cdiag, dense)
+        if known is None:
+            known = violation(prob, st, sol, cdiag, dense)
+        viol, merit, angle, g, n_now, pts, _d = known
         if viol <= prob.tol and angle <= _ANGLE_TOL:
             prune(st)
             return st, sol, ContactStatus.CONVERGED, summary(st)
@@ -460,7 +510,7 @@ def active_set(prob: Problem, st: State, sol: RodSolution, dense: np.ndarray, ma
         st.nit += 1
         try:
             target, cdiag = newton_target(prob, st, sol, g, n_now, pts)
-            trial, sol_t, dense, g_t = _line_search(prob, st, sol, target, merit, cdiag)
+            trial, sol_t, known = _line_search(prob, st, sol, target, merit, cdiag)
         except _Unstable as exc:
             return (
                 st,
@@ -480,8 +530,12 @@ def active_set(prob: Problem, st: State, sol: RodSolution, dense: np.ndarray, ma
             )
         trial.nit, trial.sets = st.nit, st.sets
         st, sol = trial, sol_t
-        _drop_far(st, g_t, margin)
+        dense = known[6]
+        n_before = len(st.active)
+        dropped = _drop_far(st, known[3], margin)
         add_candidates(prob, st, sol, dense, margin)
+        if dropped or len(st.active) != n_before:
+            known = None
     return (
         st,
         sol,
@@ -510,35 +564,48 @@ def _line_search(prob, st, sol, target, merit, cdiag):
         if sol_t.success:
             v_t, m_t, _a, _g, _n, _p, dense = violation(prob, trial, sol_t, cdiag)
             if m_t < merit or (v_t <= prob.tol and m_t <= prob.tol):
-                return trial, sol_t, dense, _g
+                return trial, sol_t, (v_t, m_t, _a, _g, _n, _p, dense)
         a *= 0.5
-    return None, None, None, None
+    return None, None, None
 
 
-def _drop_far(st, g, margin) -> None:
+def _drop_far(st, g, margin) -> bool:
     """Forget the unloaded free candidates that have moved away from the obstacles (``g`` their
-    gaps [m])."""
+    gaps [m]); whether any was dropped."""
     keep = (st.lam > 0.0) | (st.mode != FREE) | (g < margin)
-    if not keep.all():
-        st.keep(np.flatnonzero(keep))
+    if keep.all():
+        return False
+    st.keep(np.flatnonzero(keep))
+    return True
+
+
+def _station_keys(prob: Problem, active) -> set[int]:
+    """Keys ``(j + 1) * n_obs + k`` of the candidates (``j`` the nearest check station)."""
+    if not active:
+        return set()
+    a = np.array(active, dtype=float)
+    n_obs = len(prob.obs)
+    j1 = np.rint(a[:, 0] / prob.s_check[0]).astype(np.int64)
+    return set((j1 * n_obs + a[:, 1].astype(np.int64)).tolist())
 
 
 def add_candidates(prob, st, sol, dense, margin) -> None:
     """Add the coarse stations near an obstacle and the deepest penetrations as candidates."""
-    new = _new_contacts(prob, dense, st.active)
+    have = _station_keys(prob, st.active)
+    n_obs = dense.shape[0]
+    new = _new_contacts(prob, dense, have)
     coarse = prob.coarse
-    for k in range(dense.shape[0]):
+    for k in range(n_obs):
         # near the surface (a stretch that may come to lie on it); deeper stations are
         # represented by the deepest of their stretch
-        for j in coarse[np.abs(dense[k, coarse]) < margin]:
-            new.append((float(prob.s_check[j]), k))
-    have = {(round(s / prob.s_check[0]), k) for s, k in st.active}
+        for j in coarse[np.abs(dense[k, coarse]) < margin].tolist():
+            new.append((j, k))
     add = []
-    for s, k in new:
-        key = (round(s / prob.s_check[0]), k)
+    for j, k in new:
+        key = (j + 1) * n_obs + k
         if key not in have:
             have.add(key)
-            add.append((s, k))
+            add.append((float(prob.s_check[j]), k))
     if not add:
         return
     tmp = State(add)
@@ -546,19 +613,20 @@ def add_candidates(prob, st, sol, dense, margin) -> None:
     st.append(add, n_new)
 
 
-def _new_contacts(prob: Problem, dense: np.ndarray, active) -> list[tuple[float, int]]:
-    """The deepest penetrating station of each penetrating stretch, per obstacle."""
-    taken = {(round(s / prob.s_check[0]), k) for s, k in active}
+def _new_contacts(prob: Problem, dense: np.ndarray, taken: set[int]) -> list[tuple[int, int]]:
+    """The deepest penetrating check station ``(j, k)`` of each penetrating stretch, per
+    obstacle, among those not ``taken`` (keys of :func:`_station_keys`)."""
+    n_obs = dense.shape[0]
     out = []
-    for k in range(dense.shape[0]):
+    for k in range(n_obs):
         idx = np.flatnonzero(dense[k] < -prob.tol)
         if not idx.size:
             continue
         for run in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1):
-            free = [j for j in run if (j + 1, k) not in taken]
+            free = [j for j in run.tolist() if (j + 1) * n_obs + k not in taken]
             if free:
                 j = free[int(np.argmin(dense[k, free]))]
-                out.append((float(prob.s_check[j]), k))
+                out.append((j, k))
     return out
 
 
@@ -573,8 +641,13 @@ def summary(st: State) -> str:
     return f"contact equilibrium with {n} contact station{'s' if n != 1 else ''}"
 
 
-def continuation(prob: Problem, initial, max_iter: int):
-    """Active-set solves along ``alpha * (P, loads)``, alpha from 0 to 1 in adaptive steps."""
+def continuation(prob: Problem, initial, max_iter: int, held=None):
+    """Active-set solves along ``alpha * (P, loads)``, alpha from 0 to 1 in adaptive steps.
+
+    ``held(prob, st, sol, alpha)``, when given, is tried once at the first failed step (the
+    tip held on its obstacle, ``_contact_tip.tip_held_continuation``) and taken when it reaches
+    the full load without penetration. Returns ``(st, sol, status, message, alpha)``: on
+    failure the last converged state and its load factor ``alpha``."""
     sol = prob.scaled(0.0).solve_plain(initial)
     prob.nfev += 1
     st = State()
@@ -606,6 +679,14 @@ def continuation(prob: Problem, initial, max_iter: int):
             st.sets = sets
             step = min(2.0 * step, 0.5)
         else:
+            if held is not None and alpha > 0.0:
+                h = held(prob, st, sol, alpha)
+                held = None  # once
+                if h is not None and h[2] == ContactStatus.CONVERGED:
+                    d_h, _n = prob.dense(h[1])
+                    if not (d_h < -prob.tol).any():
+                        h[0].nit, h[0].sets = total, st.sets
+                        return (*h, 1.0)
             step *= 0.5
             if step < 1.0 / 64 or total >= max_iter:
                 st.nit = total
@@ -618,6 +699,7 @@ def continuation(prob: Problem, initial, max_iter: int):
                         f"{message} (contact continuation stopped at {100 * alpha:.1f} % of the "
                         "pressures and loads)"
                     ),
+                    alpha,
                 )
     st.nit = total
-    return st, sol, ContactStatus.CONVERGED, summary(st)
+    return st, sol, ContactStatus.CONVERGED, summary(st), 1.0
