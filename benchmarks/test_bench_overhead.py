@@ -9,8 +9,10 @@ a rod-model forward must stay within a few times the kernel time (measured under
 guard, 3.5 for the solve and about 7 for the forward). The PH-EB inverse from a spline target
 (pressures only) is one kernel call of a few microseconds, so the profiler's own cost of about
 1 us per Python or C call dominates its profiled Python share (12 to 25); without the profiler
-(``python_unprofiled_over_kernel``: the unprofiled median less the kernel time) it is 3 to 4;
-the numpy step it replaced measured 120 to 310 under the profiler, 40 to 130 without.
+(``python_unprofiled_over_kernel``: the unprofiled median less the kernel time) it was 3 to 4
+with the spline copied into three arrays and the whole result built, about 2 since the spline
+goes into one work array and the result's derived fields are built on first access; the numpy
+step it replaced measured 120 to 310 under the profiler, 40 to 130 without.
 The numbers are in ``softshape bench`` (``docs/speed.md``).
 
 ``pytest benchmarks/test_bench_overhead.py -s`` prints them.
@@ -67,5 +69,5 @@ def test_ph_eb_inverse_python_within_a_few_kernel_times(name):
         )
     print(f"\ninverse ph-eb {name}, PHSpline target, pressures only: {r}")
     assert r["kernel_calls"] == 1.0  # the whole step in one compiled call
-    assert r["python_unprofiled_over_kernel"] <= 10.0
+    assert r["python_unprofiled_over_kernel"] <= 5.0
     assert r["python_over_kernel"] <= 60.0

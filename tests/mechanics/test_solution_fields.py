@@ -27,5 +27,8 @@ def test_pressures_only_inverse_result_has_every_field():
     no = Loads(gravity=(0.0, 0.0, 0.0))
     curve = robot.forward(np.array([30e3, 60e3, 0, 0, 0, 60e3]), loads=no, model="ph-eb").curve
     r = robot.inverse(curve, loads=no, evaluate=False)
-    assert set(vars(r)) == {f.name for f in dataclasses.fields(InverseResult)}
+    names = {f.name for f in dataclasses.fields(InverseResult)}
+    # some fields are built on first access (docs/speed.md); once read, all are there
+    values = {name: getattr(r, name) for name in names}
+    assert set(vars(r)) == names and values.keys() == names
     assert r.success and r.shape is None and np.isnan(r.sme_m)

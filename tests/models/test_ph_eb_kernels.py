@@ -11,7 +11,7 @@ from _support.ph_eb_np import material_curvatures_np, ph_eb_pressures_np
 from softshape import load_robot
 from softshape.curves import CurveWarning, PHSpline
 from softshape.mechanics import Loads
-from softshape.models import inverse as inverse_mod
+from softshape.models import ph_eb_step
 from softshape.models._ph_eb_kernels import ph_eb_arrays, pressures_nb
 
 NO = Loads(gravity=(0.0, 0.0, 0.0))
@@ -99,10 +99,10 @@ def test_unreachable_and_bounded_least_squares_agree():
         seen_fallback += code >= 0
         # the full step (kernel + numpy fallback) as the inverse runs it
         P2, res2, status2 = np.zeros(robot.n_chambers), np.empty(n), np.zeros(n)
-        code2 = inverse_mod._pressures(
+        code2 = ph_eb_step.section_pressures(
             arrays, kappa, m_load, frames, False, n - 1, P2, res2, status2
         )
-        ok = inverse_mod._finish_pressures(
+        ok = ph_eb_step.finish_pressures(
             robot, arrays, code2, kappa, m_load, frames, False, P2, res2, status2
         )
         seen_unreachable += not ok_np

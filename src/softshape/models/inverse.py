@@ -32,25 +32,17 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from .._geometry import polyline_arc_lengths, resample_at, smallest_rotations
+from .._geometry import polyline_arc_lengths, resample_at
 from .._status import InverseStatus
 from .._validation import SoftshapeError, as_array, as_finite_float
 from ..curves import PHSpline, fit_ph
 from ..mechanics.loads import Loads
 from ..mechanics.rod import RodSolution, solve_statics
 from ..robots.robot import RobotDescription
-from ._ph_eb_kernels import (
-    PHEBArrays,
-    ph_eb_arrays,
-    ph_eb_nb,
-    pressures_nb,
-    section_curvatures_nb,
-    section_system_nb,
-)
+from ._ph_eb_kernels import PHEBArrays, ph_eb_arrays
 from .checks import check_loads, warn_input
 from .forward import _is_unloaded, forward, resolve_loads
-from .load_moments import internal_moments, section_mean
-from .pressures import solve_section_pressures
+from .ph_eb_step import ph_eb_step, unloaded_spline_step
 from .redundancy import has_redundant_chambers, rms_limit, smallest_pressures_step
 from .shape import Shape
 
@@ -158,6 +150,17 @@ class InverseResult:
     def __bool__(self) -> bool:  # pragma: no cover - convenience
         return bool(self.success)
 
+    def __getattr__(self, name: str) -> Any:
+        # reached only for an attribute missing from the instance: the fields of a
+        # pressures-only result that are built on first access (_spline_result)
+        lazy = self.__dict__.get("_lazy") if name in _LAZY_FIELDS else None
+        if lazy is None:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        d = self.__dict__
+        d.update(_lazy_fields(*lazy))
+        d.pop("_lazy", None)
+        return d[name]
+
     @classmethod
     def _trusted(cls, values: dict[str, Any]) -> InverseResult:
         """A result from values :func:`inverse` built itself, every field given: no
@@ -165,6 +168,55 @@ class InverseResult:
         obj = object.__new__(cls)
         obj.__dict__.update(values)
         return obj
+
+
+#: the fields of a pressures-only result from a spline target built on first access
+_LAZY_FIELDS = frozenset({"saturated", "section_curvatures", "section_residuals_nm"})
+
+#: the fields of a pressures-only result of the unloaded ``"ph-eb"`` step solved in closed form
+#: that do not depend on the target
+_SPLINE_REACHED = {
+    "shape": None,
+    "sme_m": _NAN,
+    "mte_m": _NAN,
+    "max_error_m": _NAN,
+    "success": True,
+    "status": InverseStatus.REACHED,
+    "message": STATUS[InverseStatus.REACHED],
+    "nit": 0,
+    "method": "ph-eb",
+    "errors_m": _NAN_ERRORS,
+    "fit_rms_m": 0.0,
+}
+
+
+def _spline_result(
+    arrays: PHEBArrays, spline: PHSpline, out: np.ndarray, t_start: float
+) -> InverseResult:
+    """The result of a pressures-only ``"ph-eb"`` inverse whose step was one kernel call
+    (:func:`~softshape.models.ph_eb_step.unloaded_spline_step`, every section reached): the
+    saturation flags, curvatures and residuals are views of ``out`` made on first access."""
+    n = 3 * arrays.n_sections
+    obj = object.__new__(InverseResult)
+    d = obj.__dict__
+    d.update(_SPLINE_REACHED)
+    d["pressures_pa"] = out[n : n + arrays.n_chambers]
+    d["target_fit"] = spline
+    d["load_moments_nm"] = arrays.zeros
+    d["_lazy"] = (arrays, out)
+    d["time_s"] = time.perf_counter() - t_start
+    return obj
+
+
+def _lazy_fields(arrays: PHEBArrays, out: np.ndarray) -> dict[str, np.ndarray]:
+    """The fields of :data:`_LAZY_FIELDS` from :func:`_spline_result`'s kernel output."""
+    n, nc = arrays.n_sections, arrays.n_chambers
+    P = out[3 * n : 3 * n + nc]
+    return {
+        "saturated": (P <= arrays.saturated_below) | (P >= arrays.saturated_above),
+        "section_curvatures": out[: 3 * n].reshape(n, 3),
+        "section_residuals_nm": out[3 * n + nc : 4 * n + nc],
+    }
 
 
 # ------------------------------------------------------------------------------------------
@@ -275,194 +327,6 @@ def shape_errors(shape: Shape, target_pts: np.ndarray) -> tuple[float, float, fl
     return float(np.mean(d)), float(d[-1]), float(np.max(d)), d
 
 
-# ------------------------------------------------------------------------------------------
-# the PH-EB inverse step
-# ------------------------------------------------------------------------------------------
-def _frames_along(curve: PHSpline, t: np.ndarray, start_frames: np.ndarray) -> np.ndarray:
-    """Material frames at spline parameters ``t`` (n,), transported as in PH-EB (n, 3, 3).
-
-    Within section ``k`` the start frame is turned by the smallest rotation from the start
-    tangent to the local tangent (exact along a circular arc).
-    """
-    tan = np.asarray(curve.tangent(t))
-    k = np.minimum(np.floor(t).astype(int), curve.n_sections - 1)
-    t0 = np.array([np.asarray(q.tangent(0.0)) for q in curve.sections])[k]
-    return smallest_rotations(t0, tan) @ start_frames[k]
-
-
-def _load_moment_means(
-    robot: RobotDescription, curve: PHSpline, loads: Loads, start_frames: np.ndarray
-) -> np.ndarray:
-    """Mean internal moment of the loads over each section, material frame (n_sections, 3)."""
-    nsec = robot.n_sections
-    per = 48
-    br = robot.section_breaks_m
-    s_parts, mu_parts = [], []
-    for k, sec in enumerate(robot.sections):
-        s_parts.append(np.linspace(br[k], br[k + 1], per))
-        mu_parts.append(np.full(per, sec.linear_density_kg_m))
-    s = np.concatenate(s_parts)
-    mu = np.concatenate(mu_parts)
-    t = curve.parameter_at(s)
-    p = curve.evaluate(t)
-    R = _frames_along(curve, t, start_frames)
-    m = internal_moments(
-        s,
-        p,
-        mu_kg_m=mu,
-        gravity_m_s2=loads.gravity,
-        tip_force_n=loads.tip_force,
-        tip_moment_nm=loads.tip_moment,
-        point_loads=loads.point_loads,
-        position_at=curve.position_at,
-    )
-    m_mat = np.einsum("nji,nj->ni", R, m)
-    out = np.zeros((nsec, 3))
-    for k in range(nsec):
-        sl = slice(k * per, (k + 1) * per)
-        out[k] = section_mean(s[sl], m_mat[sl], br[k], br[k + 1])
-    return out
-
-
-def _ph_eb_step(
-    robot: RobotDescription,
-    arrays: PHEBArrays,
-    curve: PHSpline,
-    lengths: np.ndarray,
-    loads: Loads,
-    *,
-    unloaded: bool,
-    coupled: bool,
-) -> tuple | None:
-    """The PH-EB step on a single spline: curvatures, load moments and pressures (kernels).
-
-    Returns ``None`` when the spline's section lengths are not ``lengths`` (or it is a batch),
-    else the mean material curvatures (n, 3) [1/m], load moments (n, 3) [N m], pressures [Pa],
-    moment residuals (n,) [N m], whether every section is reachable and why not.
-    """
-    secs = curve.sections
-    n, nc = arrays.n_sections, arrays.n_chambers
-    if len(secs) != n or secs[0].control_points.ndim != 2:
-        return None
-    cp, arc = np.empty((6 * n, 3)), np.empty(6 * n)
-    for k, q in enumerate(secs):
-        cp[6 * k : 6 * k + 6] = q.control_points
-        arc[6 * k : 6 * k + 6] = q._arc
-    # the kernels get writable zeros (one compiled variant), the result the read-only ones
-    m_load, m_work = arrays.zeros, arrays.zeros_work
-    if unloaded and not coupled and lengths is arrays.lengths_m:
-        # the control loop's case in one kernel call
-        out = np.empty(arrays.n_out)
-        code = ph_eb_nb(cp, arc, arrays.packed, out)
-        if code == -2:
-            return None
-        kappa = out[: 3 * n].reshape(n, 3)
-        P, res, status = out[3 * n : 3 * n + nc], out[3 * n + nc : 4 * n + nc], out[4 * n + nc :]
-        if code == -1:
-            return kappa, m_load, P, res, True, ""
-        frames = status[n:].reshape(n, 3, 3)
-        status = status[:n]
-    else:
-        kappa, frames = np.empty((n, 3)), np.empty((n, 3, 3))
-        P, res, status = np.zeros(nc), np.empty(n), np.zeros(n)
-        if not section_curvatures_nb(cp, arc, lengths, arrays.base_rotation, kappa, frames):
-            return None
-        if not unloaded:
-            m_load = m_work = _load_moment_means(robot, curve, loads, frames)
-        code = _pressures(arrays, kappa, m_work, frames, coupled, n - 1, P, res, status)
-    if _finish_pressures(robot, arrays, code, kappa, m_work, frames, coupled, P, res, status):
-        return kappa, m_load, P, res, True, ""
-    msgs = [
-        f"section {k + 1}: "
-        + (
-            "passive section cannot carry the required moment"
-            if status[k] == 2
-            else "curvature not reachable within the pressure bounds: best bounded answer "
-            f"leaves a moment residual of {res[k]:.3g} N m"
-        )
-        for k in range(n)
-        if status[k]
-    ]
-    return kappa, m_load, P, res, False, "; ".join(msgs)
-
-
-def _finish_pressures(
-    robot: RobotDescription,
-    arrays: PHEBArrays,
-    code: int,
-    kappa: np.ndarray,
-    m_load: np.ndarray,
-    frames: np.ndarray,
-    coupled: bool,
-    P: np.ndarray,
-    res: np.ndarray,
-    status: np.ndarray,
-) -> bool:
-    """Complete a :func:`pressures_nb` result ``code``; whether every section is reachable.
-
-    A section whose several chambers are beyond the kernel's closed form (``code >= 0``) gets
-    the bounded least squares of :func:`solve_section_pressures`, then the kernel goes on
-    with the next sections; ``P``, ``res`` and ``status`` are completed in place.
-    """
-    if code == -1:
-        return True
-    if code == -3:
-        return False
-    while code >= 0:
-        idx = list(robot.chambers_of_section(code))
-        a, b = np.empty((2, len(idx))), np.empty(2)
-        section_system_nb(
-            arrays.section,
-            arrays.chamber,
-            arrays.offsets,
-            arrays.order,
-            kappa,
-            m_load,
-            frames,
-            coupled,
-            code,
-            P,
-            a,
-            b,
-        )
-        r = solve_section_pressures(a, b, robot.pressure_bounds_pa[idx])
-        P[idx] = r.pressures_pa
-        res[code] = r.residual_nm
-        status[code] = 0 if r.success else 1
-        code = _pressures(arrays, kappa, m_load, frames, coupled, code - 1, P, res, status)
-    return not status.any()
-
-
-def _pressures(
-    arrays: PHEBArrays,
-    kappa: np.ndarray,
-    m_load: np.ndarray,
-    frames: np.ndarray,
-    coupled: bool,
-    start: int,
-    P: np.ndarray,
-    res: np.ndarray,
-    status: np.ndarray,
-) -> int:
-    """:func:`pressures_nb` of sections ``start ... 0`` (``-1`` at once when ``start < 0``)."""
-    if start < 0:
-        return -1
-    return pressures_nb(
-        arrays.section,
-        arrays.chamber,
-        arrays.offsets,
-        arrays.order,
-        kappa,
-        m_load,
-        frames,
-        coupled,
-        start,
-        P,
-        res,
-        status,
-    )
-
-
 def _inverse_loads(robot: RobotDescription, loads: Loads | None) -> tuple[Loads, bool]:
     """The resolved, checked loads and whether nothing loads the robot.
 
@@ -477,7 +341,8 @@ def _inverse_loads(robot: RobotDescription, loads: Loads | None) -> tuple[Loads,
         unloaded = _is_unloaded(robot, ld)
         if loads is not None:
             loads._cache["inverse"] = (robot, ld, unloaded)
-    check_loads(robot, ld)
+    if not unloaded:  # else nothing to lift
+        check_loads(robot, ld)
     return ld, unloaded
 
 
@@ -517,8 +382,20 @@ def inverse(
     step = None
     if not evaluate and type(target) is PHSpline:  # the control loop's case: no points needed
         spline = target
-        step = _ph_eb_step(
-            robot, arrays, spline, arrays.lengths_m, ld, unloaded=unloaded, coupled=coupled
+        kernel = None
+        if unloaded and not coupled:
+            kernel = unloaded_spline_step(arrays, spline)
+            if kernel is not None and kernel[0] == -1:
+                return _spline_result(arrays, spline, kernel[1], t_start)
+        step = ph_eb_step(
+            robot,
+            arrays,
+            spline,
+            arrays.lengths_m,
+            ld,
+            unloaded=unloaded,
+            coupled=coupled,
+            kernel=kernel,
         )
     if step is None:
         pts, spline, poly = target_points(
@@ -537,7 +414,7 @@ def inverse(
             nit += int(fit.nit)
             fit_rms = float(fit.rms_m)
         lengths = np.array(spline.lengths, dtype=np.float64)
-        step = _ph_eb_step(robot, arrays, spline, lengths, ld, unloaded=unloaded, coupled=coupled)
+        step = ph_eb_step(robot, arrays, spline, lengths, ld, unloaded=unloaded, coupled=coupled)
     kappa, m_load, P, sec_res, reachable, sec_msg = step
     if not evaluate:
         saturated = (P <= arrays.saturated_below) | (P >= arrays.saturated_above)

@@ -77,11 +77,12 @@ def kernel_split(
         ``median_s`` (unprofiled median of one call), ``profiled_s`` (mean under the
         profiler), ``kernel_s`` (mean time in compiled kernels), ``python_s``
         (``profiled_s - kernel_s``), ``python_over_kernel`` (their ratio), ``kernel_calls``
-        (kernel calls from Python per call), all times [s]; and
-        ``python_unprofiled_over_kernel``: ``(median_s - kernel_s) / kernel_s``, the Python
-        share without the profiler's own cost per Python and C call (which the profiled
-        ``python_s`` includes, and which dominates calls of a few tens of microseconds:
-        ``docs/speed.md``).
+        (kernel calls from Python per call), ``kernel_min_s`` (the smallest kernel time per
+        call of the blocks: a descheduled kernel only ever reads longer), all times [s]; and
+        ``python_unprofiled_over_kernel``: ``(median_s - kernel_min_s) / kernel_min_s``, the
+        Python share without the profiler's own cost per Python and C call (which the
+        profiled ``python_s`` includes, and which dominates calls of a few tens of
+        microseconds: ``docs/speed.md``).
     """
     args = list(args) or [()]
     for a in args:
@@ -95,13 +96,15 @@ def kernel_split(
         times.append(time.perf_counter() - t0)
     n_block = max(calls // max(int(blocks), 1), 1)
     best = None
+    kernel = float("inf")
     for b in range(max(int(blocks), 1)):
         r = _profiled_block(fn, args, keys, start=b * n_block, calls=n_block)
+        kernel = min(kernel, r["kernel_s"])
         if best is None or r["python_over_kernel"] < best["python_over_kernel"]:
             best = r
     median = float(np.median(times))
-    kernel = best["kernel_s"]
     best["median_s"] = median
+    best["kernel_min_s"] = kernel
     best["python_unprofiled_over_kernel"] = (
         max(median - kernel, 0.0) / kernel if kernel > 0 else float("inf")
     )
