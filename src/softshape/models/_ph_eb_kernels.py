@@ -209,7 +209,21 @@ def _turning(H, arc, slow, out):  # pragma: no cover - compiled
         if abs(r.imag) <= 1e-12 * max(1.0, abs(r)) and 0.0 < r.real < 1.0:
             knots[nk] = r.real
             nk += 1
-    knots = np.unique(knots[:nk])
+    # sorted distinct knots, as np.unique (which would compile a sort): insertion sort of at
+    # most six values, then exact duplicates dropped
+    for i in range(1, nk):
+        x = knots[i]
+        j = i - 1
+        while j >= 0 and knots[j] > x:
+            knots[j + 1] = knots[j]
+            j -= 1
+        knots[j + 1] = x
+    nu = 1
+    for i in range(1, nk):
+        if knots[i] != knots[nu - 1]:
+            knots[nu] = knots[i]
+            nu += 1
+    knots = knots[:nu]
     v = np.empty(3)
     ta = np.empty(3)
     tb = np.empty(3)
@@ -325,7 +339,11 @@ def section_curvatures_nb(cp, arc, lengths, base_rotation, kappa, frames):  # pr
     for k in range(n):
         if abs(arc[6 * k + 5] - lengths[k]) / lengths[k] > LENGTH_RTOL:
             return False
-    frames[0] = base_rotation
+    # element loops, not frames[0] = base_rotation: a slice assignment compiles numba's
+    # shape-mismatch error message (string formatting, seconds of first-run compilation)
+    for i in range(3):
+        for j in range(3):
+            frames[0, i, j] = base_rotation[i, j]
     ta = np.empty(3)
     tb = np.empty(3)
     R = np.empty((3, 3))
