@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._geometry_nb import quaternion_from_matrix
-from .._validation import SoftshapeError, as_array, as_finite_float
+from .._validation import SoftshapeError, as_array, as_finite_float, kernel_input
 from ._rod_setup_kernels import section_params_nb
 
 __all__ = ["RodChamber", "RodSection", "RodSpec", "intrinsic_curvature"]
@@ -284,7 +284,7 @@ class RodSpec:
                 )
         if not np.all(np.isfinite(P)):
             raise SoftshapeError(f"pressures_pa [Pa] = {P.tolist()}: contains non-finite values")
-        return P
+        return kernel_input(P)
 
     def section_stiffness(self, pressures_pa: object) -> tuple[np.ndarray, np.ndarray]:
         """Diagonal stiffness ``K_k`` [N m^2] and intrinsic curvature ``u*_k`` [1/m].

@@ -230,7 +230,7 @@ def _turning(H, arc, slow, out):  # pragma: no cover - compiled
     for d in range(3):
         out[d] = 0.0
     lo_run = knots[0]
-    run_slow = False
+    run_slow = np.bool_(False)  # not a literal: one compiled _add_stretch
     first = True
     for i in range(knots.size - 1):
         lo, hi = knots[i], knots[i + 1]
@@ -446,7 +446,18 @@ def ph_eb_nb(work, packed):  # pragma: no cover - compiled
     for i in range(nc):
         P[i] = 0.0
     return pressures_nb(
-        section, chamber, offsets, order, kappa, m_load, frames, False, n - 1, P, residuals, status
+        section,
+        chamber,
+        offsets,
+        order,
+        kappa,
+        m_load,
+        frames,
+        np.bool_(False),  # not a literal: one compiled pressures_nb for every caller
+        n - 1,
+        P,
+        residuals,
+        status,
     )
 
 

@@ -196,7 +196,8 @@ def finish_pressures(
         return False
     while code >= 0:
         idx = list(robot.chambers_of_section(code))
-        a, b = np.empty((2, len(idx))), np.empty(2)
+        # a strided view, as the kernel's own calls pass (one compiled section_system_nb)
+        a, b = np.empty((2, len(idx) + 1))[:, : len(idx)], np.empty(2)
         section_system_nb(
             arrays.section,
             arrays.chamber,
