@@ -18,6 +18,7 @@ import softshape
 from _support.browser import free_port
 from softshape._validation import SoftshapeError
 from softshape.app.model import AppModel, load_object
+from softshape.control.trajectory import bezier_points
 from softshape.robots.files import builtin_robot_names
 
 ROBOT_FILE = Path(__file__).resolve().parents[1] / "data" / "robots"
@@ -105,6 +106,22 @@ def test_robot_choice_from_builtins_and_files(tmp_path):
     assert m.pressures_pa.shape == (r.n_chambers,) and not np.any(m.pressures_pa)
 
 
+def test_a_new_robot_comes_with_its_default_target_and_inverse():
+    m = AppModel("fea-2")
+    m.forward([20e3, 0.0])
+    m.move_tip(m.target_cp[-1, -1] + [0.0, 0.01, 0.0])  # fea-2's target and inverse moved on
+    r = m.set_robot(ROBOT_FILE / "tube.toml")
+    iv = m.inverse_view
+    assert iv is not None, "no inverse after loading a robot: the page shows no target"
+    # the target is the new robot's PH-EB shape at zero pressure, and so is its inverse
+    np.testing.assert_allclose(iv.control_points_m, m.forward_view.control_points_m, atol=1e-12)
+    np.testing.assert_allclose(iv.target_m, bezier_points(m.target_cp), atol=1e-12)
+    assert iv.pressures_pa.shape == (r.n_chambers,) and iv.success
+    np.testing.assert_allclose(iv.pressures_pa, 0.0, atol=0.01 * r.pressure_bounds_pa[0, 1])
+    assert iv.sme_m < 1e-4
+    np.testing.assert_allclose(iv.predicted_m[-1], m.forward_view.rod_m[-1], atol=1e-3)
+
+
 @pytest.mark.slow
 def test_softshape_app_serves_on_localhost_and_says_where(tmp_path):
     pytest.importorskip("viser", reason="the 'app' extra (viser) is not installed")
@@ -153,6 +170,10 @@ def test_server_switches_robots_loads_files_and_reports_errors():
         app.robot_file.value = str(src)
         app._worker.submit(app._load_robot_file)
         assert app.wait_idle(120) and app.robot_dd.value == str(src)
+        # the new robot's target and inverse are drawn and listed without a drag
+        p = app.model.inverse_view.pressures_pa
+        assert f"inverse pressures: {p[0] / 1e3:.2f} kPa" in app.inverse_md.content
+        assert app.server.scene.get_handle_by_name("/target/shape") is not None
         app.robot_file.value = str(src.with_name("missing.toml"))
         app._worker.submit(app._load_robot_file)
         assert app.wait_idle(60) and "no such file" in app.status_md.content

@@ -129,7 +129,9 @@ class AppModel:
 
     # ------------------------------------------------------------------ robot
     def set_robot(self, robot: str | Path | Robot) -> Robot:
-        """Choose the robot (a name, a file or a Robot); resets pressures and target."""
+        """Choose the robot (a name, a file or a Robot); resets the pressures (zero), the
+        target (the PH-EB shape at zero pressure) and solves its inverse, so that the page
+        shows a target and its inverse at once."""
         r = robot if isinstance(robot, Robot) else load_robot(robot)
         self.robot = r
         key = str(robot) if not isinstance(robot, Robot) else r.name
@@ -144,6 +146,7 @@ class AppModel:
         self.target_cp = np.array(self.forward_view.control_points_m)
         self.inverse_view: InverseView | None = None
         self.grasp = None
+        self.solve_inverse()
         return r
 
     @property

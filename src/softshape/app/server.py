@@ -144,6 +144,8 @@ class AppServer:
             self.inverse_md = gui.add_markdown("drag the magenta tip handle")
         self._gui_robot = [f1, f2]
         self._draw_forward(m.forward_view)
+        if m.inverse_view is not None:  # the robot's default target and its inverse
+            self._draw_inverse(m.inverse_view)
         self._add_tip_handle()
         self._show_cp_handles()
 
@@ -392,9 +394,5 @@ def serve(robot: str | Path = "fea-1", *, host: str = "127.0.0.1", port: int = 8
     """
     if not viser_available():
         raise SoftshapeError("the app needs viser: pip install 'softshape[app]'")
-    model = AppModel(robot)
-    model.target_from_shape()
-    model.solve_inverse()  # compiles the solvers before the first page loads
-    app = AppServer(model, host=host, port=port)
-    app._draw_inverse(model.inverse_view)  # type: ignore[arg-type]
-    return app
+    model = AppModel(robot)  # solves the default target: the solvers compile before the page
+    return AppServer(model, host=host, port=port)
