@@ -77,6 +77,37 @@ def test_an_exception_in_the_run_still_flushes_the_recording(fea1, tmp_path, pro
     np.testing.assert_allclose(cmd_kpa * 1e3, logged["cmd_P1_pa"][k], atol=0.051)
 
 
+def _stat_fields(path: Path) -> list[str]:
+    """The fields of a /proc stat file after the command's ")": state is [0], the
+    session [3], the niceness [16]."""
+    return path.read_text().rsplit(")", 1)[1].split()
+
+
+@pytest.mark.slow  # a logging process: a few seconds to start
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_the_logger_and_every_thread_of_it_run_below_the_loop(fea1, tmp_path):
+    view = RunView(fea1, record=tmp_path / "n.rrd")
+    view.attach(FakeController())  # the logger is ready: the Rerun SDK's threads run
+    pid = view._link.worker.pid
+    try:
+        # a session of its own (Ctrl-C is not for it) ...
+        assert int(_stat_fields(Path(f"/proc/{pid}/stat"))[3]) == pid != os.getsid(0)
+        # ... whose autogroup, which the scheduler weighs against the loop's, is at 19
+        group = Path(f"/proc/{pid}/autogroup")
+        if group.exists():  # a kernel with autogroups
+            assert group.read_text().split()[-1] == "19"
+            assert (
+                group.read_text().split()[0] != Path("/proc/self/autogroup").read_text().split()[0]
+            )
+        threads = [
+            (t.joinpath("comm").read_text().strip(), int(_stat_fields(t / "stat")[16]))
+            for t in Path(f"/proc/{pid}/task").iterdir()
+        ]
+        assert len(threads) > 1 and {nice for _, nice in threads} == {19}, threads
+    finally:
+        view.close()
+
+
 def _gone(pid: int) -> bool:
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()

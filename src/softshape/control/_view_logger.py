@@ -300,6 +300,40 @@ class Logger:
         self.n_shapes += 1
 
 
+def lower_threads_priority(nice: int = LOGGER_NICE) -> None:
+    """Set the niceness of this process to ``nice``, of every thread of it (Linux:
+    niceness is per thread, a new thread inherits its creator's; ``os.nice`` alone
+    leaves the threads that the Rerun SDK and the numerical libraries have started)."""
+    with contextlib.suppress(OSError, AttributeError):
+        os.setpriority(os.PRIO_PROCESS, 0, nice)
+    for task in Path("/proc/self/task").glob("*"):
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            os.setpriority(os.PRIO_PROCESS, int(task.name), nice)
+
+
+def set_autogroup_nice(nice: int = LOGGER_NICE) -> bool:
+    """Set the niceness of this process's autogroup to ``nice`` (0 to 19: allowed without
+    privileges, both ways), if it leads a session of its own; whether it was set.
+
+    Linux, where autogroups are on (as by default): the scheduler shares a core between
+    the sessions' autogroups first, by their own niceness, then between the threads of one
+    by theirs (docs/views.md). The kernel takes one such change per 0.1 s from all
+    unprivileged processes together: a refused one is tried again, five times at most.
+    """
+    if os.name != "posix" or os.getsid(0) != os.getpid():
+        return False
+    for _ in range(5):
+        try:
+            with open("/proc/self/autogroup", "w") as f:
+                f.write(str(int(nice)))
+            return True
+        except BlockingIOError:  # EAGAIN: another change within 0.1 s
+            time.sleep(0.11)
+        except OSError:  # no autogroups (or no /proc)
+            return False
+    return False
+
+
 def _stop_on_term(signum: int, frame: Any) -> None:
     raise SystemExit(128 + signum)
 
@@ -325,10 +359,6 @@ def logger_main(
         # and tells this one; a terminate still flushes what was logged
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, _stop_on_term)
-        # below the loop: where both want a core, the scheduler gives it to the loop first
-        # (the logger catches up from the rings)
-        with contextlib.suppress(OSError, AttributeError):
-            os.nice(LOGGER_NICE)
     cpu = time.process_time if in_process else time.thread_time
     try:
         rr = optional_import("rerun", extra="view", package="rerun-sdk", purpose="the live view")
@@ -347,6 +377,11 @@ def logger_main(
     try:
         if in_process:  # imports and compiled kernels now, while the run is planned
             warm_up(robot, loads)
+            # then below the loop: where both want a core, the scheduler gives it to the
+            # loop first (the logger catches up from the rings); all its threads, and its
+            # session's autogroup (docs/views.md)
+            lower_threads_priority()
+            set_autogroup_nice(LOGGER_NICE)
         conn.send(("ready", None))
         cpu0 = cpu()
         started = False  # records wait in the rings until the trajectory is here
@@ -359,14 +394,20 @@ def logger_main(
                         log.trajectory, started = msg[1], True
                     elif msg[0] == "close":
                         total = (int(msg[1]), int(msg[2]))
+                        if in_process:  # the loop is done: what is left, at once
+                            set_autogroup_nice(0)
             except (EOFError, OSError):  # the loop's process is gone: log what is there
                 total = (-1, -1)
+                if in_process:
+                    set_autogroup_nice(0)
             if started or total is not None:
                 log.drain()
             if total == (-1, -1):
                 break
     except (Exception, SystemExit) as exc:  # a terminate, or a bug: flush what was logged
         error = f"the logging stopped early: {type(exc).__name__}: {exc}"
+        if in_process:
+            set_autogroup_nice(0)
     finally:
         err = finish(rec)
         try:

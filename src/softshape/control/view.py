@@ -65,6 +65,7 @@ __all__ = [
 _SHAPE_SLOTS = 16  # 3D frames that may wait for the logger; more are dropped
 _CHECK_EVERY = 256  # cycles between two looks at whether the logger is alive
 _CLOSE_WAIT_S = 120.0  # most time the logger may take to log what is left and flush [s]
+_LOGGER_OWN_SESSION = True  # False: in the loop's session (benchmarks/test_bench_view.py)
 
 
 class ViewWarning(UserWarning):
@@ -159,7 +160,8 @@ class _Link:
             # a fresh interpreter (not a fork: the loop's process may have threads, whose
             # held locks a fork would copy), started as a module so that the caller's own
             # script is not run again, in a session of its own (Ctrl-C is the loop's to
-            # handle; the loop's process tells the logger when to stop)
+            # handle; the loop's process tells the logger when to stop), whose autogroup the
+            # logger sets to niceness 19 (docs/views.md)
             mine, theirs = socket.socketpair()
             fds = (theirs.fileno(), series.fd, shapes.fd)
             env = dict(os.environ)
@@ -171,7 +173,7 @@ class _Link:
                 pass_fds=fds,
                 env=env,
                 stdin=subprocess.DEVNULL,
-                start_new_session=True,
+                **({"start_new_session": True} if _LOGGER_OWN_SESSION else {"process_group": 0}),
             )
             theirs.close()  # the logger's end lives in the logger: its death is an EOF here
             self.conn = Connection(mine.detach())
