@@ -34,6 +34,7 @@ import multiprocessing
 import os
 import platform
 import queue
+import resource
 import struct
 import subprocess
 import sys
@@ -76,14 +77,20 @@ class _TimedView:
 
 def _sched_now() -> dict[str, float]:
     """The calling thread's scheduler counts (Linux; empty elsewhere): its time waiting on
-    a run queue [ms] (runnable, not running) and its involuntary context switches."""
+    a run queue [ms] (runnable, not running), its involuntary context switches and its
+    page faults."""
     try:
         wait_ns = int(Path("/proc/thread-self/schedstat").read_text().split()[1])
         status = Path("/proc/thread-self/status").read_text()
     except OSError:
         return {}
     nvcsw = next(ln for ln in status.splitlines() if ln.startswith("nonvoluntary_ctxt"))
-    return {"loop_wait_ms": wait_ns / 1e6, "loop_nonvoluntary_switches": int(nvcsw.split()[1])}
+    use = resource.getrusage(resource.RUSAGE_THREAD)
+    return {
+        "loop_wait_ms": wait_ns / 1e6,
+        "loop_nonvoluntary_switches": int(nvcsw.split()[1]),
+        "loop_page_faults": use.ru_minflt + use.ru_majflt,
+    }
 
 
 def _logger_sched(pid: int) -> dict:

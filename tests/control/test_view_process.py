@@ -20,6 +20,7 @@ import pytest
 pytest.importorskip("rerun", reason="the 'view' extra (rerun-sdk) is not installed")
 
 from _support.rrd import FakeController, entity_rows, series
+from softshape.control._view_logger import set_autogroup_nice
 from softshape.control.controller import Controller, read_log
 from softshape.control.simulated import SimulatedRobot
 from softshape.control.trajectory import demo_trajectory
@@ -104,6 +105,8 @@ def test_the_logger_and_every_thread_of_it_run_below_the_loop(fea1, tmp_path):
             for t in Path(f"/proc/{pid}/task").iterdir()
         ]
         assert len(threads) > 1 and {nice for _, nice in threads} == {19}, threads
+        if group.exists():  # what close() does first, so that the logger gets to its end
+            assert set_autogroup_nice(0, pid) and group.read_text().split()[-1] == "0"
     finally:
         view.close()
 

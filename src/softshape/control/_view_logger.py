@@ -311,20 +311,25 @@ def lower_threads_priority(nice: int = LOGGER_NICE) -> None:
             os.setpriority(os.PRIO_PROCESS, int(task.name), nice)
 
 
-def set_autogroup_nice(nice: int = LOGGER_NICE) -> bool:
-    """Set the niceness of this process's autogroup to ``nice`` (0 to 19: allowed without
-    privileges, both ways), if it leads a session of its own; whether it was set.
+def set_autogroup_nice(nice: int = LOGGER_NICE, pid: int | None = None) -> bool:
+    """Set the niceness of the autogroup of this process (or of process ``pid``, of the
+    same user) to ``nice`` (0 to 19: allowed without privileges, both ways), if the
+    process leads a session of its own; whether it was set.
 
     Linux, where autogroups are on (as by default): the scheduler shares a core between
     the sessions' autogroups first, by their own niceness, then between the threads of one
     by theirs (docs/views.md). The kernel takes one such change per 0.1 s from all
     unprivileged processes together: a refused one is tried again, five times at most.
     """
-    if os.name != "posix" or os.getsid(0) != os.getpid():
+    target = os.getpid() if pid is None else int(pid)
+    try:
+        if os.name != "posix" or os.getsid(target) != target:
+            return False
+    except OSError:  # no such process (any more)
         return False
     for _ in range(5):
         try:
-            with open("/proc/self/autogroup", "w") as f:
+            with open(f"/proc/{target}/autogroup", "w") as f:
                 f.write(str(int(nice)))
             return True
         except BlockingIOError:  # EAGAIN: another change within 0.1 s

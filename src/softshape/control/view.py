@@ -40,6 +40,7 @@ from ._view_logger import (
     resampled,
     send_series,
     series_names,
+    set_autogroup_nice,
     shape_width,
     sinks_of,
 )
@@ -236,6 +237,8 @@ class _Link:
         ``(frames, shapes, cpu_s, error)``."""
         if self.result is not None:
             return self.result
+        if self._is_process:  # the loop is done: the logger's autogroup back to niceness 0
+            set_autogroup_nice(0, self.worker.pid)  # (at 19 it may get no processor to do so)
         self.send(("close", self.series.written, self.shapes.written))
         stats = None
         end = time.monotonic() + _CLOSE_WAIT_S
