@@ -160,8 +160,7 @@ def make_sensor(
         except OSError as exc:
             where = str(Path(exc.filename).resolve()) if exc.filename else spec[len("motive:") :]
             raise SoftshapeError(
-                f"--sensor = {spec!r}: cannot read the Motive take {where!r}: "
-                f"{exc.strerror or exc}"
+                f"--sensor = {spec!r}: cannot read the Motive take {where!r}: {exc.strerror or exc}"
             ) from None
         except MotiveFormatError as exc:
             hint = (
