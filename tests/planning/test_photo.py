@@ -12,7 +12,7 @@ from scipy.spatial import cKDTree
 import softshape
 from _support.photo_render import Ellipse, distance_to, paste_marker, render
 from softshape.planning import ContourError
-from softshape.planning.fairing import convex_envelope, fair_contour
+from softshape.planning.fairing import convex_envelope, estimate_noise_m, fair_contour
 from softshape.planning.grasp import plan_grasp
 from softshape.planning.photo import contour_from_photo
 from softshape.planning.placement import search_grasp
@@ -79,15 +79,27 @@ def test_rendered_photo_outline_and_lengths(shape, ell, blur, seed):
     ],
 )
 def test_small_rendered_objects_lengths(ell, blur):
-    # objects 80-150 px across: the shading's slope at the rim pulled their outline inwards
-    # (stretches 0.27-0.41 % short on average, up to 0.87 %); corrected, the mean is within
-    # 0.15 %, but single stretches still scatter by up to 0.5 % (the edge's offset changes
-    # round the object with the lighting: 0.2 % needs it within 0.08 px over each third)
+    # objects 80-150 px across: every stretch of a third of the outline within 0.2 % of the
+    # true stretch (the edge fitted to the colours across it; before, the steepest rise of
+    # the colour distance with a shading correction left single stretches 0.5 % off)
     err = np.concatenate(
         [_stretch_errors((240, 320), ell, blur, seed, starts=20)[0] for seed in (1, 2, 3)]
     )
-    assert abs(np.mean(err)) < 2e-3
-    assert np.max(np.abs(err)) < 6e-3
+    assert abs(np.mean(err)) < 1e-3
+    assert np.max(np.abs(err)) < 2e-3, err
+
+
+def test_noise_estimate_of_an_exact_outline_is_nil():
+    # a smooth outline has no scatter: the coarse spline must follow it everywhere (it once
+    # left out the knots next to the first vertex and saw 0.2 px of "noise" on this one)
+    ell = Ellipse(0.0, 0.0, 40.0, 30.0, 0.3)
+    c = softshape.planning.contour_from_points(ell.points(221) * 1e-3, units="m")
+    spacing = float(np.median(c.segment_lengths_m))
+    for every in (4, 8, 12):
+        assert estimate_noise_m(c, knot_every=every) < 0.01 * spacing
+    # so the faired outline is the outline itself
+    f = fair_contour(c)
+    assert abs(f.length_m / (ell.perimeter() * 1e-3) - 1) < 1e-4
 
 
 @pytest.mark.parametrize("shadow", [False, True])

@@ -43,22 +43,25 @@ def _periodic_spline(contour: Contour, **kw: object) -> tuple:
     return tck
 
 
-def estimate_noise_m(contour: Contour, *, knot_every: int = 8) -> float:
+def estimate_noise_m(contour: Contour, *, knot_every: int = 12) -> float:
     """Edge noise of a contour [m]: RMS distance of its vertices from a coarse smooth fit.
 
     The fit is the least-squares periodic cubic spline with a knot every ``knot_every``
     vertices: it follows an outline that bends over many vertices (a roundish object traced
-    at one vertex per pixel) and none of the scatter of the tracing, which is correlated over
-    several pixels (edge refinement, JPEG blocks, texture), so the residual is the scatter.
-    With the default of 8 the faired curve keeps shapes of a few pixels' detail (lengths
-    within 0.2 % on rendered test photos) but not all ripples of a few pixels' wavelength:
-    its pointwise curvature is noisy, which the planner averages over 5 mm of finger.
+    at one vertex per pixel: on an exact ellipse 80 px across, 0.005 px) and not the scatter
+    of the tracing, which is correlated over several pixels (edge fit, JPEG blocks,
+    texture), so the residual is the scatter. The default of 12 takes in scatter of up to
+    about 12 px wavelength; the faired curve keeps shapes of a few pixels' detail but not
+    all ripples of that wavelength, so its pointwise curvature is noisy, which the planner
+    averages over 5 mm of finger.
     """
     n = contour.n_points
     m = max(8, round(n / knot_every))
     if n < 4 * 8:
         return 0.0
-    knots = np.linspace(0.0, 1.0, m + 1)[1:-1]
+    # FITPACK takes the whole knot vector: its k + 1 first and last entries are placeholders
+    # (set from the periodicity), the interior knots in between
+    knots = np.concatenate([np.zeros(4), np.linspace(0.0, 1.0, m + 1)[1:-1], np.ones(4)])
     tck = _periodic_spline(contour, task=-1, t=knots)
     u = np.concatenate([[0.0], np.cumsum(contour.segment_lengths_m)[:-1]]) / contour.length_m
     x, y = splev(u, tck)

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import ndimage
+from scipy import ndimage, special
 
 from softshape._validation import as_finite_float
 
@@ -95,13 +95,13 @@ def _normals(rc: np.ndarray) -> np.ndarray:
 
 
 def _refine(seg: Segmentation, rc: np.ndarray) -> tuple[np.ndarray, float]:
-    """Move each outline point to the steepest rise of the field along its normal.
+    """Move each outline point onto the object's edge, and measure the edge's width.
 
-    The field is sampled along the normal over +-10 working pixels (quarter-pixel steps); the
-    point moves (at most 3 px) to the sub-sample maximum of the field's slope, which is the
-    edge of a blurred step whatever its contrast (shading, shadows and highlights change
-    the contrast around the object, so a single iso-level would not be the edge everywhere).
-    Returns the refined outline and the median 10-90 % edge width [working px].
+    First to the steepest rise of the colour-distance field along its normal (sampled over
+    +-10 working pixels in quarter-pixel steps, the point moving at most 3 px), which is
+    near the edge whatever its contrast; then onto the edge fitted to the image's colours
+    there (:func:`_fit_edges`). Returns the refined outline and the median 10-90 % edge
+    width of the field [working px].
     """
     fld = np.asarray(seg.field, dtype=float)
     nrm = _normals(rc)
@@ -110,6 +110,7 @@ def _refine(seg: Segmentation, rc: np.ndarray) -> tuple[np.ndarray, float]:
     prof = ndimage.map_coordinates(fld, q.reshape(-1, 2).T, order=1, mode="nearest")
     prof = prof.reshape(len(rc), len(off))
     slope = np.abs(np.gradient(prof, off, axis=1))
+    peak = np.max(slope, axis=1)
     slope[:, (off < -3) | (off > 3)] = 0.0  # look for the edge within +-3 px only
     k = np.clip(np.argmax(slope, axis=1), 1, len(off) - 2)
     i = np.arange(len(rc))
@@ -117,56 +118,131 @@ def _refine(seg: Segmentation, rc: np.ndarray) -> tuple[np.ndarray, float]:
     den = y0 - 2 * y1 + y2
     frac = np.where(den < 0, 0.5 * (y0 - y2) / np.where(den < 0, den, -1.0), 0.0)
     shift = off[k] + np.clip(frac, -0.5, 0.5) * 0.25
-    contrast = np.abs(prof[:, -1] - prof[:, 0])
-    peak = np.max(np.abs(np.gradient(prof, off, axis=1)), axis=1)
-    # a Gaussian-blurred step: 10-90 % width = 2.563 sigma, peak slope C / (sqrt(2 pi) sigma)
-    sigma = np.median(contrast / np.maximum(peak, 1e-12)) / np.sqrt(2 * np.pi)
-    # the shading varies slowly round the object: its bias is smoothed over a few pixels
-    bias = ndimage.median_filter(
-        _ramp_bias(prof, off, edge=shift, sigma=sigma), size=9, mode="wrap"
-    )
-    shift = shift - ndimage.gaussian_filter1d(bias, 4.0, mode="wrap")
     # one bad profile (texture, a highlight at the rim) must not kink the outline
     shift = ndimage.median_filter(shift, size=5, mode="wrap")
-    shift = ndimage.gaussian_filter1d(shift, 1.0, mode="wrap")
+    contrast = np.abs(prof[:, -1] - prof[:, 0])
+    # a Gaussian-blurred step: 10-90 % width = 2.563 sigma, peak slope C / (sqrt(2 pi) sigma)
+    sigma = float(np.median(contrast / np.maximum(peak, 1e-12)) / np.sqrt(2 * np.pi))
     out = rc + shift[:, None] * nrm
-    return out, float(2.563 * sigma)
+    if seg.image is not None:
+        inward = 1.0 if np.median(prof[:, -1] - prof[:, 0]) >= 0 else -1.0
+        extent = float(np.min(np.ptp(out, axis=0)))
+        out = _fit_edges(
+            seg.image,
+            out,
+            _normals(ndimage.gaussian_filter1d(out, 2.0, axis=0, mode="wrap")) * inward,
+            half_px=min(EDGE_WINDOW_PX, max(2.5, 0.2 * extent)),
+        )
+    return out, 2.563 * sigma
 
 
-def _ramp_bias(prof: np.ndarray, off: np.ndarray, *, edge: np.ndarray, sigma: float) -> np.ndarray:
-    """Offset of the steepest rise from the step's edge where the object's side slopes.
+#: Half-width of the window along the normal over which an edge is fitted [working px].
+EDGE_WINDOW_PX = 6.0
+#: Farthest the edge fit moves a point from the steepest rise of the colour distance
+#: [working px].
+MAX_EDGE_MOVE_PX = 1.0
+#: Blurs tried for the edge fit (Gaussian sigma) [working px].
+_SIGMAS_PX = np.arange(0.3, 2.51, 0.2)
 
-    A step of height ``A`` blurred by a Gaussian of ``sigma``, with a slope ``g`` on the
-    object's side (shading darkens or lightens an object towards its rim), has its steepest
-    rise ``2 g sigma^2 / A`` into the object (to first order in ``g``). ``g`` and the
-    object's level at the edge come from a line fitted to each profile 3-6 px inside the
-    edge, the background's level is the profile's mean 3-6 px outside. (Taking the
-    background's slope as well, ``2 (g - g_out) sigma^2 / A`` to first order, made the
-    rendered test photos' outlines worse: a cast shadow is not a ramp.) Returns the offset
-    along ``off`` (clipped to +-0.5 px).
+
+def _fit_edges(
+    img: np.ndarray, rc: np.ndarray, nrm: np.ndarray, *, half_px: float, passes: int = 2
+) -> np.ndarray:
+    """Each point of ``rc`` moved along ``nrm`` (unit, into the object) to the edge fitted
+    to the image ``img`` (h, w, C) there.
+
+    The model of the profile across an edge at ``e`` (``t`` = distance along the normal from
+    ``e``): the background, a quadratic in ``t``, plus a step whose height is linear in ``t``
+    (the object's own shading), blurred by a Gaussian of ``sigma``:
+    ``b0 + b1 t + b2 t^2 + d0 Phi(t / sigma) + d1 (t Phi(t / sigma) + sigma phi(t / sigma))``,
+    per colour channel, ``e`` and ``sigma`` shared. The edge is the half-way point of the
+    blurred coverage, wherever the shading, a cast shadow or a highlight put the steepest
+    rise. ``sigma`` is one for the image: the grid value of :data:`_SIGMAS_PX` whose fits
+    leave the least median residual (on up to 100 profiles); ``e`` by Gauss-Newton steps
+    (the linear coefficients eliminated) over ``half_px`` either side of the point, in
+    ``passes`` passes, each centred on the edge the one before found. Points whose fit fails
+    stay; the offsets are median-filtered over 5 points and smoothed over 1.
     """
-    inward = np.sign(prof[:, -1] - prof[:, 0])[:, None]  # +1 where the object is at +off
-    x = (off[None, :] - edge[:, None]) * inward  # distance into the object [px]
+    m = len(rc)
+    off = np.arange(-half_px, half_px + 1e-9, 0.5)
 
-    def line(sel: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Slope, level at the edge and sample count of a line fitted to ``prof[sel]``."""
-        cnt = sel.sum(axis=1)
-        nn = np.maximum(cnt, 1)
-        xm = (x * sel).sum(axis=1) / nn
-        ym = (prof * sel).sum(axis=1) / nn
-        sxx = (((x - xm[:, None]) ** 2) * sel).sum(axis=1)
-        slope = (((x - xm[:, None]) * (prof - ym[:, None])) * sel).sum(axis=1)
-        slope = slope / np.maximum(sxx, 1e-12)
-        return slope, ym - slope * xm, cnt
+    def profiles(at: np.ndarray) -> np.ndarray:
+        q = (at[:, None, :] + off[None, :, None] * nrm[:, None, :]).reshape(-1, 2).T
+        return np.stack(
+            [
+                ndimage.map_coordinates(img[:, :, c], q, order=1, mode="nearest")
+                for c in range(img.shape[2])
+            ],
+            axis=-1,
+        ).reshape(m, len(off), img.shape[2])
 
-    g_in, lvl_in, n_in = line((x >= 3.0) & (x <= 6.0))
-    lvl_out = (prof * (x <= -3.0) * (x >= -6.0)).sum(axis=1) / np.maximum(
-        ((x <= -3.0) & (x >= -6.0)).sum(axis=1), 1
-    )
-    amp = lvl_in - lvl_out  # the step at the edge
-    ok = (np.abs(amp) > 1e-9) & (n_in > 2)
-    bias = np.where(ok, 2.0 * g_in * sigma**2 / np.where(ok, amp, 1.0), 0.0)
-    return np.clip(bias, -0.5, 0.5) * inward[:, 0]
+    prof = profiles(rc)
+    sub = slice(None, None, max(1, m // 100))
+    e0 = _edge_newton(off, prof[sub], np.zeros(len(prof[sub])), 1.0, half_px, steps=3)
+    res = []
+    for sig in _SIGMAS_PX:
+        e = _edge_newton(off, prof[sub], e0, sig, half_px, steps=2)
+        res.append(np.median(_edge_step(off, prof[sub], e, sig, half_px)[1]))
+    j = int(np.clip(np.argmin(res), 1, len(res) - 2))
+    r0, r1, r2 = res[j - 1], res[j], res[j + 1]
+    den = r0 - 2 * r1 + r2
+    h = _SIGMAS_PX[1] - _SIGMAS_PX[0]
+    sig = float(_SIGMAS_PX[j] + (0.5 * h * (r0 - r2) / den if den > 0 else 0.0))
+    total = np.zeros(m)
+    for _ in range(passes):  # each pass centres the window on the edge found before
+        e = _edge_newton(off, prof, np.zeros(m), sig, half_px, steps=3)
+        total = np.where(np.isfinite(e), total + e, 0.0)
+        # farther than that from the steepest rise, the fit took another edge (a face of a
+        # box, a shadow's rim): the point stays
+        total = np.where(np.abs(total) <= MAX_EDGE_MOVE_PX, total, 0.0)
+        prof = profiles(rc + total[:, None] * nrm)
+    total = ndimage.median_filter(total, size=5, mode="wrap")
+    total = ndimage.gaussian_filter1d(total, 1.0, mode="wrap")
+    return rc + total[:, None] * nrm
+
+
+def _edge_newton(
+    off: np.ndarray, prof: np.ndarray, e: np.ndarray, sig: float, half: float, *, steps: int
+) -> np.ndarray:
+    """``steps`` Gauss-Newton steps of the edge positions ``e`` (M,) (each at most 0.5 px)."""
+    for _ in range(steps):
+        de = _edge_step(off, prof, e, sig, half)[0]
+        e = np.clip(e + np.clip(de, -0.5, 0.5), -4.0, 4.0)
+    return e
+
+
+def _edge_step(
+    off: np.ndarray, prof: np.ndarray, e: np.ndarray, sig: float, half: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Newton step of ``e`` and residual sum of squares of the edge model (see
+    :func:`_fit_edges`) for profiles ``prof`` (M, K, C) sampled at ``off`` (K,)."""
+    t = off[None, :] - e[:, None]
+    w = (np.abs(off) <= half).astype(float)[None, :, None]
+    z = t / sig
+    cdf = special.ndtr(z)
+    pdf = np.exp(-0.5 * z * z) * (1.0 / np.sqrt(2.0 * np.pi))
+    basis = np.empty((*t.shape, 5))
+    basis[..., 0] = 1.0
+    basis[..., 1] = t
+    basis[..., 2] = t * t
+    basis[..., 3] = cdf
+    basis[..., 4] = t * cdf + sig * pdf
+    basis *= w
+    bt = basis.transpose(0, 2, 1)
+    gram = bt @ basis
+    gram += 1e-9 * np.trace(gram, axis1=1, axis2=2)[:, None, None] * np.eye(5)
+    inv = np.linalg.inv(gram)
+    pw = prof * w
+    coef = inv @ (bt @ pw)  # (M, 5, C)
+    r = pw - basis @ coef
+    # derivative of the model with respect to e; the part of it the linear coefficients
+    # take up (variable projection) drops out of the step
+    jac = -(coef[:, None, 3, :] * (pdf / sig)[..., None] + coef[:, None, 4, :] * cdf[..., None])
+    jac *= w
+    bj = bt @ jac  # (M, 5, C)
+    num = np.sum(r * jac, axis=(1, 2))
+    den = np.sum(jac * jac, axis=(1, 2)) - np.sum(bj * (inv @ bj), axis=(1, 2))
+    return num / np.maximum(den, 1e-30), np.sum(r * r, axis=(1, 2))
 
 
 def contour_from_photo(

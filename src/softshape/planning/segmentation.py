@@ -76,6 +76,9 @@ class Segmentation:
         ``"colour distance"``, ``"alpha"`` or ``"mask"``.
     notes : tuple of str
         What was decided, in words (threshold, background, components set aside).
+    image : ndarray of float32, shape (h, w, C), or None
+        The working image the colour distance came from (RGB in [0, 1], ``C = 3``; one
+        channel for a gray image), for locating the edge (``None`` for alpha and masks).
     """
 
     mask: np.ndarray
@@ -86,6 +89,7 @@ class Segmentation:
     shape_px: tuple[int, int]
     kind: str
     notes: tuple[str, ...] = field(default=())
+    image: np.ndarray | None = None
 
     def to_original_px(self, rc: np.ndarray) -> np.ndarray:
         """Working-image ``(row, col)`` positions to original-image ``(x, y)`` pixels, ``(M, 2)``.
@@ -330,15 +334,16 @@ def segment_photo(
         shape=(h0, w0),
     )
     seg, by_seed = _segment_colour(lab, wl=LIGHTNESS_WEIGHT, notes=notes, **kw)
+    image = work[:, :, :1] if gray else work
     if gray or by_seed or not _lightness_only(lab, seg.mask, centres):
-        return seg
+        return replace(seg, image=image)
     # a white, gray or black object on a gray table: lightness is the only cue, and
     # weighting it down loses the object's shaded rim
     notes2 = [*notes, "object and background differ in lightness only: lightness weighted fully"]
     try:
-        return _segment_colour(lab, wl=1.0, notes=notes2, **kw)[0]
+        return replace(_segment_colour(lab, wl=1.0, notes=notes2, **kw)[0], image=image)
     except ContourError:  # pragma: no cover - the object was found with less contrast
-        return seg
+        return replace(seg, image=image)
 
 
 def _lightness_only(lab: np.ndarray, mask: np.ndarray, centres: np.ndarray) -> bool:
