@@ -2,9 +2,9 @@
 
 :func:`contour_from_photo` reads the image (PNG, JPEG, TIFF, ... or ``.npy``), finds the scale
 (``mm_per_px`` given, or a fiducial marker of ``marker_mm``), segments the object
-(:func:`softshape.planning.segmentation.segment_photo`), traces its outline with sub-pixel
-accuracy (marching squares on the colour-distance field at the threshold) and checks that the
-edge is sharp. The result carries the contour (metres, ``x`` along the columns, ``y`` up, origin
+(:func:`softshape.planning.segmentation.segment_photo`), traces its outline (marching squares
+on the colour-distance field at the threshold), places every outline point on the edge fitted
+to the image's colours across it (sub-pixel) and checks that the edge is sharp. The result carries the contour (metres, ``x`` along the columns, ``y`` up, origin
 at the centre of the bottom-left pixel, as :func:`contour_from_image`), the scale and notes.
 """
 
