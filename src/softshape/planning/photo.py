@@ -4,8 +4,9 @@
 (``mm_per_px`` given, or a fiducial marker of ``marker_mm``), segments the object
 (:func:`softshape.planning.segmentation.segment_photo`), traces its outline (marching squares
 on the colour-distance field at the threshold), places every outline point on the edge fitted
-to the image's colours across it (sub-pixel) and checks that the edge is sharp. The result carries the contour (metres, ``x`` along the columns, ``y`` up, origin
-at the centre of the bottom-left pixel, as :func:`contour_from_image`), the scale and notes.
+to the image's colours across it (sub-pixel) and checks that the edge is sharp. The result
+carries the contour (metres, ``x`` along the columns, ``y`` up, origin at the centre of the
+bottom-left pixel, as :func:`contour_from_image`), the scale and notes.
 """
 
 from __future__ import annotations
