@@ -142,6 +142,10 @@ EDGE_WINDOW_PX = 6.0
 #: Farthest the edge fit moves a point from the steepest rise of the colour distance
 #: [working px].
 MAX_EDGE_MOVE_PX = 1.0
+#: Most outline points fitted: a longer outline is fitted at every ``n // MAX_EDGE_FITS``-th
+#: point and the offsets interpolated (an object over about 200 working px across; its
+#: offsets vary over several points anyway) [count].
+MAX_EDGE_FITS = 600
 #: Blurs tried for the edge fit (Gaussian sigma) [working px].
 _SIGMAS_PX = np.arange(0.3, 2.51, 0.2)
 
@@ -162,8 +166,13 @@ def _fit_edges(
     leave the least median residual (on up to 100 profiles); ``e`` by Gauss-Newton steps
     (the linear coefficients eliminated) over ``half_px`` either side of the point, in
     ``passes`` passes, each centred on the edge the one before found. Points whose fit fails
-    stay; the offsets are median-filtered over 5 points and smoothed over 1.
+    stay; the offsets are median-filtered over 5 points and smoothed over 1. Outlines of over
+    :data:`MAX_EDGE_FITS` points are fitted at every few points.
     """
+    full = len(rc)
+    stride = max(1, full // MAX_EDGE_FITS)  # long outlines: every stride-th point fitted
+    at0, nrm_all = rc, nrm
+    rc, nrm = rc[::stride], nrm[::stride]
     m = len(rc)
     off = np.arange(-half_px, half_px + 1e-9, 0.5)
 
@@ -197,9 +206,12 @@ def _fit_edges(
         # box, a shadow's rim): the point stays
         total = np.where(np.abs(total) <= MAX_EDGE_MOVE_PX, total, 0.0)
         prof = profiles(rc + total[:, None] * nrm)
+    if stride > 1:  # the offsets in between, interpolated round the closed outline
+        k = np.arange(full, dtype=float)
+        total = np.interp(k, np.arange(0, full, stride, dtype=float), total, period=full)
     total = ndimage.median_filter(total, size=5, mode="wrap")
     total = ndimage.gaussian_filter1d(total, 1.0, mode="wrap")
-    return rc + total[:, None] * nrm
+    return at0 + total[:, None] * nrm_all
 
 
 def _edge_newton(
