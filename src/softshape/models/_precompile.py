@@ -64,25 +64,16 @@ def _beyond_free_tip(robot, P, gap_m: float) -> np.ndarray:
 
 
 def _models() -> None:
-    """Rod statics (free, loaded, with its Jacobian), contact, the PH-EB models."""
-    from ..mechanics.obstacles import Cylinder, Prism, Sphere
+    """Rod statics (free, loaded, with its Jacobian), then the PH-EB models."""
     from .robot import load_robot
 
-    robots = {name: load_robot(name) for name in ("fea-1", "fea-2", "cbha")}
-    for r in robots.values():  # the rod kernels first: the other group does the curves meanwhile
+    robots = [load_robot(name) for name in ("fea-1", "fea-2", "cbha")]
+    for r in robots:  # the rod kernels first: the other group does the curves meanwhile
         P = 0.4 * r.pressure_bounds_pa[:, 1]
         loads = r.loads(scenario="payload-200g") if r.scenarios else r.default_loads()
         r.forward(P, loads=loads)
         r.forward(P, loads=loads, jacobian=True)
-    fea1, fea2, cbha = robots["fea-1"], robots["fea-2"], robots["cbha"]
-    fea1.forward([40e3], obstacles=[Cylinder((0.0, -0.045, 0.0), 0.045)])
-    fea1.forward([30e3], obstacles=[Cylinder((0.0614, -0.0818, 0.0), 0.03)], friction=0.8)
-    c = _beyond_free_tip(fea2, [30e3, 30e3], 0.02)
-    t = np.linspace(0.0, 2 * np.pi, 91)[:-1]
-    fea2.forward([30e3, 30e3], obstacles=[Prism(c[:2] + 0.03 * np.c_[np.cos(t), np.sin(t)])])
-    P = [0.0, 60e3, 0.0, 0.0, 60e3, 0.0]
-    cbha.forward(P, obstacles=[Sphere(_beyond_free_tip(cbha, P, 0.02), 0.025)])
-    for r in robots.values():
+    for r in robots:
         P = 0.4 * r.pressure_bounds_pa[:, 1]
         loads = r.loads(scenario="payload-200g") if r.scenarios else r.default_loads()
         target = r.forward(P, model="ph-eb", loads=loads).points(200)
@@ -90,8 +81,29 @@ def _models() -> None:
             r.inverse(target, loads=loads, method=method)
 
 
-# group name -> its calls; each group runs in its own process
-GROUPS: dict[str, Callable[[], None]] = {"models": _models, "curves": _curves}
+def _contact() -> None:
+    """Contact statics: cylinders (with friction), a prism, a sphere (after the rod kernels)."""
+    from ..mechanics.obstacles import Cylinder, Prism, Sphere
+    from .robot import load_robot
+
+    fea1, fea2, cbha = (load_robot(name) for name in ("fea-1", "fea-2", "cbha"))
+    fea1.forward([40e3], obstacles=[Cylinder((0.0, -0.045, 0.0), 0.045)])
+    fea1.forward([30e3], obstacles=[Cylinder((0.0614, -0.0818, 0.0), 0.03)], friction=0.8)
+    c = _beyond_free_tip(fea2, [30e3, 30e3], 0.02)
+    t = np.linspace(0.0, 2 * np.pi, 91)[:-1]
+    fea2.forward([30e3, 30e3], obstacles=[Prism(c[:2] + 0.03 * np.c_[np.cos(t), np.sin(t)])])
+    P = [0.0, 60e3, 0.0, 0.0, 60e3, 0.0]
+    cbha.forward(P, obstacles=[Sphere(_beyond_free_tip(cbha, P, 0.02), 0.025)])
+
+
+def _curves_then_contact() -> None:
+    """The curves, then contact (whose rod kernels the other group has cached by then)."""
+    _curves()
+    _contact()
+
+
+# group name -> its calls; each group runs in its own process (balanced: docs/speed.md)
+GROUPS: dict[str, Callable[[], None]] = {"models": _models, "curves": _curves_then_contact}
 
 
 def run_group(name: str) -> int:
