@@ -94,6 +94,12 @@ class PHEBArrays:
     packed: np.ndarray
     n_work: int
 
+    @property
+    def robot_data(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(section, chamber, offsets, order)``: the robot's leading arguments of
+        :func:`section_system_nb` and :func:`pressures_nb`."""
+        return self.section, self.chamber, self.offsets, self.order
+
 
 def ph_eb_arrays(robot: RobotDescription) -> PHEBArrays:
     """The robot's :class:`PHEBArrays`, built on the first call and kept with the robot."""

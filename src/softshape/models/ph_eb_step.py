@@ -199,10 +199,7 @@ def finish_pressures(
         # a strided view, as the kernel's own calls pass (one compiled section_system_nb)
         a, b = np.empty((2, len(idx) + 1))[:, : len(idx)], np.empty(2)
         section_system_nb(
-            arrays.section,
-            arrays.chamber,
-            arrays.offsets,
-            arrays.order,
+            *arrays.robot_data,
             kappa,
             m_load,
             frames,
@@ -235,10 +232,7 @@ def section_pressures(
     if start < 0:
         return -1
     return pressures_nb(
-        arrays.section,
-        arrays.chamber,
-        arrays.offsets,
-        arrays.order,
+        *arrays.robot_data,
         kappa,
         m_load,
         frames,
