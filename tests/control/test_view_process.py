@@ -96,10 +96,12 @@ def test_the_logger_and_every_thread_of_it_run_below_the_loop(fea1, tmp_path):
         # ... whose autogroup, which the scheduler weighs against the loop's, is at 19
         group = Path(f"/proc/{pid}/autogroup")
         if group.exists():  # a kernel with autogroups
-            assert group.read_text().split()[-1] == "19"
-            assert (
-                group.read_text().split()[0] != Path("/proc/self/autogroup").read_text().split()[0]
-            )
+            logger_group = group.read_text().split()  # "/autogroup-N nice 19"
+            assert len(logger_group) == 3 and logger_group[-1] == "19", logger_group
+            # the loop's own: another one, or empty where the loop is in the default
+            # autogroup (a process no session leader started: the kernel does not name it)
+            loop_group = Path("/proc/self/autogroup").read_text().split()
+            assert not loop_group or loop_group[0] != logger_group[0], loop_group
         threads = [
             (t.joinpath("comm").read_text().strip(), int(_stat_fields(t / "stat")[16]))
             for t in Path(f"/proc/{pid}/task").iterdir()
