@@ -10,7 +10,7 @@ section ``k``, i.e. the section that starts there).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
@@ -85,6 +85,8 @@ class PHSpline:
     """
 
     sections: tuple[PHQuintic, ...]
+    # the sections in one array for compiled callers, built on first use (_kernel_block)
+    _block: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
 
     # ---------------------------------------------------------------- constructors
 
@@ -267,6 +269,23 @@ class PHSpline:
     def end(self) -> np.ndarray:
         """Tip point (..., 3) [m]."""
         return self.sections[-1].end
+
+    def _kernel_block(self) -> np.ndarray | None:
+        """A single spline's sections in one C-contiguous float64 array (24 n,): the
+        control points (6 n, 3) row after row, then the arc-length coefficients (6 n,).
+
+        Built on the first call and kept with the spline (which is immutable), so that a
+        spline given to a compiled step again costs no copy. ``None`` for a batch. Private:
+        the array is writable (one compiled variant per kernel) and must not be written.
+        """
+        blk = self._block
+        if blk is None:
+            secs = self.sections
+            if secs[0].control_points.ndim != 2:
+                return None
+            blk = np.concatenate([q.control_points.ravel() for q in secs] + [q._arc for q in secs])
+            object.__setattr__(self, "_block", blk)
+        return blk
 
     def take(self, index: object) -> PHSpline:
         """The spline(s) at a batch index (``index`` addresses the batch axes only)."""

@@ -75,8 +75,8 @@ class PHEBArrays:
     packed : ndarray
         All of the above that :func:`ph_eb_nb` needs, in one array (one kernel argument):
         ``n, n_chambers, lengths_m, base_rotation, section, offsets, order, chamber``.
-    n_work : int
-        Size of :func:`ph_eb_nb`'s work array: the spline (``24 n``), then its output.
+    n_out : int
+        Size of :func:`ph_eb_nb`'s output array.
     """
 
     n_sections: int
@@ -92,7 +92,7 @@ class PHEBArrays:
     saturated_below: np.ndarray
     saturated_above: np.ndarray
     packed: np.ndarray
-    n_work: int
+    n_out: int
 
     @property
     def robot_data(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -169,7 +169,7 @@ def _build(robot: RobotDescription) -> PHEBArrays:
         saturated_below=below,
         saturated_above=above,
         packed=packed,
-        n_work=38 * n + robot.n_chambers,
+        n_out=14 * n + robot.n_chambers,
     )
 
 
@@ -399,18 +399,19 @@ def section_curvatures_nb(cp, arc, lengths, base_rotation, kappa, frames):  # pr
 
 
 @njit(cache=True)
-def ph_eb_nb(work, packed):  # pragma: no cover - compiled
+def ph_eb_nb(spline, out, packed):  # pragma: no cover - compiled
     """The unloaded PH-EB step in one call: :func:`section_curvatures_nb`, then
     :func:`pressures_nb` without load moments, uncoupled.
 
     Parameters
     ----------
-    work : ndarray, shape (:attr:`PHEBArrays.n_work`,)
-        Input and output in one array (one kernel argument): the spline's control points
-        ``cp`` (18 n, the (6 n, 3) of :func:`section_curvatures_nb` row after row) and
-        arc-length coefficients ``arc`` (6 n), then written: ``kappa`` (3 n), pressures
-        (n_chambers), residuals (n), status (n), start frames (9 n), as in
-        :func:`section_curvatures_nb` and :func:`pressures_nb`.
+    spline : ndarray, shape (24 n,)
+        The spline's control points ``cp`` (18 n, the (6 n, 3) of
+        :func:`section_curvatures_nb` row after row), then its arc-length coefficients
+        ``arc`` (6 n) (``PHSpline._kernel_block``); read only.
+    out : ndarray, shape (:attr:`PHEBArrays.n_out`,)
+        Written: ``kappa`` (3 n), pressures (n_chambers), residuals (n), status (n), start
+        frames (9 n), as in :func:`section_curvatures_nb` and :func:`pressures_nb`.
     packed : ndarray
         :attr:`PHEBArrays.packed` of the robot.
 
@@ -438,9 +439,10 @@ def ph_eb_nb(work, packed):  # pragma: no cover - compiled
         order[i] = int(packed[o + i])
     o += nc
     chamber = packed[o : o + 7 * nc].reshape((nc, 7))
-    cp = work[0 : 18 * n].reshape((6 * n, 3))
-    arc = work[18 * n : 24 * n]
-    out = work[24 * n :]
+    if spline.shape[0] != 24 * n:
+        return -2
+    cp = spline[0 : 18 * n].reshape((6 * n, 3))
+    arc = spline[18 * n : 24 * n]
     kappa = out[0 : 3 * n].reshape((n, 3))
     P = out[3 * n : 3 * n + nc]
     residuals = out[3 * n + nc : 4 * n + nc]

@@ -75,21 +75,6 @@ def _load_moment_means(
     return out
 
 
-def _copy_spline(spline: PHSpline, n: int, cp: np.ndarray, arc: np.ndarray) -> bool:
-    """Copy a single spline of ``n`` sections into ``cp`` (6 n, 3) [m] (control points) and
-    ``arc`` (6 n,) (arc-length coefficients), writable arrays for the kernels; ``False``
-    (nothing copied) for a spline of another number of sections or a batch."""
-    secs = spline.sections
-    if len(secs) != n or secs[0].control_points.ndim != 2:
-        return False
-    k = 0
-    for q in secs:
-        cp[k : k + 6] = q.control_points
-        arc[k : k + 6] = q._arc
-        k += 6
-    return True
-
-
 def unloaded_spline_step(arrays: PHEBArrays, spline: PHSpline) -> tuple[int, np.ndarray] | None:
     """The unloaded, uncoupled PH-EB step on a spline in one kernel call (:func:`ph_eb_nb`).
 
@@ -99,14 +84,14 @@ def unloaded_spline_step(arrays: PHEBArrays, spline: PHSpline) -> tuple[int, np.
         ``None`` when ``spline`` is not a single spline of the robot's section lengths; else
         :func:`ph_eb_nb`'s return code (``-1``: every section solved in closed form) and its
         output: ``kappa`` (3 n), pressures (n_chambers), residuals (n), status (n), start
-        frames (9 n), a view of the kernel's work array.
+        frames (9 n).
     """
-    n = arrays.n_sections
-    work = np.empty(arrays.n_work)
-    if not _copy_spline(spline, n, work[: 18 * n].reshape(6 * n, 3), work[18 * n : 24 * n]):
+    blk = spline._kernel_block()
+    if blk is None or blk.shape[0] != 24 * arrays.n_sections:
         return None
-    code = ph_eb_nb(work, arrays.packed)
-    return None if code == -2 else (code, work[24 * n :])
+    out = np.empty(arrays.n_out)
+    code = ph_eb_nb(blk, out, arrays.packed)
+    return None if code == -2 else (code, out)
 
 
 def ph_eb_step(
@@ -146,9 +131,10 @@ def ph_eb_step(
         frames = status[n:].reshape(n, 3, 3)
         status = status[:n]
     else:
-        cp, arc = np.empty((6 * n, 3)), np.empty(6 * n)
-        if not _copy_spline(curve, n, cp, arc):
+        blk = curve._kernel_block()
+        if blk is None or blk.shape[0] != 24 * n:
             return None
+        cp, arc = blk[: 18 * n].reshape(6 * n, 3), blk[18 * n :]
         kappa, frames = np.empty((n, 3)), np.empty((n, 3, 3))
         P, res, status = np.zeros(nc), np.empty(n), np.zeros(n)
         if not section_curvatures_nb(cp, arc, lengths, arrays.base_rotation, kappa, frames):
