@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+import pickle
+
 import numpy as np
 import pytest
 
@@ -179,3 +182,28 @@ def test_from_quintics_and_batch():
     np.testing.assert_allclose(
         b.parameter_at([0.0, 45.0])[1], s.parameter_at([0.0, 45.0]), atol=1e-14
     )
+
+
+def test_kernel_block_is_the_sections_kept_with_the_spline(spatial):
+    s = PHSpline.g1_chain(*spatial[1:])  # a spline of its own: nothing kept yet
+    blk = s._kernel_block()
+    n = s.n_sections
+    assert blk.shape == (24 * n,) and blk.dtype == np.float64 and blk.flags.c_contiguous
+    np.testing.assert_array_equal(blk[: 18 * n].reshape(n, 6, 3), s.control_points)
+    np.testing.assert_array_equal(
+        blk[18 * n :].reshape(n, 6), np.stack([q._arc for q in s.sections])
+    )
+    assert s._kernel_block() is blk  # built once
+    # a copy of the spline's data, not a view of the (read-only) sections
+    assert not any(np.shares_memory(blk, q.control_points) for q in s.sections)
+    # another spline made from it does not inherit the block; a pickled one carries it
+    other = dataclasses.replace(s, sections=s.sections[:2])
+    assert other._kernel_block().shape == (48,)
+    back = pickle.loads(pickle.dumps(s))
+    np.testing.assert_array_equal(back._kernel_block(), blk)
+    assert "_block" not in repr(s)
+    # a batch has none
+    Rs = [60.0, 80.0]
+    PP, TT = zip(*[_circle_poses(r, [40.0, 50.0]) for r in Rs], strict=True)
+    b = PHSpline.g1_chain(np.array(PP), np.array(TT), [40.0, 50.0], angles="planar")
+    assert b._kernel_block() is None
