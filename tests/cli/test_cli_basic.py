@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from softshape.cli._common import DefaultsHelpFormatter
+from softshape.cli._output import fmt
 from softshape.cli.main import build_parser, main
 
 
@@ -158,3 +159,11 @@ def test_default_output_folders_are_git_ignored():
             [git, "check-ignore", "-q", f"{folder}/figure.png"], cwd=root, check=False
         )
         assert res.returncode == 0, f"{command} --out default {folder!r} is not git-ignored"
+
+
+def test_small_values_keep_their_digits_where_asked():
+    assert fmt(3e-17) == "0"  # the round-off of a zero coordinate
+    assert fmt(6.0109e-10, 3, flush_below=0.0) == "6.01e-10"  # a relative error is not 0
+    assert fmt(0.0, 3, flush_below=0.0) == "0"
+    assert fmt(-2.5e-12, 3, flush_below=0.0) == "-2.50e-12"
+    assert fmt(12.3456) == "12.35"

@@ -119,10 +119,15 @@ def table(title: str, columns: list[str], rows: list[list[str]]) -> Table:
     return t
 
 
-def fmt(x: float, digits: int = 4) -> str:
-    """A number with ``digits`` significant digits, no scientific notation for ordinary sizes."""
-    if abs(x) < 1e-9:
-        return "0"  # round-off of exact zeros (e.g. out-of-plane coordinates)
+def fmt(x: float, digits: int = 4, *, flush_below: float = 1e-9) -> str:
+    """A number with ``digits`` significant digits, no scientific notation for ordinary sizes.
+
+    Magnitudes below ``flush_below`` print as ``"0"``: the round-off of exact zeros (e.g.
+    out-of-plane coordinates in mm). Pass ``0.0`` for values that are small by nature
+    (relative errors, residuals), which then keep their digits.
+    """
+    if abs(x) < flush_below or x == 0:
+        return "0"
     if not math.isfinite(x):
         return f"{x:g}"
     mag = abs(x)

@@ -70,7 +70,12 @@ def run(args: argparse.Namespace) -> int:
         )
         return 0 if ok else 1
     rows = [
-        [c["name"], fmt(c["value"], 3), fmt(c["limit"], 3), "pass" if c["passed"] else "FAIL"]
+        [
+            c["name"],
+            fmt(c["value"], 3, flush_below=0.0),  # errors of 1e-10 are not "0"
+            fmt(c["limit"], 3, flush_below=0.0),
+            "pass" if c["passed"] else "FAIL",
+        ]
         for c in checks
     ]
     con.print(
