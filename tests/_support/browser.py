@@ -12,12 +12,27 @@ import io
 import os
 import shutil
 import socket
+import time
 from pathlib import Path
 
 import numpy as np
 
 ARTIFACTS = Path(__file__).resolve().parents[1] / "artifacts"
-CHROMIUM_ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox"]
+CHROMIUM_ARGS = [
+    "--use-angle=swiftshader",  # WebGL in software
+    "--enable-unsafe-swiftshader",
+    "--no-sandbox",
+    # no connections of the browser's own: a closed network refuses them, many at a time
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-quic",
+    "--no-first-run",
+]
+# what a page may take to load and draw (software WebGL on a machine busy with other tests):
+# a bound against a hang, not a measure of speed
+PAGE_TIMEOUT_MS = 240_000
+PAGE_TIMEOUT_S = PAGE_TIMEOUT_MS / 1000
 
 
 def chromium_executable() -> str | None:
@@ -55,6 +70,14 @@ def launch(playwright):
     )
 
 
+def new_page(browser, **kwargs):
+    """A page whose waits (navigation, selectors) allow :data:`PAGE_TIMEOUT_MS`."""
+    page = browser.new_page(**kwargs)
+    page.set_default_timeout(PAGE_TIMEOUT_MS)
+    page.set_default_navigation_timeout(PAGE_TIMEOUT_MS)
+    return page
+
+
 def screenshot(page, name: str) -> np.ndarray:
     """Save a screenshot as ``tests/artifacts/NAME.png``; returns its RGB pixels (H, W, 3)."""
     from PIL import Image
@@ -63,6 +86,20 @@ def screenshot(page, name: str) -> np.ndarray:
     png = page.screenshot()
     (ARTIFACTS / f"{name}.png").write_bytes(png)
     return np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(np.int16)
+
+
+def wait_still(page, *, timeout_s: float = PAGE_TIMEOUT_S, interval_s: float = 0.3) -> bool:
+    """Wait until two screenshots in a row are the same (the page has finished drawing);
+    whether that happened within ``timeout_s``."""
+    end = time.monotonic() + timeout_s
+    last = page.screenshot()
+    while time.monotonic() < end:
+        time.sleep(interval_s)
+        now = page.screenshot()
+        if now == last:
+            return True
+        last = now
+    return False
 
 
 def color_mask(img: np.ndarray, rgb: tuple[int, int, int], tol: int = 40) -> np.ndarray:

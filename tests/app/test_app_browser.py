@@ -12,7 +12,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from _support.browser import color_mask, free_port, launch, screenshot, why_no_browser
+from _support.browser import (
+    PAGE_TIMEOUT_S,
+    color_mask,
+    free_port,
+    launch,
+    new_page,
+    screenshot,
+    wait_still,
+    why_no_browser,
+)
 
 pytestmark = pytest.mark.slow
 
@@ -43,9 +52,9 @@ def app():
 def page(app):
     with sync_playwright() as pw:
         browser = launch(pw)
-        pg = browser.new_page(viewport=VIEWPORT)
+        pg = new_page(browser, viewport=VIEWPORT)
         pg.goto(app.url)
-        pg.wait_for_selector("text=tip (rod)", timeout=90_000)
+        pg.wait_for_selector("text=tip (rod)")
         # the notice "software WebGL rendering detected" (SwiftShader) covers part of the scene
         notice = pg.locator(".mantine-Notification-closeButton")
         if notice.count():
@@ -55,14 +64,16 @@ def page(app):
 
 
 def _settle(app, page, *, shown=None, seconds: float = 1.0) -> None:
-    """Wait for the server's last solve, until the page shows it (``shown(text)`` true, at
-    most 60 s), then a little for the scene to be drawn."""
-    assert app.wait_idle(60.0)
-    end = time.monotonic() + 60.0
+    """Wait for the server's last solve, until the page shows it (``shown(text)`` true),
+    then at least ``seconds`` and until the scene stops changing (software WebGL on a busy
+    machine takes its time; the bounds are against a hang, not a measure of speed)."""
+    assert app.wait_idle(PAGE_TIMEOUT_S)
+    end = time.monotonic() + PAGE_TIMEOUT_S
     while shown is not None and not shown(page.inner_text("body")):
         assert time.monotonic() < end, "the page did not show the new state"
         time.sleep(0.2)
     time.sleep(seconds)
+    assert wait_still(page), "the scene kept changing"
 
 
 def _tip_rod_mm(page) -> np.ndarray:

@@ -9,7 +9,14 @@ import time
 import numpy as np
 import pytest
 
-from _support.browser import color_mask, launch, screenshot, why_no_browser
+from _support.browser import (
+    PAGE_TIMEOUT_S,
+    color_mask,
+    launch,
+    new_page,
+    screenshot,
+    why_no_browser,
+)
 
 pytestmark = pytest.mark.slow
 
@@ -48,9 +55,9 @@ def _red(img: np.ndarray) -> np.ndarray:
     return color_mask(img[:, : img.shape[1] // 2], RED, tol=30)
 
 
-def _drawn(page, name: str, done, timeout_s: float = 30.0) -> np.ndarray:
-    """Screenshots until ``done(pixels)`` (software WebGL on a busy machine takes its time);
-    the last one is saved as ``name``."""
+def _drawn(page, name: str, done, timeout_s: float = PAGE_TIMEOUT_S) -> np.ndarray:
+    """Screenshots until ``done(pixels)`` (software WebGL on a busy machine takes its time;
+    the bound is against a hang); the last one is saved as ``name``."""
     end = time.monotonic() + timeout_s
     while True:
         img = screenshot(page, name)
@@ -69,10 +76,10 @@ def test_validation_page_draws_and_rotates_offline(cbha, tmp_path):
     assert (tmp_path / "plotly.min.js").is_file()  # beside the page: no network needed
     with sync_playwright() as pw:
         browser = launch(pw)
-        page = browser.new_page(viewport={"width": 1200, "height": 700})
+        page = new_page(browser, viewport={"width": 1200, "height": 700})
         page.route("http*://**", lambda route: route.abort())  # offline, as a lab PC may be
         page.goto(path.resolve().as_uri())
-        page.wait_for_selector(".js-plotly-plot .gl-container canvas", timeout=60_000)
+        page.wait_for_selector(".js-plotly-plot .gl-container canvas")
         last: list[np.ndarray] = []
 
         def settled(im: np.ndarray) -> bool:  # drawn, and the same as the screenshot before
