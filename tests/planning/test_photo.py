@@ -71,6 +71,9 @@ def test_rendered_photo_outline_and_lengths(shape, ell, blur, seed):
 
 
 @pytest.mark.parametrize(
+    "seeds", [(1, 2, 3), pytest.param(tuple(range(1, 10)), marks=pytest.mark.slow)]
+)
+@pytest.mark.parametrize(
     ("ell", "blur"),
     [
         (Ellipse(160.3, 120.2, 40, 30, 0.3), 0.7),
@@ -78,12 +81,14 @@ def test_rendered_photo_outline_and_lengths(shape, ell, blur, seed):
         (Ellipse(160.3, 120.2, 75, 60, -0.5), 1.0),
     ],
 )
-def test_small_rendered_objects_lengths(ell, blur):
-    # objects 80-150 px across: every stretch of a third of the outline within 0.2 % of the
-    # true stretch (the edge fitted to the colours across it; before, the steepest rise of
-    # the colour distance with a shading correction left single stretches 0.5 % off)
+def test_small_rendered_objects_lengths(ell, blur, seeds):
+    # objects 80-150 px across, three renders (nine: slow): every stretch of a third of the outline
+    # within 0.2 % of the true stretch (the edge fitted to the colours across it, over a
+    # window reaching 3 px into the object; over 6 px the object's rim shading left the
+    # 80 px object's stretches -0.21..+0.20 %, the steepest rise of the colour distance with
+    # a shading correction 0.5 %)
     err = np.concatenate(
-        [_stretch_errors((240, 320), ell, blur, seed, starts=20)[0] for seed in (1, 2, 3)]
+        [_stretch_errors((240, 320), ell, blur, seed, starts=20)[0] for seed in seeds]
     )
     assert abs(np.mean(err)) < 1e-3
     assert np.max(np.abs(err)) < 2e-3, err

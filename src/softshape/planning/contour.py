@@ -434,7 +434,15 @@ def _mm(x_m: float) -> str:
 
 
 def _find_self_intersection(p: np.ndarray) -> str | None:
-    """Describe the first self-intersection of the closed polygon ``p`` (N, 2), or None.
+    """Describe the first self-intersection of the closed polygon ``p`` (N, 2), or None."""
+    hit = _first_self_intersection(p)
+    return None if hit is None else hit[0]
+
+
+def _first_self_intersection(p: np.ndarray) -> tuple[str, int, int] | None:
+    """The first self-intersection of the closed polygon ``p`` (N, 2): its description and
+    the two segments ``i < j`` that meet (segment ``k`` runs from point ``k`` to ``k + 1``),
+    or None.
 
     Exact segment-pair test (orientation predicates with a 1e-12 relative tolerance, so that
     touching counts as intersecting) on candidate pairs found by sort-and-prune on ``x``
@@ -451,8 +459,10 @@ def _find_self_intersection(p: np.ndarray) -> str | None:
     cr = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
     back = (np.abs(cr) <= eps) & (np.einsum("ij,ij->i", u, v) < 0)
     if back.any():
-        k = (int(np.flatnonzero(back)[0]) + 1) % n
-        return f"the contour doubles back on itself at point {k} ({_mm(p[k, 0])}, {_mm(p[k, 1])})"
+        i = int(np.flatnonzero(back)[0])
+        k = (i + 1) % n
+        msg = f"the contour doubles back on itself at point {k} ({_mm(p[k, 0])}, {_mm(p[k, 1])})"
+        return (msg, i, k) if k > i else (msg, k, i)
     if n < 4:
         return None
     xmin = np.minimum(a[:, 0], b[:, 0]) - tol
@@ -505,11 +515,12 @@ def _find_self_intersection(p: np.ndarray) -> str | None:
                     m = h[np.argmin(np.minimum(i[h], j[h]))]
                     ii, jj = sorted((int(i[m]), int(j[m])))
                     q = _segment_crossing(a[ii], b[ii], a[jj], b[jj])
-                    return (
+                    msg = (
                         f"the contour intersects itself: segment {ii} (points {ii}-"
                         f"{(ii + 1) % n}) meets segment {jj} (points {jj}-{(jj + 1) % n}) "
                         f"near ({_mm(q[0])}, {_mm(q[1])})"
                     )
+                    return msg, ii, jj
         k0 = k1
     return None
 
@@ -521,6 +532,40 @@ def _segment_crossing(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray
         return c.copy()
     t = ((c[0] - a[0]) * s[1] - (c[1] - a[1]) * s[0]) / den
     return a + min(max(t, 0.0), 1.0) * r
+
+
+def remove_small_loops(p: np.ndarray, *, max_points: int) -> tuple[np.ndarray, int]:
+    """The closed polygon ``p`` (N, 2) with its small self-intersection loops cut out.
+
+    Where two segments cross, the shorter way round between them (the loop) is replaced by
+    the crossing point, until the polygon is simple. Returns the polygon and the number of
+    loops cut; raises :class:`ContourError` (the first crossing's description) when a loop
+    spans more than ``max_points`` points (not a fold of the outline but a figure eight).
+    """
+    p = np.asarray(p, dtype=float)
+    scale = float(max(np.ptp(p[:, 0]), np.ptp(p[:, 1])))
+    step = np.linalg.norm(p - np.roll(p, 1, axis=0), axis=1)
+    p = p[step > 1e-12 * scale]  # repeated points (as normalise_polygon drops them)
+    cut = 0
+    while True:
+        hit = _first_self_intersection(p)
+        if hit is None:
+            return p, cut
+        msg, i, j = hit
+        n = len(p)
+        if j - i in (1, n - 1):  # adjacent segments doubling back: drop the spike's tip
+            p = np.delete(p, j if j - i == 1 else 0, axis=0)
+            cut += 1
+            continue
+        inner = j - i  # points i + 1 .. j form one loop, the rest the other
+        if min(inner, n - inner) > max_points or n - min(inner, n - inner) < 4:
+            raise ContourError(msg)
+        q = _segment_crossing(p[i], p[(i + 1) % n], p[j], p[(j + 1) % n])
+        if inner <= n - inner:
+            p = np.concatenate([p[: i + 1], q[None], p[j + 1 :]])
+        else:
+            p = np.concatenate([q[None], p[i + 1 : j + 1]])
+        cut += 1
 
 
 def normalise_polygon(p: np.ndarray) -> np.ndarray:

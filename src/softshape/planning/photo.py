@@ -20,7 +20,14 @@ from scipy import ndimage, special
 
 from softshape._validation import as_finite_float
 
-from .contour import Contour, ContourError, check_size, normalise_polygon, signed_area
+from .contour import (
+    Contour,
+    ContourError,
+    check_size,
+    normalise_polygon,
+    remove_small_loops,
+    signed_area,
+)
 from .contour_readers import _read_array, _skimage, _source_and_name
 from .fiducial import Marker, find_marker
 from .segmentation import Segmentation, segment_photo, to_rgb
@@ -137,11 +144,21 @@ def _refine(seg: Segmentation, rc: np.ndarray) -> tuple[np.ndarray, float]:
     return out, 2.563 * sigma
 
 
-#: Half-width of the window along the normal over which an edge is fitted [working px].
+#: Half-width of the window along the normal over which an edge is fitted, on the
+#: background's side [working px].
 EDGE_WINDOW_PX = 6.0
+#: Reach of that window into the object, as a fraction of its reach onto the background: an
+#: object's shading changes fastest at its rim (a rounded object's brightness rises as the
+#: square root of the distance from its outline, its shadowed side is flat), which the fit's
+#: linear shading does not follow over 6 px; the table's shading and a cast shadow vary
+#: slowly.
+EDGE_INNER = 0.5
 #: Farthest the edge fit moves a point from the steepest rise of the colour distance
 #: [working px].
 MAX_EDGE_MOVE_PX = 1.0
+#: Longest fold of the refined outline that is cut out (a longer loop keeps the
+#: threshold's iso-line instead) [outline points].
+MAX_FOLD_POINTS = 10
 #: Most outline points fitted: a longer outline is fitted at every ``n // MAX_EDGE_FITS``-th
 #: point and the offsets interpolated (an object over about 200 working px across; its
 #: offsets vary over several points anyway) [count].
@@ -164,7 +181,8 @@ def _fit_edges(
     blurred coverage, wherever the shading, a cast shadow or a highlight put the steepest
     rise. ``sigma`` is one for the image: the grid value of :data:`_SIGMAS_PX` whose fits
     leave the least median residual (on up to 100 profiles); ``e`` by Gauss-Newton steps
-    (the linear coefficients eliminated) over ``half_px`` either side of the point, in
+    (the linear coefficients eliminated) over ``half_px`` on the background's side of the
+    point and ``EDGE_INNER * half_px`` on the object's (:data:`EDGE_INNER`), in
     ``passes`` passes, each centred on the edge the one before found. Points whose fit fails
     stay; the offsets are median-filtered over 5 points and smoothed over 1. Outlines of over
     :data:`MAX_EDGE_FITS` points are fitted at every few points.
@@ -174,7 +192,8 @@ def _fit_edges(
     at0, nrm_all = rc, nrm
     rc, nrm = rc[::stride], nrm[::stride]
     m = len(rc)
-    off = np.arange(-half_px, half_px + 1e-9, 0.5)
+    # the window reaches half as far into the object as onto the background (see EDGE_INNER)
+    off = np.arange(-half_px, EDGE_INNER * half_px + 1e-9, 0.5)
 
     def profiles(at: np.ndarray) -> np.ndarray:
         q = (at[:, None, :] + off[None, :, None] * nrm[:, None, :]).reshape(-1, 2).T
@@ -188,11 +207,11 @@ def _fit_edges(
 
     prof = profiles(rc)
     sub = slice(None, None, max(1, m // 100))
-    e0 = _edge_newton(off, prof[sub], np.zeros(len(prof[sub])), 1.0, half_px, steps=3)
+    e0 = _edge_newton(off, prof[sub], np.zeros(len(prof[sub])), 1.0, steps=3)
     res = []
     for sig in _SIGMAS_PX:
-        e = _edge_newton(off, prof[sub], e0, sig, half_px, steps=2)
-        res.append(np.median(_edge_step(off, prof[sub], e, sig, half_px)[1]))
+        e = _edge_newton(off, prof[sub], e0, sig, steps=2)
+        res.append(np.median(_edge_step(off, prof[sub], e, sig)[1]))
     j = int(np.clip(np.argmin(res), 1, len(res) - 2))
     r0, r1, r2 = res[j - 1], res[j], res[j + 1]
     den = r0 - 2 * r1 + r2
@@ -200,7 +219,7 @@ def _fit_edges(
     sig = float(_SIGMAS_PX[j] + (0.5 * h * (r0 - r2) / den if den > 0 else 0.0))
     total = np.zeros(m)
     for _ in range(passes):  # each pass centres the window on the edge found before
-        e = _edge_newton(off, prof, np.zeros(m), sig, half_px, steps=3)
+        e = _edge_newton(off, prof, np.zeros(m), sig, steps=3)
         total = np.where(np.isfinite(e), total + e, 0.0)
         # farther than that from the steepest rise, the fit took another edge (a face of a
         # box, a shadow's rim): the point stays
@@ -215,22 +234,21 @@ def _fit_edges(
 
 
 def _edge_newton(
-    off: np.ndarray, prof: np.ndarray, e: np.ndarray, sig: float, half: float, *, steps: int
+    off: np.ndarray, prof: np.ndarray, e: np.ndarray, sig: float, *, steps: int
 ) -> np.ndarray:
     """``steps`` Gauss-Newton steps of the edge positions ``e`` (M,) (each at most 0.5 px)."""
     for _ in range(steps):
-        de = _edge_step(off, prof, e, sig, half)[0]
+        de = _edge_step(off, prof, e, sig)[0]
         e = np.clip(e + np.clip(de, -0.5, 0.5), -4.0, 4.0)
     return e
 
 
 def _edge_step(
-    off: np.ndarray, prof: np.ndarray, e: np.ndarray, sig: float, half: float
+    off: np.ndarray, prof: np.ndarray, e: np.ndarray, sig: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Gauss-Newton step of ``e`` and residual sum of squares of the edge model (see
     :func:`_fit_edges`) for profiles ``prof`` (M, K, C) sampled at ``off`` (K,)."""
     t = off[None, :] - e[:, None]
-    w = (np.abs(off) <= half).astype(float)[None, :, None]
     z = t / sig
     cdf = special.ndtr(z)
     pdf = np.exp(-0.5 * z * z) * (1.0 / np.sqrt(2.0 * np.pi))
@@ -240,18 +258,15 @@ def _edge_step(
     basis[..., 2] = t * t
     basis[..., 3] = cdf
     basis[..., 4] = t * cdf + sig * pdf
-    basis *= w
     bt = basis.transpose(0, 2, 1)
     gram = bt @ basis
     gram += 1e-9 * np.trace(gram, axis1=1, axis2=2)[:, None, None] * np.eye(5)
     inv = np.linalg.inv(gram)
-    pw = prof * w
-    coef = inv @ (bt @ pw)  # (M, 5, C)
-    r = pw - basis @ coef
+    coef = inv @ (bt @ prof)  # (M, 5, C)
+    r = prof - basis @ coef
     # derivative of the model with respect to e; the part of it the linear coefficients
     # take up (variable projection) drops out of the step
     jac = -(coef[:, None, 3, :] * (pdf / sig)[..., None] + coef[:, None, 4, :] * cdf[..., None])
-    jac *= w
     bj = bt @ jac  # (M, 5, C)
     num = np.sum(r * jac, axis=(1, 2))
     den = np.sum(jac * jac, axis=(1, 2)) - np.sum(bj * (inv @ bj), axis=(1, 2))
@@ -366,16 +381,24 @@ def contour_from_photo(
         f"the object in {label}",
         f" ({span:.0f} px at {scale:.4g} mm/px)",
     )
+    notes = seg.notes
     try:
         p = normalise_polygon(xy)
     except ContourError:
-        # the edge refinement folded the outline somewhere (texture, a leaf at the rim):
-        # keep the iso-line of the threshold, which never self-intersects
-        xy_px = seg.to_original_px(rc_iso)
+        # the edge refinement folded the outline somewhere (texture, a leaf at the rim, two
+        # neighbours moved past each other): the folds are cut out; a larger loop (not a
+        # fold) keeps the iso-line of the threshold, which never self-intersects
         try:
+            xy_px, cut = remove_small_loops(xy_px, max_points=MAX_FOLD_POINTS)
             p = normalise_polygon(to_m(xy_px))
-        except ContourError as exc:
-            raise ContourError(f"{label}: {exc}") from None
+            notes = (*notes, f"{cut} fold(s) of the refined outline cut out")
+        except ContourError:
+            xy_px = seg.to_original_px(rc_iso)
+            notes = (*notes, "the refined outline loops: the threshold's iso-line is kept")
+            try:
+                p = normalise_polygon(to_m(xy_px))
+            except ContourError as exc:
+                raise ContourError(f"{label}: {exc}") from None
     c = Contour(p, name=name, source=source).resample(spacing_m=s * seg.factor)
     return PhotoContour(
         contour=c,
@@ -385,5 +408,5 @@ def contour_from_photo(
         segmentation=seg,
         outline_px=xy_px,
         edge_width_px=width * seg.factor,
-        notes=seg.notes,
+        notes=notes,
     )
