@@ -726,3 +726,25 @@ def test_csv_unreadable(tmp_path):
         contour_from_csv(b)
     with pytest.raises(ContourError, match="cannot read"):
         contour_from_csv(tmp_path)  # a directory
+
+
+def test_small_loops_are_cut_out_and_a_figure_eight_is_refused():
+    from softshape.planning.contour import normalise_polygon, remove_small_loops, signed_area
+
+    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    p = np.column_stack([np.cos(t), np.sin(t)]) * 50.0
+    # a fold: points 40 and 41 swapped (the outline crosses itself there)
+    folded = p.copy()
+    folded[[40, 41]] = folded[[41, 40]]
+    # and a spike that doubles back on itself
+    folded = np.insert(folded, 120, folded[119] + 3 * (folded[119] - folded[118]), axis=0)
+    folded = np.insert(folded, 121, folded[119], axis=0)
+    with pytest.raises(ContourError, match="itself"):
+        normalise_polygon(folded)
+    out, cut = remove_small_loops(folded, max_points=10)
+    assert cut == 2
+    normalise_polygon(out)  # simple now
+    assert len(out) >= 198 and abs(signed_area(out) / signed_area(p) - 1) < 1e-3
+    eight = np.column_stack([np.sin(t), np.sin(t) * np.cos(t)]) * 50.0
+    with pytest.raises(ContourError, match="intersects itself"):
+        remove_small_loops(eight, max_points=10)

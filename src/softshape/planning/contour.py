@@ -543,11 +543,11 @@ def remove_small_loops(p: np.ndarray, *, max_points: int) -> tuple[np.ndarray, i
     spans more than ``max_points`` points (not a fold of the outline but a figure eight).
     """
     p = np.asarray(p, dtype=float)
-    scale = float(max(np.ptp(p[:, 0]), np.ptp(p[:, 1])))
-    step = np.linalg.norm(p - np.roll(p, 1, axis=0), axis=1)
-    p = p[step > 1e-12 * scale]  # repeated points (as normalise_polygon drops them)
+    tol = 1e-12 * float(max(np.ptp(p[:, 0]), np.ptp(p[:, 1])))
     cut = 0
     while True:
+        step = np.linalg.norm(p - np.roll(p, 1, axis=0), axis=1)
+        p = p[step > tol]  # repeated points (as normalise_polygon drops them)
         hit = _first_self_intersection(p)
         if hit is None:
             return p, cut
