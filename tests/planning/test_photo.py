@@ -224,6 +224,14 @@ def test_real_photographs(key):
     np.testing.assert_allclose(got, want, atol=6)
 
 
+def test_folds_of_the_refined_outline_are_cut_out():
+    pc = contour_from_photo(PHOTOS / "guava.jpg", mm_per_px=0.3, seed_px=(190, 100))
+    assert any("fold(s) of the refined outline cut out" in n for n in pc.notes), pc.notes
+    # the apple's refined outline loops over 15 points: the threshold's iso-line is kept
+    pa = contour_from_photo(PHOTOS / "apple.jpg", mm_per_px=0.32)
+    assert any("iso-line is kept" in n for n in pa.notes), pa.notes
+
+
 def test_real_apple_plan_says_why_the_rule_fails_and_the_search_succeeds(fea1):
     # the apple 80 mm wide (0.32 mm/px): on the principal axis a finger meets its rounded
     # corners (radius about 12 mm), beyond fea-1's reach (radius 27.5 mm at full pressure)

@@ -63,8 +63,10 @@ def white_box(img):
 # outline from the mask's boundary and the overlap, measured 0.21-1.7 px and 0.92-0.998
 LAB = {
     "candy": ("smarties.png", green_candy, {"seed_px": (268, 117)}, 0.7, 0.96),
-    # the lighter's right side carries a shadow, which the reader takes in by 1.5 px
-    "lighter": ("stuff.jpg", lighter_body, {"seed_px": (335, 400)}, 2.5, 0.86),
+    # the lighter's right side carries a shadow, which the reader takes in by 1.5 px; its
+    # refined outline folds at three places, which are cut out (1.57 px; the iso-line of the
+    # threshold, kept before whenever the refinement folded, 1.89 px)
+    "lighter": ("stuff.jpg", lighter_body, {"seed_px": (335, 400)}, 1.75, 0.9),
     "tool": (
         "pca_test1.jpg",
         dark_tool,
