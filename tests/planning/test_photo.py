@@ -71,6 +71,9 @@ def test_rendered_photo_outline_and_lengths(shape, ell, blur, seed):
 
 
 @pytest.mark.parametrize(
+    "seeds", [(1, 2, 3), pytest.param(tuple(range(1, 10)), marks=pytest.mark.slow)]
+)
+@pytest.mark.parametrize(
     ("ell", "blur"),
     [
         (Ellipse(160.3, 120.2, 40, 30, 0.3), 0.7),
@@ -78,12 +81,14 @@ def test_rendered_photo_outline_and_lengths(shape, ell, blur, seed):
         (Ellipse(160.3, 120.2, 75, 60, -0.5), 1.0),
     ],
 )
-def test_small_rendered_objects_lengths(ell, blur):
-    # objects 80-150 px across: every stretch of a third of the outline within 0.2 % of the
-    # true stretch (the edge fitted to the colours across it; before, the steepest rise of
-    # the colour distance with a shading correction left single stretches 0.5 % off)
+def test_small_rendered_objects_lengths(ell, blur, seeds):
+    # objects 80-150 px across, three renders (nine: slow): every stretch of a third of the outline
+    # within 0.2 % of the true stretch (the edge fitted to the colours across it, over a
+    # window reaching 3 px into the object; over 6 px the object's rim shading left the
+    # 80 px object's stretches -0.21..+0.20 %, the steepest rise of the colour distance with
+    # a shading correction 0.5 %)
     err = np.concatenate(
-        [_stretch_errors((240, 320), ell, blur, seed, starts=20)[0] for seed in (1, 2, 3)]
+        [_stretch_errors((240, 320), ell, blur, seed, starts=20)[0] for seed in seeds]
     )
     assert abs(np.mean(err)) < 1e-3
     assert np.max(np.abs(err)) < 2e-3, err
@@ -217,6 +222,14 @@ def test_real_photographs(key):
     o = pc.outline_px
     got = (o[:, 0].min(), o[:, 1].min(), o[:, 0].max(), o[:, 1].max())
     np.testing.assert_allclose(got, want, atol=6)
+
+
+def test_folds_of_the_refined_outline_are_cut_out():
+    pc = contour_from_photo(PHOTOS / "guava.jpg", mm_per_px=0.3, seed_px=(190, 100))
+    assert any("fold(s) of the refined outline cut out" in n for n in pc.notes), pc.notes
+    # the apple's refined outline loops over 15 points: the threshold's iso-line is kept
+    pa = contour_from_photo(PHOTOS / "apple.jpg", mm_per_px=0.32)
+    assert any("iso-line is kept" in n for n in pa.notes), pa.notes
 
 
 def test_real_apple_plan_says_why_the_rule_fails_and_the_search_succeeds(fea1):
