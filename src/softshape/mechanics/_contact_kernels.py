@@ -15,7 +15,13 @@ from numba import njit
 
 from .._geometry_nb import matrix_from_quaternion, qmul_pure
 
-__all__ = ["compliance_blocks_nb", "hermite_positions_nb", "station_fields_nb"]
+__all__ = [
+    "compliance_blocks_nb",
+    "hermite_positions_nb",
+    "new_candidates_nb",
+    "station_fields_nb",
+    "violation_nb",
+]
 
 
 @njit(cache=True)
@@ -309,3 +315,69 @@ def hermite_positions_nb(s_nodes, p, d3, d2p, sq, out):  # pragma: no cover - co
                 + H4 * d3[i + 1, a] * h
                 + H5 * d2p[i + 1, a] * h * h
             )
+
+
+@njit(cache=True)
+def violation_nb(g, n_now, pts, pen, lam, mode, anchor, normals, cdiag):  # pragma: no cover
+    """Largest violation of the contact conditions [m], the merit (with the turn of the loaded
+    force directions scaled by their compliance ``cdiag`` (M,), when it has M entries) and that
+    turn [rad], of candidates with gaps ``g`` (M,) [m], current normals ``n_now`` (M, 3) and
+    positions ``pts`` (M, 3) [m]; ``pen`` the largest penetration of the check stations [m];
+    ``mode`` (M,) 0 free, 1 stick (held at ``anchor`` (M, 3)), 2 slip; ``normals`` (M, 3) the
+    force directions used."""
+    M = g.shape[0]
+    viol = pen
+    angle = 0.0
+    scaled = 0.0
+    use = cdiag.shape[0] == M
+    for i in range(M):
+        if mode[i] == 1:
+            dx = pts[i, 0] - anchor[i, 0]
+            dy = pts[i, 1] - anchor[i, 1]
+            dz = pts[i, 2] - anchor[i, 2]
+            viol = max(viol, np.sqrt(dx * dx + dy * dy + dz * dz))
+            continue
+        viol = max(viol, -g[i])
+        if lam[i] > 0.0:
+            viol = max(viol, abs(g[i]))
+            dx = n_now[i, 0] - normals[i, 0]
+            dy = n_now[i, 1] - normals[i, 1]
+            dz = n_now[i, 2] - normals[i, 2]
+            turn = np.sqrt(dx * dx + dy * dy + dz * dz)
+            angle = max(angle, turn)
+            if use:
+                scaled = max(scaled, turn * lam[i] * cdiag[i])
+    return viol, max(viol, scaled), angle
+
+
+@njit(cache=True)
+def new_candidates_nb(dense, coarse, taken, tol, margin, out):  # pragma: no cover - compiled
+    """New candidate check stations ``(j, k)`` (fills the rows of ``out`` (n, 2); returns
+    their number): per obstacle ``k`` the deepest station not ``taken`` (n_obs, n_check) of
+    each stretch penetrating by more than ``tol`` [m] in ``dense`` (n_obs, n_check) [m], then
+    the ``coarse`` (C,) stations within ``margin`` [m] of the surface, each once."""
+    n_obs, n_check = dense.shape
+    added = np.zeros((n_obs, n_check), dtype=np.bool_)
+    c = 0
+    for k in range(n_obs):
+        j = 0
+        while j < n_check:
+            if not dense[k, j] < -tol:
+                j += 1
+                continue
+            best, deep = -1, 0.0
+            while j < n_check and dense[k, j] < -tol:
+                if not taken[k, j] and (best < 0 or dense[k, j] < deep):
+                    best, deep = j, dense[k, j]
+                j += 1
+            if best >= 0:
+                out[c, 0], out[c, 1] = best, k
+                added[k, best] = True
+                c += 1
+    for k in range(n_obs):
+        for j in coarse:
+            if abs(dense[k, j]) < margin and not taken[k, j] and not added[k, j]:
+                out[c, 0], out[c, 1] = j, k
+                added[k, j] = True
+                c += 1
+    return c

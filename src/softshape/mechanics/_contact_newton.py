@@ -15,14 +15,15 @@ from scipy.optimize import nnls
 from .._status import ContactStatus
 from .._validation import SoftshapeError
 from ._compliance import point_force_compliance_blocks
-from ._contact_kernels import hermite_positions_nb
+from ._contact_kernels import hermite_positions_nb, new_candidates_nb, violation_nb
 from ._solver import RodSolution, _solve_statics
-from .loads import Loads, PointLoad
+from .loads import Loads
 
 #: modes of a candidate station
 FREE, STICK, SLIP = 0, 1, 2
 _ANGLE_TOL = 1e-6  # [rad] the force direction has settled
 _FORCE_LIMIT = 100.0  # [EI/L^2] largest contact force tried
+_NO_CDIAG = np.zeros(0)
 
 
 class _Unstable(Exception):
@@ -51,7 +52,7 @@ def gaps(obs, pts: np.ndarray, radius: float):
     g = np.empty((len(obs), len(pts)))
     nrm = np.empty((len(obs), len(pts), 3))
     for k, ob in enumerate(obs):
-        d, n = ob.signed_distance(pts)
+        d, n = ob._distance(pts)
         g[k] = d - radius
         nrm[k] = n
     return g, nrm
@@ -76,9 +77,10 @@ class State:
     slip_dir: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     nit: int = 0
     sets: int = 0
+    _index: tuple | None = field(default=None, repr=False)  # Problem.station_index's
 
     def copy(self) -> State:
-        return State(
+        out = State(
             list(self.active),
             self.lam.copy(),
             self.normals.copy(),
@@ -87,6 +89,8 @@ class State:
             self.anchor.copy(),
             self.slip_dir.copy(),
         )
+        out._index = self._index
+        return out
 
     def forces(self) -> np.ndarray:
         """Contact forces on the rod (M, 3) [N]."""
@@ -95,6 +99,7 @@ class State:
     def append(self, add: list, normals: np.ndarray) -> None:
         """Add free candidates (appended: earlier rows of the compliance stay valid)."""
         k = len(add)
+        self._index = None
         self.active.extend(add)
         self.lam = np.concatenate([self.lam, np.zeros(k)])
         self.normals = np.concatenate([self.normals, normals])
@@ -105,6 +110,7 @@ class State:
 
     def keep(self, idx) -> None:
         idx = np.asarray(idx, dtype=np.int64)
+        self._index = None
         self.active = [self.active[i] for i in idx]
         for name in ("lam", "normals", "ft", "mode", "anchor", "slip_dir"):
             setattr(self, name, getattr(self, name)[idx])
@@ -155,13 +161,8 @@ class Problem:
                 f"a contact force of {big:.4g} N, beyond {_FORCE_LIMIT:g} EI/L^2 "
                 f"({self.force_limit:.4g} N): the contact set cannot hold the rod"
             )
-        pls = [PointLoad(s, force=F[j]) for j, (s, _) in enumerate(st.active) if F[j].any()]
-        ld = Loads(
-            gravity=self.loads.gravity,
-            tip_force=self.loads.tip_force,
-            tip_moment=self.loads.tip_moment,
-            point_loads=tuple(self.loads.point_loads) + tuple(pls),
-        )
+        on = np.flatnonzero(np.any(F != 0.0, axis=1))
+        ld = self.loads._with_point_forces([st.active[j][0] for j in on.tolist()], F[on])
         self.nfev += 1
         initial = self._predicted(initial, st, F, ld)
         try:
@@ -191,23 +192,45 @@ class Problem:
         """Gaps (M,) [m], normals (M, 3) and positions (M, 3) [m] of the candidates (looked up
         in the check stations' fields when every candidate is a check station)."""
         M = len(st.active)
-        g = np.zeros(M)
-        nrm = np.zeros((M, 3))
         if not M:
-            return g, nrm, np.zeros((0, 3))
-        s = np.array([a[0] for a in st.active])
-        ks = np.array([a[1] for a in st.active], dtype=np.int64)
-        j = np.rint(s / self.s_check[0]).astype(np.int64) - 1
-        if j.min() >= 0 and j.max() < self.n_check and np.array_equal(self.s_check[j], s):
+            return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+        j, ks = self.station_index(st)
+        if j is not None:
             dg, dn, dp = self._check_fields(sol)
             return dg[ks, j], dn[ks, j], dp[j]
+        g = np.zeros(M)
+        nrm = np.zeros((M, 3))
+        s = np.array([a[0] for a in st.active])
         pts = positions(sol, s)
         for k in np.unique(ks):
             sel = ks == k
-            d, n = self.obs[k].signed_distance(pts[sel])
+            d, n = self.obs[k]._distance(pts[sel])
             g[sel] = d - self.radius
             nrm[sel] = n
         return g, nrm, pts
+
+    def station_index(self, st: State):
+        """The check-station index (M,) of each candidate (None unless every candidate is a
+        check station) and its obstacle (M,), kept with ``st`` until its set changes."""
+        hit = st._index
+        if hit is None or hit[0] is not self.s_check:
+            s = np.array([a[0] for a in st.active])
+            ks = np.array([a[1] for a in st.active], dtype=np.int64)
+            j = np.rint(s / self.s_check[0]).astype(np.int64) - 1
+            ok = j.min() >= 0 and j.max() < self.n_check and np.array_equal(self.s_check[j], s)
+            hit = (self.s_check, j if ok else None, ks)
+            st._index = hit
+        return hit[1], hit[2]
+
+    def taken(self, st: State) -> np.ndarray:
+        """The check stations (n_obs, n_check) nearest to a candidate of ``st``."""
+        out = np.zeros((len(self.obs), self.n_check), dtype=np.bool_)
+        if st.active:
+            a = np.array(st.active, dtype=float)
+            j = np.rint(a[:, 0] / self.s_check[0]).astype(np.int64) - 1
+            ok = (j >= 0) & (j < self.n_check)
+            out[a[ok, 1].astype(np.int64), j[ok]] = True
+        return out
 
     def dense(self, sol):
         """Gaps (n_obs, n_check) [m] and normals (n_obs, n_check, 3) at the check stations
@@ -472,16 +495,17 @@ def violation(prob: Problem, st: State, sol: RodSolution, cdiag=None, dense=None
     if dense is None:
         dense, _n = prob.dense(sol)
     pen = max(0.0, -float(dense.min()))
-    stick = st.mode == STICK
-    loaded = (st.lam > 0.0) & ~stick
-    closed = float(np.max(np.abs(g[loaded]), initial=0.0))
-    held = float(np.max(np.linalg.norm(pts[stick] - st.anchor[stick], axis=1), initial=0.0))
-    viol = max(pen, closed, held, max(0.0, -float(np.min(g[~stick], initial=0.0))))
-    turn = np.linalg.norm(n_now - st.normals, axis=1) * loaded
-    angle = float(np.max(turn, initial=0.0))
-    merit = viol
-    if cdiag is not None and len(cdiag) == len(turn):
-        merit = max(viol, float(np.max(turn * st.lam * cdiag, initial=0.0)))
+    viol, merit, angle = violation_nb(
+        g,
+        n_now,
+        pts,
+        pen,
+        st.lam,
+        st.mode,
+        st.anchor,
+        st.normals,
+        _NO_CDIAG if cdiag is None else cdiag,
+    )
     return viol, merit, angle, g, n_now, pts, dense
 
 
@@ -579,55 +603,16 @@ def _drop_far(st, g, margin) -> bool:
     return True
 
 
-def _station_keys(prob: Problem, active) -> set[int]:
-    """Keys ``(j + 1) * n_obs + k`` of the candidates (``j`` the nearest check station)."""
-    if not active:
-        return set()
-    a = np.array(active, dtype=float)
-    n_obs = len(prob.obs)
-    j1 = np.rint(a[:, 0] / prob.s_check[0]).astype(np.int64)
-    return set((j1 * n_obs + a[:, 1].astype(np.int64)).tolist())
-
-
 def add_candidates(prob, st, sol, dense, margin) -> None:
-    """Add the coarse stations near an obstacle and the deepest penetrations as candidates."""
-    have = _station_keys(prob, st.active)
-    n_obs = dense.shape[0]
-    new = _new_contacts(prob, dense, have)
-    coarse = prob.coarse
-    for k in range(n_obs):
-        # near the surface (a stretch that may come to lie on it); deeper stations are
-        # represented by the deepest of their stretch
-        for j in coarse[np.abs(dense[k, coarse]) < margin].tolist():
-            new.append((j, k))
-    add = []
-    for j, k in new:
-        key = (j + 1) * n_obs + k
-        if key not in have:
-            have.add(key)
-            add.append((float(prob.s_check[j]), k))
-    if not add:
+    """Add the deepest penetrations and the coarse stations near an obstacle as candidates."""
+    out = np.empty((dense.size, 2), dtype=np.int64)
+    c = new_candidates_nb(dense, prob.coarse, prob.taken(st), prob.tol, margin, out)
+    if not c:
         return
+    add = [(float(prob.s_check[j]), k) for j, k in out[:c].tolist()]
     tmp = State(add)
     _g, n_new, _p = prob.query(sol, tmp)
     st.append(add, n_new)
-
-
-def _new_contacts(prob: Problem, dense: np.ndarray, taken: set[int]) -> list[tuple[int, int]]:
-    """The deepest penetrating check station ``(j, k)`` of each penetrating stretch, per
-    obstacle, among those not ``taken`` (keys of :func:`_station_keys`)."""
-    n_obs = dense.shape[0]
-    out = []
-    for k in range(n_obs):
-        idx = np.flatnonzero(dense[k] < -prob.tol)
-        if not idx.size:
-            continue
-        for run in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1):
-            free = [j for j in run.tolist() if (j + 1) * n_obs + k not in taken]
-            if free:
-                j = free[int(np.argmin(dense[k, free]))]
-                out.append((j, k))
-    return out
 
 
 def prune(st: State) -> None:

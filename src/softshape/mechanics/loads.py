@@ -22,6 +22,10 @@ def _vec3(value: object, name: str, unit: str) -> np.ndarray:
     return a
 
 
+_ZERO3 = np.zeros(3)
+_ZERO3.flags.writeable = False
+
+
 @dataclass(frozen=True, eq=False, init=False)
 class PointLoad:
     """A concentrated wrench applied to the rod at arc length ``s_m`` (world frame, dead load).
@@ -161,6 +165,26 @@ class Loads:
             tip_moment=self.tip_moment * f,
             point_loads=tuple(pl.scaled(f) for pl in self.point_loads),
         )
+
+    def _with_point_forces(self, s_m: list, forces: np.ndarray) -> Loads:
+        """These loads plus point forces ``forces`` (k, 3) [N] at arc lengths ``s_m`` (k,) [m],
+        from finite values the caller produced itself (no argument checks: the contact
+        solver's rod solves, a few per Newton step)."""
+        extra = []
+        for s, f in zip(s_m, forces, strict=True):
+            pl = object.__new__(PointLoad)
+            force = np.array(f, dtype=float)
+            force.flags.writeable = False
+            object.__setattr__(pl, "s_m", float(s))
+            object.__setattr__(pl, "force", force)
+            object.__setattr__(pl, "moment", _ZERO3)
+            extra.append(pl)
+        out = object.__new__(Loads)
+        for name in ("gravity", "tip_force", "tip_moment"):
+            object.__setattr__(out, name, getattr(self, name))
+        object.__setattr__(out, "point_loads", self.point_loads + tuple(extra))
+        object.__setattr__(out, "_cache", {})
+        return out
 
     def _key(self) -> tuple:
         g = None if self.gravity is None else tuple(self.gravity.tolist())

@@ -19,6 +19,7 @@ __all__ = ["Cylinder", "Obstacle", "Plane", "Prism", "Sphere"]
 
 _TINY = 1e-300
 _Z = np.array([0.0, 0.0, 1.0])
+_NO_AXIS = np.zeros(3)  # a sphere: the whole of p - center is radial
 
 
 def _vec3(value: object, name: str, unit: str) -> np.ndarray:
@@ -42,6 +43,33 @@ def _positive(value: object, name: str) -> float:
     if not r > 0.0:
         raise SoftshapeError(f"{name} = {r!r} m: expected a positive radius")
     return r
+
+
+def _radial_query(p, center, radius, axis, fallback):
+    """Distance ``|radial| - radius`` and direction of ``radial`` (the rows of ``p - center``
+    (..., 3), without their component along ``axis``; ``fallback`` where it vanishes)."""
+    q = np.ascontiguousarray(p, dtype=float)
+    shape = q.shape[:-1]
+    q = q.reshape(-1, 3)
+    d = np.empty(q.shape[0])
+    n = np.empty((q.shape[0], 3))
+    _radial_nb(q, center, radius, axis, fallback, d, n)
+    return d.reshape(shape), n.reshape((*shape, 3))
+
+
+@njit(cache=True)
+def _radial_nb(p, c, radius, axis, fallback, d_out, n_out):  # pragma: no cover - compiled
+    """The loop of :func:`_radial_query` (fills ``d_out`` (N,), ``n_out`` (N, 3))."""
+    for i in range(p.shape[0]):
+        x, y, z = p[i, 0] - c[0], p[i, 1] - c[1], p[i, 2] - c[2]
+        a = x * axis[0] + y * axis[1] + z * axis[2]
+        x, y, z = x - a * axis[0], y - a * axis[1], z - a * axis[2]
+        r = np.sqrt(x * x + y * y + z * z)
+        d_out[i] = r - radius
+        if r > 1e-15:
+            n_out[i, 0], n_out[i, 1], n_out[i, 2] = x / r, y / r, z / r
+        else:
+            n_out[i, 0], n_out[i, 1], n_out[i, 2] = fallback[0], fallback[1], fallback[2]
 
 
 def _outward(d: np.ndarray, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -121,8 +149,7 @@ class Sphere(Obstacle):
         object.__setattr__(self, "radius_m", _positive(radius_m, "Sphere.radius_m"))
 
     def _distance(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        r, n = _outward(p - self.center_m, np.array([0.0, 0.0, 1.0]))
-        return r - self.radius_m, n
+        return _radial_query(p, self.center_m, self.radius_m, _NO_AXIS, _Z)
 
     def normal_derivative(self, points_m: np.ndarray) -> np.ndarray:
         r, n = _outward(np.asarray(points_m, dtype=float).reshape(-1, 3) - self.center_m, _Z)
@@ -159,10 +186,7 @@ class Cylinder(Obstacle):
         object.__setattr__(self, "_side", side / np.linalg.norm(side))
 
     def _distance(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        d = p - self.center_m
-        radial = d - (d @ self.axis)[..., None] * self.axis
-        r, n = _outward(radial, self._side)
-        return r - self.radius_m, n
+        return _radial_query(p, self.center_m, self.radius_m, self.axis, self._side)
 
     def normal_derivative(self, points_m: np.ndarray) -> np.ndarray:
         d = np.asarray(points_m, dtype=float).reshape(-1, 3) - self.center_m
@@ -240,43 +264,87 @@ class Prism(Obstacle):
         vert_n = edge_n + np.roll(edge_n, 1, axis=0)
         vert_n /= np.maximum(np.linalg.norm(vert_n, axis=1), 1e-300)[:, None]
         object.__setattr__(self, "_vertex_normals", np.ascontiguousarray(vert_n))
+        object.__setattr__(self, "_chunk_boxes", _chunk_boxes(poly, _CHUNK))
 
     def _distance(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         shape = p.shape[:-1]
         q = np.ascontiguousarray(p.reshape(-1, 3)[:, :2])
-        signed, n2 = _polygon_query(q, self.polygon_m, self._vertex_normals)
+        signed, n2 = _polygon_query(q, self.polygon_m, self._vertex_normals, self._chunk_boxes)
         normal = np.zeros((q.shape[0], 3))
         normal[:, :2] = n2
         return signed.reshape(shape), normal.reshape((*shape, 3))
 
 
+_CHUNK = 8  # edges per bounding box of the polygon query
+
+
+def _chunk_boxes(poly: np.ndarray, size: int) -> np.ndarray:
+    """Bounding boxes ``(x_min, x_max, y_min, y_max)`` (n_chunks, 4) [m] of the runs of
+    ``size`` consecutive edges of the closed polygon ``poly`` (M, 2) (the last run shorter)."""
+    m = poly.shape[0]
+    boxes = np.empty(((m + size - 1) // size, 4))
+    for c in range(boxes.shape[0]):
+        k = np.arange(c * size, min((c + 1) * size, m) + 1) % m  # the runs' end vertices
+        boxes[c] = (poly[k, 0].min(), poly[k, 0].max(), poly[k, 1].min(), poly[k, 1].max())
+    return boxes
+
+
 @njit(cache=True)
-def _polygon_query(q, a, vert_n):  # pragma: no cover - compiled
+def _edge_d2(qx, qy, a, k, m):  # pragma: no cover - compiled
+    """Squared distance of ``(qx, qy)`` to edge ``k`` of the polygon ``a`` and the edge
+    parameter ``t`` of the closest point."""
+    k1 = k + 1 if k + 1 < m else 0
+    ax, ay = a[k, 0], a[k, 1]
+    ex, ey = a[k1, 0] - ax, a[k1, 1] - ay
+    t = ((qx - ax) * ex + (qy - ay) * ey) / (ex * ex + ey * ey)
+    t = min(max(t, 0.0), 1.0)
+    dx, dy = qx - (ax + t * ex), qy - (ay + t * ey)
+    return dx * dx + dy * dy, t
+
+
+@njit(cache=True)
+def _polygon_query(q, a, vert_n, boxes):  # pragma: no cover - compiled
     """Signed distance to a closed polygon and the blended outward normal, per point.
 
     The closest point over all edges; inside by the even-odd rule (a ray towards +x); the
-    normal blended along the closest edge between its end vertices' mean normals.
+    normal blended along the closest edge between its end vertices' mean normals. The edges
+    are visited in runs of ``_CHUNK`` with bounding boxes ``boxes`` (from
+    :func:`_chunk_boxes`): a run whose box lies farther than a known edge (the previous
+    point's closest) is skipped, and so is a run the ray cannot cross; the result is that of
+    the plain loop over every edge.
     """
     n, m = q.shape[0], a.shape[0]
+    size = _CHUNK
     signed = np.empty(n)
     normal = np.empty((n, 2))
+    k_seed = 0
     for i in range(n):
         qx, qy = q[i, 0], q[i, 1]
+        bound, _t = _edge_d2(qx, qy, a, k_seed, m)  # no closer edge lies in a farther box
         best, k_best, t_best = np.inf, 0, 0.0
         crossings = 0
-        for k in range(m):
-            k1 = k + 1 if k + 1 < m else 0
-            ax, ay = a[k, 0], a[k, 1]
-            ex, ey = a[k1, 0] - ax, a[k1, 1] - ay
-            t = ((qx - ax) * ex + (qy - ay) * ey) / (ex * ex + ey * ey)
-            t = min(max(t, 0.0), 1.0)
-            dx, dy = qx - (ax + t * ex), qy - (ay + t * ey)
-            d2 = dx * dx + dy * dy
-            if d2 < best:
-                best, k_best, t_best = d2, k, t
-            if (ay > qy) != (a[k1, 1] > qy):
-                if ax + (qy - ay) * ex / ey > qx:
-                    crossings += 1
+        for c in range(boxes.shape[0]):
+            x0, x1, y0, y1 = boxes[c, 0], boxes[c, 1], boxes[c, 2], boxes[c, 3]
+            bx = x0 - qx if qx < x0 else (qx - x1 if qx > x1 else 0.0)
+            by = y0 - qy if qy < y0 else (qy - y1 if qy > y1 else 0.0)
+            near = bx * bx + by * by <= bound * (1.0 + 1e-9)  # (a margin for rounding)
+            # the ray y = qy, x > qx can cross an edge of the run only within its box (the
+            # crossing's x rounded: a margin of 1e-9 of the box)
+            ray = y0 <= qy < y1 and qx <= x1 + 1e-9 * (abs(x1) + abs(x0))
+            if not (near or ray):
+                continue
+            for k in range(c * size, min((c + 1) * size, m)):
+                k1 = k + 1 if k + 1 < m else 0
+                ax, ay = a[k, 0], a[k, 1]
+                if near:
+                    d2, t = _edge_d2(qx, qy, a, k, m)
+                    if d2 < best:
+                        best, k_best, t_best = d2, k, t
+                if ray and (ay > qy) != (a[k1, 1] > qy):
+                    ex, ey = a[k1, 0] - ax, a[k1, 1] - ay
+                    if ax + (qy - ay) * ex / ey > qx:
+                        crossings += 1
+        k_seed = k_best
         k1 = k_best + 1 if k_best + 1 < m else 0
         nx = (1.0 - t_best) * vert_n[k_best, 0] + t_best * vert_n[k1, 0]
         ny = (1.0 - t_best) * vert_n[k_best, 1] + t_best * vert_n[k1, 1]
