@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._contact_kernels import compliance_blocks_nb, station_fields_nb
+from ._contact_kernels import compliance_blocks_nb, merged_stations_nb, station_fields_nb
 from ._solver import RodSolution
 from ._spec import RodSpec
 
@@ -82,53 +82,31 @@ def point_force_compliance_blocks(
         ``G[i, :, j, :]``: the displacement of point ``i`` per unit force vector at point
         ``j`` (world frame). Raises ``numpy.linalg.LinAlgError`` for an unstable equilibrium.
     """
-    s_m = np.asarray(s_m, dtype=float).reshape(-1)
+    s_m = np.ascontiguousarray(s_m, dtype=float).reshape(-1)
     M = s_m.shape[0]
-    s_n = sol.s_m
-    L = s_n[-1]
-    # the load points that are not stations of the solution are inserted (interpolated)
-    pos = np.searchsorted(s_n, s_m, side="left")
-    hit = np.zeros(M, dtype=bool)
-    inside = pos < len(s_n)
-    hit[inside] = np.abs(s_n[np.minimum(pos, len(s_n) - 1)][inside] - s_m[inside]) <= 1e-12 * L
-    new_s = np.unique(s_m[~hit])
-    if new_s.size:
-        # the merged stations (as ``np.insert`` before each equal station, by fancy indexing)
-        put = np.searchsorted(s_n, new_s, side="left") + np.arange(new_s.size)
-        old = np.ones(s_n.size + new_s.size, dtype=bool)
-        old[put] = False
-        Ri, mi, ni = station_fields(sol, new_s)
-        grid = np.empty(old.size)
-        R = np.empty((old.size, 3, 3))
-        m = np.empty((old.size, 3))
-        n = np.empty((old.size, 3))
-        for dst, a, b in ((grid, s_n, new_s), (R, sol.R, Ri), (m, sol.m, mi), (n, sol.n, ni)):
-            dst[old] = a
-            dst[put] = b
-    else:
-        grid, R, m, n = s_n, sol.R, sol.m, sol.n
-    at = np.searchsorted(grid, s_m, side="left").astype(np.int64)  # the proximal station
     if kinv_sections is None:
         K, _ustar = spec.section_stiffness(sol.pressures_pa)
         kinv_sections = 1.0 / K
-    kinv_sections = np.asarray(kinv_sections, dtype=float)
-    if spec.n_sections == 1:
-        kinv = np.repeat(kinv_sections[0:1], grid.size - 1, axis=0)
-    else:
-        sec = np.searchsorted(spec.section_breaks_m, 0.5 * (grid[1:] + grid[:-1])) - 1
-        kinv = kinv_sections.take(sec, axis=0, mode="clip")  # clipped to the sections
+    d3 = sol._cache.get("d3")
+    if d3 is None:
+        d3 = sol._cache["d3"] = np.ascontiguousarray(sol.R[:, :, 2])
+    # the load points that are not stations of the solution are inserted (interpolated)
+    grid, R, m, n, kinv, at = merged_stations_nb(
+        sol.s_m,
+        sol._quat(),
+        sol.u,
+        sol.R,
+        sol.m,
+        sol.n,
+        d3,
+        s_m,
+        1e-12 * sol.s_m[-1],
+        np.ascontiguousarray(kinv_sections, dtype=float),
+        np.ascontiguousarray(spec.section_breaks_m, dtype=float),
+    )
     G = np.empty((M, 3, M, 3))
     dm0 = np.empty((M, 3, 3)) if base_moments is None else base_moments
-    ok = compliance_blocks_nb(
-        np.ascontiguousarray(grid),
-        np.ascontiguousarray(R),
-        np.ascontiguousarray(m),
-        np.ascontiguousarray(n),
-        kinv,
-        at,
-        G,
-        dm0,
-    )
+    ok = compliance_blocks_nb(grid, R, m, n, kinv, at, G, dm0)
     if not ok or not np.isfinite(G).all():
         raise np.linalg.LinAlgError("the clamped rod has no unique linear response")
     return G

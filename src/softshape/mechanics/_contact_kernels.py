@@ -381,3 +381,73 @@ def new_candidates_nb(dense, coarse, taken, tol, margin, out):  # pragma: no cov
                 added[k, j] = True
                 c += 1
     return c
+
+
+@njit(cache=True)
+def merged_stations_nb(s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks):  # pragma: no cover
+    """The stations of a solution (``s_n`` (N,), ``quat`` (N, 4), ``u``, ``R``, ``m``, ``n``,
+    ``d3``) with the query arc lengths ``s_q`` (M,) that are not stations (within ``tol``
+    [m]) inserted before the first station at or beyond them, their fields interpolated as
+    :func:`station_fields_nb`. Returns the merged ``(s, R, m, n)``, the inverse stiffness
+    (N' - 1, 3) of each interval (``kinv_sec`` (n_sections, 3) of the section holding its
+    midpoint, ``breaks`` (n_sections + 1,)) and the merged index of each query (M,)."""
+    N = s_n.shape[0]
+    M = s_q.shape[0]
+    new = np.empty(M)
+    c = 0
+    for j in range(M):
+        x = s_q[j]
+        lo, hi = 0, N  # searchsorted left
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if s_n[mid] < x:
+                lo = mid + 1
+            else:
+                hi = mid
+        if lo < N and abs(s_n[lo] - x) <= tol:
+            continue
+        new[c] = x
+        c += 1
+    new = np.unique(new[:c])
+    c = new.shape[0]
+    Ri, mi, ni = np.empty((c, 3, 3)), np.empty((c, 3)), np.empty((c, 3))
+    if c:
+        station_fields_nb(s_n, quat, u, m, n, d3, new, Ri, mi, ni)
+    T = N + c
+    s, Rg, mg, ng = np.empty(T), np.empty((T, 3, 3)), np.empty((T, 3)), np.empty((T, 3))
+    i = k = 0
+    for t in range(T):
+        if k < c and (i >= N or new[k] <= s_n[i]):
+            s[t], Rg[t], mg[t], ng[t] = new[k], Ri[k], mi[k], ni[k]
+            k += 1
+        else:
+            s[t], Rg[t], mg[t], ng[t] = s_n[i], R[i], m[i], n[i]
+            i += 1
+    at = np.empty(M, dtype=np.int64)
+    for j in range(M):
+        x = s_q[j]
+        lo, hi = 0, T
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if s[mid] < x:
+                lo = mid + 1
+            else:
+                hi = mid
+        at[j] = lo
+    ns = kinv_sec.shape[0]
+    kinv = np.empty((T - 1, 3))
+    for t in range(T - 1):
+        sec = 0
+        if ns > 1:
+            x = 0.5 * (s[t] + s[t + 1])
+            lo, hi = 0, breaks.shape[0]  # searchsorted left, minus one, clipped
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if breaks[mid] < x:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            sec = min(max(lo - 1, 0), ns - 1)
+        for a in range(3):
+            kinv[t, a] = kinv_sec[sec, a]
+    return s, Rg, mg, ng, kinv, at

@@ -16,6 +16,7 @@ from .._status import ContactStatus
 from .._validation import SoftshapeError
 from ._compliance import point_force_compliance_blocks
 from ._contact_kernels import hermite_positions_nb, new_candidates_nb, violation_nb
+from ._contact_step_kernels import follower_lcp_nb, predicted_normals_nb
 from ._solver import RodSolution, _solve_statics
 from .loads import Loads
 
@@ -316,14 +317,17 @@ def newton_target(prob: Problem, st: State, sol: RodSolution, g, n_now, pts):
         return _mixed_target(prob, st, Gf, D, g, n_now, pts)
     F_used = st.forces()
     D = _normal_derivatives(prob, st, pts)
-    apply = _follower_reduced(st, G, D, n_now, st.mode == FREE)
-    J0 = np.einsum("ia,iajb,jb->ij", n_now, G, n_now)
-    c0 = g - np.einsum("ia,iajb,jb->i", n_now, G, F_used)
-    for follow in (apply is not None, False):
-        if follow:
-            U, Z, ZF = apply(F_used)
-            J, c = J0 + U @ Z, c0 - U @ ZF
-        else:
+    M = len(st.active)
+    loaded = np.flatnonzero((st.mode == FREE) & (st.lam > 0.0))
+    if loaded.size and not np.any(D[loaded]):
+        loaded = loaded[:0]  # no loaded normal turns
+    l3 = 3 * loaded.size
+    J0, c0, J, c = np.empty((M, M)), np.empty(M), np.empty((M, M)), np.empty(M)
+    YB = np.empty((l3, l3))
+    follows = follower_lcp_nb(G, n_now, g, F_used, D, st.lam, loaded, J0, c0, J, c, YB)
+    follows = follows and loaded.size > 0
+    for follow in (follows, False):
+        if not follow:
             J, c = J0, c0
         try:
             lam_t = lcp(0.5 * (J + J.T), c)
@@ -332,12 +336,8 @@ def newton_target(prob: Problem, st: State, sol: RodSolution, g, n_now, pts):
                 raise
             continue
         break
-    w = lam_t[:, None] * n_now - F_used
-    dp = np.einsum("iajb,jb->ia", G, w)
-    if follow:
-        dp += apply.correction(w)
-    n_t = n_now + np.einsum("iab,ib->ia", D, dp)
-    n_t /= np.linalg.norm(n_t, axis=1)[:, None]
+    n_t = np.empty((M, 3))
+    predicted_normals_nb(G, n_now, F_used, D, lam_t, loaded, YB, follow, n_t)
     target = st.copy()
     target.lam, target.normals = lam_t, n_t
     return target, np.diag(J).copy()

@@ -72,12 +72,33 @@ def _radial_nb(p, c, radius, axis, fallback, d_out, n_out):  # pragma: no cover 
             n_out[i, 0], n_out[i, 1], n_out[i, 2] = fallback[0], fallback[1], fallback[2]
 
 
-def _outward(d: np.ndarray, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Length and direction of the rows of ``d``; ``fallback`` where a row is zero."""
-    r = np.linalg.norm(d, axis=-1)
-    safe = r > 1e-15
-    n = np.where(safe[..., None], d / np.maximum(r, _TINY)[..., None], fallback)
-    return r, n
+def _radial_derivative(p, center, axis, fallback) -> np.ndarray:
+    """``d normal / d point`` (N, 3, 3) [1/m] of the radial normal of :func:`_radial_query` at
+    the points ``p`` (N, 3): ``(I - axis axis^T - n n^T) / r``."""
+    q = np.ascontiguousarray(np.asarray(p, dtype=float).reshape(-1, 3))
+    out = np.empty((q.shape[0], 3, 3))
+    _radial_derivative_nb(q, center, axis, fallback, out)
+    return out
+
+
+@njit(cache=True)
+def _radial_derivative_nb(p, c, axis, fallback, out):  # pragma: no cover - compiled
+    """The loop of :func:`_radial_derivative` (fills ``out`` (N, 3, 3))."""
+    n = np.empty(3)
+    for i in range(p.shape[0]):
+        x, y, z = p[i, 0] - c[0], p[i, 1] - c[1], p[i, 2] - c[2]
+        a = x * axis[0] + y * axis[1] + z * axis[2]
+        x, y, z = x - a * axis[0], y - a * axis[1], z - a * axis[2]
+        r = np.sqrt(x * x + y * y + z * z)
+        if r > 1e-15:
+            n[0], n[1], n[2] = x / r, y / r, z / r
+        else:
+            n[0], n[1], n[2] = fallback[0], fallback[1], fallback[2]
+        inv = 1.0 / max(r, _TINY)
+        for e in range(3):
+            for f in range(3):
+                eye = 1.0 if e == f else 0.0
+                out[i, e, f] = (eye - axis[e] * axis[f] - n[e] * n[f]) * inv
 
 
 class Obstacle:
@@ -152,8 +173,7 @@ class Sphere(Obstacle):
         return _radial_query(p, self.center_m, self.radius_m, _NO_AXIS, _Z)
 
     def normal_derivative(self, points_m: np.ndarray) -> np.ndarray:
-        r, n = _outward(np.asarray(points_m, dtype=float).reshape(-1, 3) - self.center_m, _Z)
-        return (np.eye(3) - n[:, :, None] * n[:, None, :]) / np.maximum(r, _TINY)[:, None, None]
+        return _radial_derivative(points_m, self.center_m, _NO_AXIS, _Z)
 
 
 @dataclass(frozen=True, init=False)
@@ -189,10 +209,7 @@ class Cylinder(Obstacle):
         return _radial_query(p, self.center_m, self.radius_m, self.axis, self._side)
 
     def normal_derivative(self, points_m: np.ndarray) -> np.ndarray:
-        d = np.asarray(points_m, dtype=float).reshape(-1, 3) - self.center_m
-        r, n = _outward(d - (d @ self.axis)[:, None] * self.axis, self._side)
-        proj = np.eye(3) - np.outer(self.axis, self.axis) - n[:, :, None] * n[:, None, :]
-        return proj / np.maximum(r, _TINY)[:, None, None]
+        return _radial_derivative(points_m, self.center_m, self.axis, self._side)
 
 
 @dataclass(frozen=True, init=False)
