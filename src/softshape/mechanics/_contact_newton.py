@@ -226,11 +226,15 @@ class Problem:
     def taken(self, st: State) -> np.ndarray:
         """The check stations (n_obs, n_check) nearest to a candidate of ``st``."""
         out = np.zeros((len(self.obs), self.n_check), dtype=np.bool_)
-        if st.active:
+        if not st.active:
+            return out
+        j, ks = self.station_index(st)
+        if j is None:
             a = np.array(st.active, dtype=float)
             j = np.rint(a[:, 0] / self.s_check[0]).astype(np.int64) - 1
             ok = (j >= 0) & (j < self.n_check)
-            out[a[ok, 1].astype(np.int64), j[ok]] = True
+            j, ks = j[ok], ks[ok]
+        out[ks, j] = True
         return out
 
     def dense(self, sol):
@@ -609,10 +613,10 @@ def add_candidates(prob, st, sol, dense, margin) -> None:
     c = new_candidates_nb(dense, prob.coarse, prob.taken(st), prob.tol, margin, out)
     if not c:
         return
-    add = [(float(prob.s_check[j]), k) for j, k in out[:c].tolist()]
-    tmp = State(add)
-    _g, n_new, _p = prob.query(sol, tmp)
-    st.append(add, n_new)
+    jk = out[:c]
+    add = [(float(prob.s_check[j]), k) for j, k in jk.tolist()]
+    _g, dn, _p = prob._check_fields(sol)
+    st.append(add, dn[jk[:, 1], jk[:, 0]])
 
 
 def prune(st: State) -> None:
