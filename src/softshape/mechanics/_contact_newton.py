@@ -16,7 +16,7 @@ from .._status import ContactStatus
 from .._validation import SoftshapeError
 from ._compliance import point_force_compliance_blocks
 from ._contact_kernels import hermite_positions_nb, new_candidates_nb, violation_nb
-from ._contact_step_kernels import follower_lcp_nb, predicted_normals_nb
+from ._contact_step_kernels import follower_lcp_nb, lcp_nb, predicted_normals_nb
 from ._solver import RodSolution, _solve_statics
 from .loads import Loads
 
@@ -271,6 +271,9 @@ def lcp(jac: np.ndarray, c: np.ndarray) -> np.ndarray:
     scale = float(np.trace(jac)) / n
     if not scale > 0.0:
         raise _Unstable("the contact compliance is not positive (an unstable rod)")
+    x = np.empty(n)
+    if lcp_nb(jac, c, x) == 0:  # compiled, on the normal equations of the same problem
+        return x
     try:
         chol_t = np.linalg.cholesky(jac + 1e-9 * scale * np.eye(n)).T  # A'A = J
         b = -np.linalg.solve(chol_t.T, c)

@@ -13,7 +13,7 @@ from numba import njit
 
 from ._contact_kernels import _solve_small
 
-__all__ = ["follower_lcp_nb", "predicted_normals_nb"]
+__all__ = ["follower_lcp_nb", "lcp_nb", "predicted_normals_nb"]
 
 
 @njit(cache=True)
@@ -151,3 +151,118 @@ def predicted_normals_nb(G, n_now, F, D, lam_t, loaded, YB, follow, n_out):  # p
         r = np.sqrt(r)
         for a in range(3):
             n_out[i, a] /= r
+
+
+@njit(cache=True)
+def _cholesky(A, idx, Lf):  # pragma: no cover - compiled
+    """Cholesky factor of ``A[idx][:, idx]`` into ``Lf`` (lower, (p, p) used); False unless
+    positive definite."""
+    p = idx.shape[0]
+    for i in range(p):
+        for j in range(i + 1):
+            acc = A[idx[i], idx[j]]
+            for k in range(j):
+                acc -= Lf[i, k] * Lf[j, k]
+            if i == j:
+                if not acc > 0.0:
+                    return False
+                Lf[i, i] = np.sqrt(acc)
+            else:
+                Lf[i, j] = acc / Lf[j, j]
+    return True
+
+
+@njit(cache=True)
+def _chol_solve(Lf, p, rhs, out):  # pragma: no cover - compiled
+    """``out = (Lf Lf^T)^-1 rhs`` on the leading ``p`` rows."""
+    for i in range(p):
+        acc = rhs[i]
+        for k in range(i):
+            acc -= Lf[i, k] * out[k]
+        out[i] = acc / Lf[i, i]
+    for i in range(p - 1, -1, -1):
+        acc = out[i]
+        for k in range(i + 1, p):
+            acc -= Lf[k, i] * out[k]
+        out[i] = acc / Lf[i, i]
+
+
+@njit(cache=True)
+def lcp_nb(J, c, x):  # pragma: no cover - compiled
+    """``x >= 0`` with ``c + J x >= 0`` and ``x . (c + J x) = 0`` for a symmetric positive
+    definite ``J`` (M, M) [m/N], ``c`` (M,) [m] (fills ``x``): the quadratic programme
+    ``min 1/2 x'Jx + c'x`` over ``x >= 0`` by the active-set method of Lawson and Hanson (the
+    non-negative least squares of ``_contact_newton.lcp`` on its normal equations), ``J``
+    floored by ``1e-9`` of its mean diagonal. Returns 0 when solved, 1 when ``J`` is not
+    positive definite, 2 at the iteration limit."""
+    n = c.shape[0]
+    scale = 0.0
+    for i in range(n):
+        scale += J[i, i]
+    scale /= n
+    A = J.copy()
+    for i in range(n):
+        A[i, i] += 1e-9 * scale
+    all_idx = np.arange(n)
+    Lf = np.empty((n, n))
+    if not _cholesky(A, all_idx, Lf):
+        return 1
+    for i in range(n):
+        x[i] = 0.0
+    passive = np.zeros(n, dtype=np.bool_)
+    w = np.empty(n)
+    s = np.empty(n)
+    idx = np.empty(n, dtype=np.int64)
+    rhs = np.empty(n)
+    z = np.empty(n)
+    cmax = 0.0
+    for i in range(n):
+        cmax = max(cmax, abs(c[i]))
+    tol = 1e-13 * max(cmax, 1e-300)
+    for _outer in range(3 * n + 3):
+        # the gradient's descent directions among the bound variables
+        best, t = tol, -1
+        for i in range(n):
+            acc = -c[i]
+            for k in range(n):
+                acc -= A[i, k] * x[k]
+            w[i] = acc
+            if not passive[i] and acc > best:
+                best, t = acc, i
+        if t < 0:
+            return 0
+        passive[t] = True
+        for _inner in range(3 * n + 3):
+            p = 0
+            for i in range(n):
+                if passive[i]:
+                    idx[p] = i
+                    rhs[p] = -c[i]
+                    p += 1
+            if not _cholesky(A, idx[:p], Lf):
+                return 1
+            _chol_solve(Lf, p, rhs, z)
+            for i in range(n):
+                s[i] = 0.0
+            low = np.inf
+            for q in range(p):
+                s[idx[q]] = z[q]
+                low = min(low, z[q])
+            if low > 0.0 or p == 0:
+                break
+            # step towards s until the first passive variable reaches zero
+            alpha, first = 2.0, -1
+            for q in range(p):
+                i = idx[q]
+                if s[i] <= 0.0 and x[i] / (x[i] - s[i]) < alpha:
+                    alpha, first = x[i] / (x[i] - s[i]), i
+            for i in range(n):
+                x[i] += alpha * (s[i] - x[i])
+                if passive[i] and (i == first or x[i] <= 0.0):
+                    passive[i] = False
+                    x[i] = 0.0
+        else:
+            return 2
+        for i in range(n):
+            x[i] = s[i]
+    return 2
