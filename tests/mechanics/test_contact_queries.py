@@ -9,6 +9,7 @@ import pytest
 
 from softshape.mechanics import Prism
 from softshape.mechanics._contact_kernels import new_candidates_nb
+from softshape.mechanics.obstacles import Obstacle
 
 
 def _plain_polygon(prism: Prism, pts: np.ndarray):
@@ -72,3 +73,13 @@ def test_new_candidates_deepest_of_each_stretch_then_the_coarse_near_surface():
     # the stretches per obstacle (0: stations 3 and 9, 1: station 14), then the coarse
     # stations within the margin of the surface ((7, 0) and (3, 1); (15, 1) is deep)
     assert got == [(3, 0), (9, 0), (14, 1), (7, 0), (3, 1)]
+
+
+def test_prism_normal_derivative_is_the_central_difference_in_all_three_axes():
+    t = np.linspace(0.0, 2 * np.pi, 181)[:-1]
+    prism = Prism(0.03 * np.c_[np.cos(t), 0.8 * np.sin(t)])
+    rng = np.random.default_rng(5)
+    pts = np.c_[rng.uniform(-0.05, 0.05, (60, 2)), rng.normal(size=60)]
+    D = prism.normal_derivative(pts)
+    np.testing.assert_array_equal(D, Obstacle.normal_derivative(prism, pts))
+    assert np.abs(D[:, :2, :2]).max() > 1.0  # [1/m]: the outline's curvature is seen

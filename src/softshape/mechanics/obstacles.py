@@ -20,6 +20,7 @@ __all__ = ["Cylinder", "Obstacle", "Plane", "Prism", "Sphere"]
 _TINY = 1e-300
 _Z = np.array([0.0, 0.0, 1.0])
 _NO_AXIS = np.zeros(3)  # a sphere: the whole of p - center is radial
+_FD_STEP = 1e-6  # [m] of the normals' central differences: far below any grasped feature
 
 
 def _vec3(value: object, name: str, unit: str) -> np.ndarray:
@@ -143,7 +144,7 @@ class Obstacle:
             obstacle knows it in closed form.
         """
         p = np.asarray(points_m, dtype=float).reshape(-1, 3)
-        h = 1e-6  # [m], well below the features of any obstacle the fingers grasp
+        h = _FD_STEP
         probe = p[:, None, None, :] + h * np.array([1.0, -1.0])[None, :, None, None] * np.eye(3)
         _d, n = self._distance(probe.reshape(-1, 3))
         n = n.reshape(p.shape[0], 2, 3, 3)  # (point, sign, axis b, component a)
@@ -290,6 +291,19 @@ class Prism(Obstacle):
         normal = np.zeros((q.shape[0], 3))
         normal[:, :2] = n2
         return signed.reshape(shape), normal.reshape((*shape, 3))
+
+    def normal_derivative(self, points_m: np.ndarray) -> np.ndarray:
+        """The central differences of :meth:`Obstacle.normal_derivative` in x and y only (the
+        normal does not change along z): the same values."""
+        p = np.asarray(points_m, dtype=float).reshape(-1, 3)
+        h = _FD_STEP
+        probe = p[:, None, None, :2] + h * np.array([1.0, -1.0])[None, :, None, None] * np.eye(2)
+        q = np.ascontiguousarray(probe.reshape(-1, 2))
+        _d, n2 = _polygon_query(q, self.polygon_m, self._vertex_normals, self._chunk_boxes)
+        n2 = n2.reshape(p.shape[0], 2, 2, 2)  # (point, sign, axis b, component a)
+        D = np.zeros((p.shape[0], 3, 3))
+        D[:, :2, :2] = np.swapaxes((n2[:, 0] - n2[:, 1]) / (2 * h), 1, 2)
+        return D
 
 
 _CHUNK = 8  # edges per bounding box of the polygon query
