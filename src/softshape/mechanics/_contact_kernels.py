@@ -150,7 +150,9 @@ def compliance_blocks_nb(s, R, m, n, kinv, at, G, dm0):  # pragma: no cover - co
     for k in range(N - 1):
         h = s[k + 1] - s[k]
         if not h > 0.0:
-            Y[k + 1] = Y[k]
+            for a in range(9):  # element by element: a sliced assignment compiles slowly
+                for c in range(12):
+                    Y[k + 1, a, c] = Y[k, a, c]
             continue
         _coefficients(R[k], m[k], n[k], kinv[k], A0, Cs, Ss)
         _coefficients(R[k + 1], m[k + 1], n[k + 1], kinv[k], A1, Cs, Ss)
@@ -408,8 +410,21 @@ def merged_stations_nb(s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks):  
             continue
         new[c] = x
         c += 1
-    new = np.unique(new[:c])
-    c = new.shape[0]
+    # sorted, each once (insertion sort: a few dozen values; np.unique compiles slowly)
+    for a in range(1, c):
+        x = new[a]
+        b = a - 1
+        while b >= 0 and new[b] > x:
+            new[b + 1] = new[b]
+            b -= 1
+        new[b + 1] = x
+    u_n = 0
+    for a in range(c):
+        if u_n == 0 or new[a] != new[u_n - 1]:
+            new[u_n] = new[a]
+            u_n += 1
+    c = u_n
+    new = new[:c]
     Ri, mi, ni = np.empty((c, 3, 3)), np.empty((c, 3)), np.empty((c, 3))
     if c:
         station_fields_nb(s_n, quat, u, m, n, d3, new, Ri, mi, ni)
@@ -417,11 +432,20 @@ def merged_stations_nb(s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks):  
     s, Rg, mg, ng = np.empty(T), np.empty((T, 3, 3)), np.empty((T, 3)), np.empty((T, 3))
     i = k = 0
     for t in range(T):
+        # element by element: a sliced assignment compiles a shape check with its message
         if k < c and (i >= N or new[k] <= s_n[i]):
-            s[t], Rg[t], mg[t], ng[t] = new[k], Ri[k], mi[k], ni[k]
+            s[t] = new[k]
+            for a in range(3):
+                mg[t, a], ng[t, a] = mi[k, a], ni[k, a]
+                for b in range(3):
+                    Rg[t, a, b] = Ri[k, a, b]
             k += 1
         else:
-            s[t], Rg[t], mg[t], ng[t] = s_n[i], R[i], m[i], n[i]
+            s[t] = s_n[i]
+            for a in range(3):
+                mg[t, a], ng[t, a] = m[i, a], n[i, a]
+                for b in range(3):
+                    Rg[t, a, b] = R[i, a, b]
             i += 1
     at = np.empty(M, dtype=np.int64)
     for j in range(M):

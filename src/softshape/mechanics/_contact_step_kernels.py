@@ -74,8 +74,10 @@ def follower_lcp_nb(G, n_now, g, F, D, lam, loaded, J0, c0, J, c, YB):  # pragma
                         acc += B[3 * r + a, 3 * r + e] * G[loaded[r], e, loaded[q], b]
                     Y[3 * r + a, 3 * q + b] = (1.0 if (r == q and a == b) else 0.0) - acc
     X = _solve_small(Y, B)
-    if not np.isfinite(X).all():
-        return False
+    for a in range(L3):
+        for b in range(L3):
+            if not np.isfinite(X[a, b]):
+                return False
     for a in range(L3):
         for b in range(L3):
             YB[a, b] = 0.5 * (X[a, b] + X[b, a])
@@ -90,8 +92,13 @@ def follower_lcp_nb(G, n_now, g, F, D, lam, loaded, J0, c0, J, c, YB):  # pragma
                     acc += n_now[i, a] * G[i, a, loaded[q], b]
                     f[3 * q + b] += G[i, a, loaded[q], b] * F[i, a]
                 U[i, 3 * q + b] = acc
-    Z = YB @ U.T  # (3l, M)
-    zf = YB @ f
+    Z = np.zeros((L3, M))  # YB U^T
+    zf = np.zeros(L3)  # YB f
+    for a in range(L3):
+        for b in range(L3):
+            zf[a] += YB[a, b] * f[b]
+            for i in range(M):
+                Z[a, i] += YB[a, b] * U[i, b]
     for i in range(M):
         acc_c = 0.0
         for k in range(L3):
@@ -134,7 +141,10 @@ def predicted_normals_nb(G, n_now, F, D, lam_t, loaded, YB, follow, n_out):  # p
                     for a in range(3):
                         acc += G[i, a, loaded[q], b] * w[i, a]
                 v[3 * q + b] = acc
-        y = YB @ v
+        y = np.zeros(L3)
+        for a in range(L3):
+            for b in range(L3):
+                y[a] += YB[a, b] * v[b]
         for i in range(M):
             for a in range(3):
                 acc = 0.0
