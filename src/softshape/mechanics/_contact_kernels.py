@@ -15,7 +15,13 @@ from numba import njit
 
 from .._geometry_nb import matrix_from_quaternion, qmul_pure
 
-__all__ = ["compliance_blocks_nb", "hermite_positions_nb", "station_fields_nb"]
+__all__ = [
+    "compliance_blocks_nb",
+    "hermite_positions_nb",
+    "new_candidates_nb",
+    "station_fields_nb",
+    "violation_nb",
+]
 
 
 @njit(cache=True)
@@ -144,7 +150,9 @@ def compliance_blocks_nb(s, R, m, n, kinv, at, G, dm0):  # pragma: no cover - co
     for k in range(N - 1):
         h = s[k + 1] - s[k]
         if not h > 0.0:
-            Y[k + 1] = Y[k]
+            for a in range(9):  # element by element: a sliced assignment compiles slowly
+                for c in range(12):
+                    Y[k + 1, a, c] = Y[k, a, c]
             continue
         _coefficients(R[k], m[k], n[k], kinv[k], A0, Cs, Ss)
         _coefficients(R[k + 1], m[k + 1], n[k + 1], kinv[k], A1, Cs, Ss)
@@ -309,3 +317,161 @@ def hermite_positions_nb(s_nodes, p, d3, d2p, sq, out):  # pragma: no cover - co
                 + H4 * d3[i + 1, a] * h
                 + H5 * d2p[i + 1, a] * h * h
             )
+
+
+@njit(cache=True)
+def violation_nb(g, n_now, pts, pen, lam, mode, anchor, normals, cdiag):  # pragma: no cover
+    """Largest violation of the contact conditions [m], the merit (with the turn of the loaded
+    force directions scaled by their compliance ``cdiag`` (M,), when it has M entries) and that
+    turn [rad], of candidates with gaps ``g`` (M,) [m], current normals ``n_now`` (M, 3) and
+    positions ``pts`` (M, 3) [m]; ``pen`` the largest penetration of the check stations [m];
+    ``mode`` (M,) 0 free, 1 stick (held at ``anchor`` (M, 3)), 2 slip; ``normals`` (M, 3) the
+    force directions used."""
+    M = g.shape[0]
+    viol = pen
+    angle = 0.0
+    scaled = 0.0
+    use = cdiag.shape[0] == M
+    for i in range(M):
+        if mode[i] == 1:
+            dx = pts[i, 0] - anchor[i, 0]
+            dy = pts[i, 1] - anchor[i, 1]
+            dz = pts[i, 2] - anchor[i, 2]
+            viol = max(viol, np.sqrt(dx * dx + dy * dy + dz * dz))
+            continue
+        viol = max(viol, -g[i])
+        if lam[i] > 0.0:
+            viol = max(viol, abs(g[i]))
+            dx = n_now[i, 0] - normals[i, 0]
+            dy = n_now[i, 1] - normals[i, 1]
+            dz = n_now[i, 2] - normals[i, 2]
+            turn = np.sqrt(dx * dx + dy * dy + dz * dz)
+            angle = max(angle, turn)
+            if use:
+                scaled = max(scaled, turn * lam[i] * cdiag[i])
+    return viol, max(viol, scaled), angle
+
+
+@njit(cache=True)
+def new_candidates_nb(dense, coarse, taken, tol, margin, out):  # pragma: no cover - compiled
+    """New candidate check stations ``(j, k)`` (fills the rows of ``out`` (n, 2); returns
+    their number): per obstacle ``k`` the deepest station not ``taken`` (n_obs, n_check) of
+    each stretch penetrating by more than ``tol`` [m] in ``dense`` (n_obs, n_check) [m], then
+    the ``coarse`` (C,) stations within ``margin`` [m] of the surface, each once."""
+    n_obs, n_check = dense.shape
+    added = np.zeros((n_obs, n_check), dtype=np.bool_)
+    c = 0
+    for k in range(n_obs):
+        j = 0
+        while j < n_check:
+            if not dense[k, j] < -tol:
+                j += 1
+                continue
+            best, deep = -1, 0.0
+            while j < n_check and dense[k, j] < -tol:
+                if not taken[k, j] and (best < 0 or dense[k, j] < deep):
+                    best, deep = j, dense[k, j]
+                j += 1
+            if best >= 0:
+                out[c, 0], out[c, 1] = best, k
+                added[k, best] = True
+                c += 1
+    for k in range(n_obs):
+        for j in coarse:
+            if abs(dense[k, j]) < margin and not taken[k, j] and not added[k, j]:
+                out[c, 0], out[c, 1] = j, k
+                added[k, j] = True
+                c += 1
+    return c
+
+
+@njit(cache=True)
+def merged_stations_nb(s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks):  # pragma: no cover
+    """The stations of a solution (``s_n`` (N,), ``quat`` (N, 4), ``u``, ``R``, ``m``, ``n``,
+    ``d3``) with the query arc lengths ``s_q`` (M,) that are not stations (within ``tol``
+    [m]) inserted before the first station at or beyond them, their fields interpolated as
+    :func:`station_fields_nb`. Returns the merged ``(s, R, m, n)``, the inverse stiffness
+    (N' - 1, 3) of each interval (``kinv_sec`` (n_sections, 3) of the section holding its
+    midpoint, ``breaks`` (n_sections + 1,)) and the merged index of each query (M,)."""
+    N = s_n.shape[0]
+    M = s_q.shape[0]
+    new = np.empty(M)
+    c = 0
+    for j in range(M):
+        x = s_q[j]
+        lo, hi = 0, N  # searchsorted left
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if s_n[mid] < x:
+                lo = mid + 1
+            else:
+                hi = mid
+        if lo < N and abs(s_n[lo] - x) <= tol:
+            continue
+        new[c] = x
+        c += 1
+    # sorted, each once (insertion sort: a few dozen values; np.unique compiles slowly)
+    for a in range(1, c):
+        x = new[a]
+        b = a - 1
+        while b >= 0 and new[b] > x:
+            new[b + 1] = new[b]
+            b -= 1
+        new[b + 1] = x
+    u_n = 0
+    for a in range(c):
+        if u_n == 0 or new[a] != new[u_n - 1]:
+            new[u_n] = new[a]
+            u_n += 1
+    c = u_n
+    new = new[:c]
+    Ri, mi, ni = np.empty((c, 3, 3)), np.empty((c, 3)), np.empty((c, 3))
+    if c:
+        station_fields_nb(s_n, quat, u, m, n, d3, new, Ri, mi, ni)
+    T = N + c
+    s, Rg, mg, ng = np.empty(T), np.empty((T, 3, 3)), np.empty((T, 3)), np.empty((T, 3))
+    i = k = 0
+    for t in range(T):
+        # element by element: a sliced assignment compiles a shape check with its message
+        if k < c and (i >= N or new[k] <= s_n[i]):
+            s[t] = new[k]
+            for a in range(3):
+                mg[t, a], ng[t, a] = mi[k, a], ni[k, a]
+                for b in range(3):
+                    Rg[t, a, b] = Ri[k, a, b]
+            k += 1
+        else:
+            s[t] = s_n[i]
+            for a in range(3):
+                mg[t, a], ng[t, a] = m[i, a], n[i, a]
+                for b in range(3):
+                    Rg[t, a, b] = R[i, a, b]
+            i += 1
+    at = np.empty(M, dtype=np.int64)
+    for j in range(M):
+        x = s_q[j]
+        lo, hi = 0, T
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if s[mid] < x:
+                lo = mid + 1
+            else:
+                hi = mid
+        at[j] = lo
+    ns = kinv_sec.shape[0]
+    kinv = np.empty((T - 1, 3))
+    for t in range(T - 1):
+        sec = 0
+        if ns > 1:
+            x = 0.5 * (s[t] + s[t + 1])
+            lo, hi = 0, breaks.shape[0]  # searchsorted left, minus one, clipped
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if breaks[mid] < x:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            sec = min(max(lo - 1, 0), ns - 1)
+        for a in range(3):
+            kinv[t, a] = kinv_sec[sec, a]
+    return s, Rg, mg, ng, kinv, at
