@@ -13,6 +13,7 @@ from softshape.curves import (
     CurveWarning,
     PHQuintic,
     canonical_frame,
+    family_coefficients,
     family_energy,
     optimal_angles,
 )
@@ -107,6 +108,42 @@ def test_energy_landscape_numba_matches_numpy():
             warnings.simplefilter("ignore", CurveWarning)
             c = PHQuintic.g1(np.tile(p0, (30, 1)), t0, p1, t1, np.full(30, L), angles=a.T)
         np.testing.assert_allclose(c.bending_energy(), e_nb, rtol=1e-10)
+
+
+def test_grid_energy_of_real_quartics_matches_the_complex_rule():
+    """The grid's energy (|w|^2 and sigma expanded into real quartics, reordered sum) equals
+    the complex-form rule and the numpy reference: to 1e-12 where the 32-point rule is accurate
+    (it agrees with 24 points to 1e-10), to 1e-9 for every member (near-cuspidal members lose
+    digits to the expansion)."""
+    from softshape.curves._angle_kernels import (
+        _W16,
+        _W24,
+        _W32,
+        _X16,
+        _X24,
+        _X32,
+        _nb_energy_poly,
+        _nb_energy_rule,
+        _nb_hopf_power,
+    )
+
+    rng = np.random.default_rng(11)
+    P = np.empty(6, np.complex128)
+    smooth = 0
+    for p0, t0, p1, t1, L in _data(20, seed=12, lam=(1.01, 4.0)):
+        a = rng.uniform(0, 2 * np.pi, (30, 2))
+        A = family_coefficients(p0, t0, p1, t1, L, a[:, 0], a[:, 1])
+        e_np = ref.energy_fast(A)
+        for k in range(A.shape[0]):
+            _nb_hopf_power(np.ascontiguousarray(A[k]), P)
+            e_poly = _nb_energy_poly(P, _X16, _W16)
+            assert e_poly == pytest.approx(_nb_energy_rule(P, 0.0, 1.0, _X16, _W16), rel=1e-9)
+            assert e_poly == pytest.approx(e_np[k], rel=1e-9)
+            e32 = _nb_energy_rule(P, 0.0, 1.0, _X32, _W32)
+            if abs(e32 - _nb_energy_rule(P, 0.0, 1.0, _X24, _W24)) <= 1e-10 * e32:
+                smooth += 1
+                assert _nb_energy_poly(P, _X32, _W32) == pytest.approx(e32, rel=1e-12)
+    assert smooth > 50
 
 
 def test_optimal_angles_numba_matches_numpy():

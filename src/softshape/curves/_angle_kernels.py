@@ -284,6 +284,40 @@ def _nb_energy_rule(P, a, b, X, W):  # pragma: no cover - compiled
     return 4.0 * e * h
 
 
+@njit(cache=True, fastmath={"reassoc", "contract"})
+def _nb_energy_poly(P, X, W):  # pragma: no cover - compiled
+    """int_0^1 4 |w|^2 / sigma^3 dt with the Gauss rule (X, W): the same integral as
+    :func:`_nb_energy_rule` on [0, 1], with ``|w|^2`` and ``sigma`` expanded into real quartics
+    (the sum may be reordered, so the loop vectorises: about 4x faster, equal to ~1e-15
+    relative for smooth members; expansion loses up to ~1e-11 relative for near-cuspidal ones,
+    so the accurate and adaptive energies keep the complex form)."""
+    a0, a1, a2, b0, b1, b2 = P[0], P[1], P[2], P[3], P[4], P[5]
+    w0, w1, w2 = _nb_hopf_cross(P)
+    s0 = a0.real * a0.real + a0.imag * a0.imag + b0.real * b0.real + b0.imag * b0.imag
+    s1 = 2.0 * (a0.real * a1.real + a0.imag * a1.imag + b0.real * b1.real + b0.imag * b1.imag)
+    s2 = (
+        a1.real * a1.real
+        + a1.imag * a1.imag
+        + b1.real * b1.real
+        + b1.imag * b1.imag
+        + 2.0 * (a0.real * a2.real + a0.imag * a2.imag + b0.real * b2.real + b0.imag * b2.imag)
+    )
+    s3 = 2.0 * (a1.real * a2.real + a1.imag * a2.imag + b1.real * b2.real + b1.imag * b2.imag)
+    s4 = a2.real * a2.real + a2.imag * a2.imag + b2.real * b2.real + b2.imag * b2.imag
+    n0 = w0.real * w0.real + w0.imag * w0.imag
+    n1 = 2.0 * (w0.real * w1.real + w0.imag * w1.imag)
+    n2 = w1.real * w1.real + w1.imag * w1.imag + 2.0 * (w0.real * w2.real + w0.imag * w2.imag)
+    n3 = 2.0 * (w1.real * w2.real + w1.imag * w2.imag)
+    n4 = w2.real * w2.real + w2.imag * w2.imag
+    e = 0.0
+    for k in range(X.shape[0]):
+        t = X[k]
+        s = s0 + t * (s1 + t * (s2 + t * (s3 + t * s4)))
+        n = n0 + t * (n1 + t * (n2 + t * (n3 + t * n4)))
+        e += W[k] * n / (s * s * s)
+    return 4.0 * e
+
+
 @njit(cache=True)
 def _nb_energy_adaptive(P, rtol, cutoff, edges):  # pragma: no cover - compiled
     """Adaptive energy (bisection, 10-point Gauss rule); returns (energy, edge count).
@@ -381,7 +415,7 @@ def _nb_family_energy(td, psi0, psi2, accurate, cutoff, A, P):  # pragma: no cov
     _nb_hopf_power(A, P)
     if accurate:
         return _nb_energy_accurate(P, cutoff)
-    return _nb_energy_rule(P, 0.0, 1.0, _X16, _W16)
+    return _nb_energy_poly(P, _X16, _W16)
 
 
 @njit(cache=True)
@@ -588,9 +622,23 @@ def _nb_minimise(kind, td, G, K, A, P):  # pragma: no cover - compiled
     """Global minimum on the torus: G x G grid, Newton polishing of the K best grid minima."""
     E = np.empty((G, G))
     step = _TWO_PI / G
+    cs = np.empty(G)
+    sn = np.empty(G)
+    for i in range(G):
+        cs[i] = math.cos(i * step)
+        sn[i] = math.sin(i * step)
     for i in range(G):
         for j in range(G):
-            E[i, j] = _nb_objective(kind, td, i * step, j * step, np.bool_(False), 1e300, A, P)
+            if kind == 0:
+                # the fast energy of the member, with the grid's cosines and sines
+                rho = _nb_coeffs(td, cs[i], sn[i], cs[j], sn[j], A)
+                if rho <= 0.0:
+                    E[i, j] = 1e300
+                else:
+                    _nb_hopf_power(A, P)
+                    E[i, j] = _nb_energy_poly(P, _X16, _W16)
+            else:
+                E[i, j] = _nb_bv(td, i * step, j * step, A)
     best_v = np.full(K, np.inf)
     best_i = np.zeros(K, np.int64)
     best_j = np.zeros(K, np.int64)
