@@ -119,3 +119,5 @@ def test_bench_batch_evaluator_cbha(benchmark, models, gravity):
         warnings.simplefilter("ignore", softshape.CurveWarning)
         table = benchmark(evaluate_chunk, robot, chunk, models=models, n_points=21, evaluator=ev)
     assert table.num_rows == 512
+    if benchmark.stats is not None:
+        benchmark.extra_info["samples_per_s"] = 512 / benchmark.stats.stats.min

@@ -104,11 +104,13 @@ class BatchEvaluator:
         records = {model: ModelColumns.empty(m, n_points) for model in models}
         spec = robot.rod_spec()
         loads_of: dict[float, Any] = {}
+        unloaded_of: dict[float, bool] = {}
         for x in np.unique(payload):
             loads_of[float(x)] = robot.loads(payload_kg=float(x), gravity=self.gravity).resolved(
                 np.asarray(robot.gravity_m_s2)
             )
-        unloaded = np.array([_is_unloaded(robot, loads_of[float(x)]) for x in payload])
+            unloaded_of[float(x)] = _is_unloaded(robot, loads_of[float(x)])
+        unloaded = np.array([unloaded_of[float(x)] for x in payload], dtype=bool)
         need_rod = "rod" in models or ("ph-eb" in models and not unloaded.all())
         br = robot.section_breaks_m
         n = robot.n_sections
