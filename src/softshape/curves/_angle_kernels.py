@@ -288,9 +288,9 @@ def _nb_energy_rule(P, a, b, X, W):  # pragma: no cover - compiled
 def _nb_energy_poly(P, X, W):  # pragma: no cover - compiled
     """int_0^1 4 |w|^2 / sigma^3 dt with the Gauss rule (X, W): the same integral as
     :func:`_nb_energy_rule` on [0, 1], with ``|w|^2`` and ``sigma`` expanded into real quartics
-    (the sum may be reordered, so the loop vectorises: about 4x faster, equal to ~1e-15
-    relative for smooth members; expansion loses up to ~1e-11 relative for near-cuspidal ones,
-    so the accurate and adaptive energies keep the complex form)."""
+    (the sum may be reordered, so that the loop vectorises). Equal to the complex form to ~1e-15
+    relative for smooth members; the expansion loses up to ~1e-11 relative for near-cuspidal
+    ones, so the accurate and adaptive energies keep the complex form."""
     a0, a1, a2, b0, b1, b2 = P[0], P[1], P[2], P[3], P[4], P[5]
     w0, w1, w2 = _nb_hopf_cross(P)
     s0 = a0.real * a0.real + a0.imag * a0.imag + b0.real * b0.real + b0.imag * b0.imag
@@ -415,6 +415,17 @@ def _nb_family_energy(td, psi0, psi2, accurate, cutoff, A, P):  # pragma: no cov
     _nb_hopf_power(A, P)
     if accurate:
         return _nb_energy_accurate(P, cutoff)
+    return _nb_energy_poly(P, _X16, _W16)
+
+
+@njit(cache=True)
+def _nb_grid_energy(td, cs0, sn0, cs2, sn2, A, P):  # pragma: no cover - compiled
+    """The fast (16-point) canonical energy of the member with cos/sin of psi0, psi2, as
+    :func:`_nb_family_energy` (``accurate=False``) computes it: the grid's ranking."""
+    rho = _nb_coeffs(td, cs0, sn0, cs2, sn2, A)
+    if rho <= 0.0:
+        return 1e300
+    _nb_hopf_power(A, P)
     return _nb_energy_poly(P, _X16, _W16)
 
 
@@ -630,13 +641,7 @@ def _nb_minimise(kind, td, G, K, A, P):  # pragma: no cover - compiled
     for i in range(G):
         for j in range(G):
             if kind == 0:
-                # the fast energy of the member, with the grid's cosines and sines
-                rho = _nb_coeffs(td, cs[i], sn[i], cs[j], sn[j], A)
-                if rho <= 0.0:
-                    E[i, j] = 1e300
-                else:
-                    _nb_hopf_power(A, P)
-                    E[i, j] = _nb_energy_poly(P, _X16, _W16)
+                E[i, j] = _nb_grid_energy(td, cs[i], sn[i], cs[j], sn[j], A, P)
             else:
                 E[i, j] = _nb_bv(td, i * step, j * step, A)
     best_v = np.full(K, np.inf)
