@@ -6,6 +6,7 @@ not on the unknowns of the shooting problem.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -39,6 +40,7 @@ class _LoadSetup:
     iv_nb: np.ndarray  # (nI, 3) n(b^-) [N]
     iv_f: np.ndarray  # (nI, 3) mu g [N/m]
     iv_jump: np.ndarray  # (nI, 3) concentrated moment at b (interior) [N m]
+    iv_zero: np.ndarray  # (nI, 3) zeros (the unloaded rod's loads)
     m_tip: np.ndarray  # (3,) tip moment incl. point moments at L
     m_bound: np.ndarray  # (nI,) bound of |m| on each interval [N m]
     pt_iv: np.ndarray  # (k,) interval whose start holds point force k (nI for the tip)
@@ -134,6 +136,7 @@ def _load_setup(spec: RodSpec, loads: Loads) -> _LoadSetup:
         iv_nb=iv_nb,
         iv_f=iv_f,
         iv_jump=iv_jump,
+        iv_zero=np.zeros((n_iv, 3)),
         m_tip=M_tip,
         m_bound=m_bound,
         pt_iv=np.array(pt_iv, dtype=np.int64),
@@ -234,16 +237,22 @@ def _segment_nodes(grid: _Grid, spec: RodSpec, K: int) -> np.ndarray:
             s.append(a + i / n * length)
     chosen = [0]
     L = spec.length_m
+    n_cand = len(idx)
     for j in range(1, K):
         target = j * L / K
-        best = -1
-        dist = math.inf
-        for c, node in enumerate(idx):  # the first of equally near candidates
-            if node > chosen[-1] + 1 and abs(s[c] - target) < dist:
-                best, dist = c, abs(s[c] - target)
-        if best < 0 or idx[best] >= grid.n_nodes - 2:
+        # the nearest of the candidates after the last segment start plus one, the first of
+        # equally near ones (``s`` and ``idx`` increase: bisect instead of a scan)
+        lb = bisect.bisect_right(idx, chosen[-1] + 1)
+        if lb >= n_cand:
             break
-        chosen.append(idx[best])
+        pos = bisect.bisect_left(s, target, lb)
+        if pos == n_cand or (pos > lb and abs(s[pos - 1] - target) <= abs(s[pos] - target)):
+            pos -= 1
+            while pos > lb and s[pos - 1] == s[pos]:
+                pos -= 1
+        if idx[pos] >= grid.n_nodes - 2:
+            break
+        chosen.append(idx[pos])
     return np.array(chosen, dtype=np.int64)
 
 

@@ -8,6 +8,7 @@ message, and the stations (with the pressure Jacobians on request).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -158,8 +159,8 @@ class _Shooter:
         self.lam = None
         self.set_lambda(1.0)
         self.L = spec.length_m
-        self.p0 = np.array(spec.base_position_m, dtype=float)  # writable: fast kernel dispatch
-        self.q0 = np.ascontiguousarray(spec._q0, dtype=float)
+        self.p0 = spec._p0
+        self.q0 = spec._q0
 
     def set_lambda(self, lam: float) -> None:
         if lam == self.lam:
@@ -228,13 +229,12 @@ class _Shooter:
         N = self.grid.n_nodes
         node_s = np.empty(N)
         node_y = np.empty((N, 10))
-        one = np.zeros(1, dtype=np.int64)
-        z = np.zeros((ls.iv_a.shape[0], 3))
+        z = ls.iv_zero
         self.integrate(
             self.p0,
-            one,
-            self.q0[None, :],
-            np.zeros((1, 3)),
+            _ONE_SEGMENT,
+            self.spec._q0_row,
+            _ZERO_MOMENT,
             3,
             0,
             ls.iv_a,
@@ -256,6 +256,12 @@ class _Shooter:
             np.empty((1, 10, 0)),
         )
         return node_s, node_y[:, 0:3], node_y[:, 3:7]
+
+
+#: constant kernel inputs of the unloaded integration (never written by a kernel; writable
+#: arrays dispatch faster): one segment from node 0, zero moment, no tangent columns
+_ONE_SEGMENT = np.zeros(1, dtype=np.int64)
+_ZERO_MOMENT = np.zeros((1, 3))
 
 
 def _newton(shoot: _Shooter, seg_q, seg_m, tol: float, max_iter: int, rfloor: float):
@@ -315,8 +321,12 @@ def _check_arguments(spec, loads, tol_m, max_iter, steps, segments, initial) -> 
             "gravity [m/s^2]; call loads.resolved(default_gravity) first, or pass "
             "gravity=(0, 0, 0) for none"
         )
-    tol = as_finite_float(tol_m, "tol_m", unit="m", positive=True)
-    as_int(max_iter, "max_iter", minimum=0)
+    # the common case first: a positive finite float and a non-negative int
+    tol = tol_m if type(tol_m) is float and 0.0 < tol_m < math.inf else None
+    if tol is None:
+        tol = as_finite_float(tol_m, "tol_m", unit="m", positive=True)
+    if not (type(max_iter) is int and max_iter >= 0):
+        as_int(max_iter, "max_iter", minimum=0)
     for name, v in (("steps", steps), ("segments", segments)):
         if v is not None:
             as_int(v, name, minimum=1)
@@ -327,12 +337,8 @@ def _check_arguments(spec, loads, tol_m, max_iter, steps, segments, initial) -> 
 
 def _residual_floor(spec: RodSpec, loads: Loads, ls: _LoadSetup, kinv, ustar) -> float:
     """Round-off floor of the shooting residual [N m], from a moment scale of the problem."""
-    # a handful of sections: plain floats are faster than numpy here
-    mscale = ls.load_moment_scale + sum(
-        abs(u / k)
-        for ur, kr in zip(ustar.tolist(), kinv.tolist(), strict=True)
-        for u, k in zip(ur, kr, strict=True)
-    )
+    # a handful of sections: the sum of plain floats (in row order)
+    mscale = ls.load_moment_scale + sum(map(abs, (ustar / kinv).ravel().tolist()))
     return 1e-13 * max(mscale, 1e-300)
 
 

@@ -231,6 +231,8 @@ class RodSpec:
         set_(self, "_ch_dir", np.array([c.moment_per_pa for c in chs]).reshape(-1, 3))
         # the kernels' own conversion (Shepperd), so the initial state is that of the kernels
         set_(self, "_q0", quaternion_from_matrix(np.array(R0, dtype=float)))
+        set_(self, "_q0_row", self._q0.reshape(1, 4))  # the clamp frame as one segment start
+        set_(self, "_p0", p0.copy())  # writable: fast kernel dispatch
         I2 = self._sec_I
         nsec = len(secs)
         set_(self, "_sec_I3", np.stack([I2[:, 0], I2[:, 1], np.zeros(nsec)], axis=-1))
@@ -282,7 +284,7 @@ class RodSpec:
                     f"pressures_pa has shape {np.shape(pressures_pa)}: expected "
                     f"({self.n_chambers},), one gauge pressure [Pa] per chamber"
                 )
-        if not np.all(np.isfinite(P)):
+        if not np.isfinite(P).all():
             raise SoftshapeError(f"pressures_pa [Pa] = {P.tolist()}: contains non-finite values")
         return kernel_input(P)
 
