@@ -3,6 +3,8 @@ the numba kernels against their numpy twins; warm starts."""
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -10,7 +12,7 @@ from scipy.spatial.transform import Rotation
 from _support.rod_cases import CBHA_G, FEA_G, cbha, cbha_payload_loads, fea1, fea2
 from _support.rod_kernels_np import NUMPY_KERNELS, distal_moments_np
 from softshape.mechanics import Loads, PointLoad, solve_statics
-from softshape.mechanics._grid import _distal_moments, _load_setup
+from softshape.mechanics._grid import _distal_moments, _load_setup, _segment_nodes
 from softshape.mechanics._spec import _section_params, _stiffness
 
 
@@ -226,3 +228,43 @@ def test_accuracy_follows_tol_m():
         sol = solve_statics(spec, P, loads, tol_m=tol)
         err = np.linalg.norm(sol.at(s) - fine.at(s), axis=1).max()
         assert err <= tol, (tol, err)
+
+
+def _segment_nodes_by_scan(grid, length_m, K):
+    """Segment starts by a full scan: for each target j L / K the nearest interior node (the
+    first of equally near ones) at least two nodes after the previous start."""
+    ls = grid.ls
+    cand = [
+        (int(first) + i, float(a) + i / int(n) * float(length))
+        for first, n, a, length in zip(
+            grid.iv_first[:-1], grid.iv_steps, ls.iv_a, ls.iv_len, strict=True
+        )
+        for i in range(1, int(n))
+    ]
+    chosen = [0]
+    for j in range(1, K):
+        target = j * length_m / K
+        ok = [(abs(s - target), c) for c, (node, s) in enumerate(cand) if node > chosen[-1] + 1]
+        if not ok:
+            break
+        node = cand[min(ok)[1]][0]  # smallest distance, then the first candidate
+        if node >= grid.n_nodes - 2:
+            break
+        chosen.append(node)
+    return chosen
+
+
+def test_segment_starts_are_the_nearest_grid_nodes():
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        steps = rng.integers(1, 12, rng.integers(1, 5))
+        lens = rng.uniform(0.01, 0.2, len(steps))
+        first = np.concatenate([[0], np.cumsum(steps + 1)])
+        n_nodes = int(first[-1])
+        first[-1] = n_nodes - 1
+        ls = SimpleNamespace(iv_a=np.concatenate([[0.0], np.cumsum(lens)[:-1]]), iv_len=lens)
+        grid = SimpleNamespace(ls=ls, iv_first=first, iv_steps=steps, n_nodes=n_nodes)
+        L = float(lens.sum())
+        K = int(rng.integers(2, 12))
+        got = _segment_nodes(grid, SimpleNamespace(length_m=L), K).tolist()
+        assert got == _segment_nodes_by_scan(grid, L, K)
