@@ -8,7 +8,13 @@ import sys
 
 import pytest
 
-from softshape.models._precompile import GROUPS, cache_is_warm, precompile
+from softshape.models._precompile import (
+    DEFAULT_GROUPS,
+    DEMO_GROUPS,
+    GROUPS,
+    cache_is_warm,
+    precompile,
+)
 
 
 def test_bad_arguments_are_named():
@@ -54,5 +60,6 @@ def test_an_empty_cache_is_cold_and_a_group_run_warms_it(tmp_path):
 
 
 def test_groups_and_the_warm_check():
-    assert set(GROUPS) == {"curves", "models"}
+    assert set(GROUPS) == {"curves", "curves-only", "models"}
+    assert set(DEFAULT_GROUPS) <= set(GROUPS) and set(DEMO_GROUPS) <= set(GROUPS)
     assert isinstance(cache_is_warm(), bool)

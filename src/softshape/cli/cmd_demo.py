@@ -8,6 +8,8 @@ planned from a photograph (a bundled apple photo, CC0).
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 import warnings
 from pathlib import Path
 
@@ -15,6 +17,7 @@ import numpy as np
 
 from .._status import GraspStatus
 from ..curves import CurveWarning
+from ..models._precompile import DEMO_GROUPS, cache_is_warm, precompile
 from ..models.inverse import target_points
 from ..models.robot import load_robot
 from ..planning.grasp import GraspError, plan_grasp
@@ -45,9 +48,29 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+#: The notice of a first run that compiles in several processes.
+PARALLEL_NOTICE = (
+    "softshape: compiling numerical kernels in {jobs} processes, first run only "
+    "(cached for later runs; about a minute or two)"
+)
+
+
+def _compile_first(jobs: int | None = None) -> bool:
+    """On a cold cache and a machine with several cores, compile the demo's kernels side by
+    side in separate processes (:data:`~softshape.models._precompile.DEMO_GROUPS`) before
+    the demo runs; whether that was done. One core, or a warm cache: nothing to gain."""
+    jobs = min(len(DEMO_GROUPS), os.cpu_count() or 1) if jobs is None else jobs
+    if jobs < 2 or cache_is_warm():
+        return False
+    print(PARALLEL_NOTICE.format(jobs=jobs), file=sys.stderr, flush=True)
+    precompile(DEMO_GROUPS, jobs=jobs)  # a group that fails leaves its kernels to the demo
+    return True
+
+
 def run(args: argparse.Namespace) -> int:
     con = console()
     out = None if args.no_plots else output_folder(args.out, option="--out")
+    _compile_first()
     robots = [load_robot(n) for n in builtin_robot_names()]
     con.rule("softshape demo")
     con.print(

@@ -10,7 +10,8 @@ other is usually in the cache by the time it gets there.
 
 ``python -m softshape.models._precompile [--jobs N]`` runs it from a shell. The test suite's
 ``conftest.py`` runs it before starting its worker processes when the cache is cold (else two
-workers would compile the same kernels at the same time). docs/speed.md has the measurements.
+workers would compile the same kernels at the same time), and ``softshape demo`` runs the
+groups it needs on its first run. docs/speed.md has the measurements.
 """
 
 from __future__ import annotations
@@ -26,7 +27,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["GROUPS", "PrecompileReport", "cache_is_warm", "precompile", "run_group"]
+__all__ = [
+    "DEFAULT_GROUPS",
+    "DEMO_GROUPS",
+    "GROUPS",
+    "PrecompileReport",
+    "cache_is_warm",
+    "precompile",
+    "run_group",
+]
 
 
 def _curves() -> None:
@@ -103,7 +112,15 @@ def _curves_then_contact() -> None:
 
 
 # group name -> its calls; each group runs in its own process (balanced: docs/speed.md)
-GROUPS: dict[str, Callable[[], None]] = {"models": _models, "curves": _curves_then_contact}
+GROUPS: dict[str, Callable[[], None]] = {
+    "models": _models,
+    "curves": _curves_then_contact,
+    "curves-only": _curves,
+}
+#: What :func:`precompile` runs by default: every kernel the test suite calls.
+DEFAULT_GROUPS = ("models", "curves")
+#: What ``softshape demo`` needs (no contact): its first run compiles these side by side.
+DEMO_GROUPS = ("models", "curves-only")
 
 
 def run_group(name: str) -> int:
@@ -162,12 +179,12 @@ class PrecompileReport:
 
 
 def precompile(groups: Sequence[str] | None = None, *, jobs: int = 2) -> PrecompileReport:
-    """Compile the kernels of ``groups`` (default: all) in up to ``jobs`` processes at once.
+    """Compile the kernels of ``groups`` in up to ``jobs`` processes at once.
 
     Parameters
     ----------
     groups : sequence of str, optional
-        Names from :data:`GROUPS`.
+        Names from :data:`GROUPS`; default :data:`DEFAULT_GROUPS`.
     jobs : int, optional
         Processes run at the same time (default 2, the cores of a small machine).
 
@@ -175,7 +192,7 @@ def precompile(groups: Sequence[str] | None = None, *, jobs: int = 2) -> Precomp
     -------
     PrecompileReport
     """
-    names = tuple(GROUPS if groups is None else groups)
+    names = tuple(DEFAULT_GROUPS if groups is None else groups)
     unknown = [g for g in names if g not in GROUPS]
     if unknown:
         raise ValueError(f"groups = {unknown}: expected names from {sorted(GROUPS)}")
