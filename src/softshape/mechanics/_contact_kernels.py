@@ -14,6 +14,7 @@ import numpy as np
 from numba import njit
 
 from .._geometry_nb import matrix_from_quaternion, qmul_pure
+from .._sort_nb import searchsorted_left, sort_unique
 
 __all__ = [
     "compliance_blocks_nb",
@@ -399,31 +400,12 @@ def merged_stations_nb(s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks):  
     c = 0
     for j in range(M):
         x = s_q[j]
-        lo, hi = 0, N  # searchsorted left
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if s_n[mid] < x:
-                lo = mid + 1
-            else:
-                hi = mid
+        lo = searchsorted_left(s_n, x)
         if lo < N and abs(s_n[lo] - x) <= tol:
             continue
         new[c] = x
         c += 1
-    # sorted, each once (insertion sort: a few dozen values; np.unique compiles slowly)
-    for a in range(1, c):
-        x = new[a]
-        b = a - 1
-        while b >= 0 and new[b] > x:
-            new[b + 1] = new[b]
-            b -= 1
-        new[b + 1] = x
-    u_n = 0
-    for a in range(c):
-        if u_n == 0 or new[a] != new[u_n - 1]:
-            new[u_n] = new[a]
-            u_n += 1
-    c = u_n
+    c = sort_unique(new, c)  # sorted, each once (np.unique compiles slowly)
     new = new[:c]
     Ri, mi, ni = np.empty((c, 3, 3)), np.empty((c, 3)), np.empty((c, 3))
     if c:
@@ -449,29 +431,14 @@ def merged_stations_nb(s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks):  
             i += 1
     at = np.empty(M, dtype=np.int64)
     for j in range(M):
-        x = s_q[j]
-        lo, hi = 0, T
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if s[mid] < x:
-                lo = mid + 1
-            else:
-                hi = mid
-        at[j] = lo
+        at[j] = searchsorted_left(s, s_q[j])
     ns = kinv_sec.shape[0]
     kinv = np.empty((T - 1, 3))
     for t in range(T - 1):
         sec = 0
         if ns > 1:
-            x = 0.5 * (s[t] + s[t + 1])
-            lo, hi = 0, breaks.shape[0]  # searchsorted left, minus one, clipped
-            while lo < hi:
-                mid = (lo + hi) // 2
-                if breaks[mid] < x:
-                    lo = mid + 1
-                else:
-                    hi = mid
-            sec = min(max(lo - 1, 0), ns - 1)
+            lo = searchsorted_left(breaks, 0.5 * (s[t] + s[t + 1]))
+            sec = min(max(lo - 1, 0), ns - 1)  # minus one, clipped
         for a in range(3):
             kinv[t, a] = kinv_sec[sec, a]
     return s, Rg, mg, ng, kinv, at

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from .._sort_nb import sort_unique
 from ..curves._ph_eval import _nb_darboux
 from ..curves._ph_kernels import SPEED_WARN
 from ..robots.robot import RobotDescription
@@ -215,21 +216,8 @@ def _turning(H, arc, slow, out):  # pragma: no cover - compiled
         if abs(r.imag) <= 1e-12 * max(1.0, abs(r)) and 0.0 < r.real < 1.0:
             knots[nk] = r.real
             nk += 1
-    # sorted distinct knots, as np.unique (which would compile a sort): insertion sort of at
-    # most six values, then exact duplicates dropped
-    for i in range(1, nk):
-        x = knots[i]
-        j = i - 1
-        while j >= 0 and knots[j] > x:
-            knots[j + 1] = knots[j]
-            j -= 1
-        knots[j + 1] = x
-    nu = 1
-    for i in range(1, nk):
-        if knots[i] != knots[nu - 1]:
-            knots[nu] = knots[i]
-            nu += 1
-    knots = knots[:nu]
+    # sorted distinct knots, as np.unique (which would compile a sort)
+    knots = knots[: sort_unique(knots, nk)]
     v = np.empty(3)
     ta = np.empty(3)
     tb = np.empty(3)
