@@ -387,6 +387,16 @@ def new_candidates_nb(dense, coarse, taken, tol, margin, out):  # pragma: no cov
 
 
 @njit(cache=True)
+def _put_station(R, m, n, R_out, m_out, n_out):  # pragma: no cover - compiled
+    """Copy one station's frame (3, 3), moment and force (3,) into the outputs (element by
+    element: a sliced assignment compiles a shape check with its message)."""
+    for a in range(3):
+        m_out[a], n_out[a] = m[a], n[a]
+        for b in range(3):
+            R_out[a, b] = R[a, b]
+
+
+@njit(cache=True)
 def merged_stations_nb(s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks):  # pragma: no cover
     """The stations of a solution (``s_n`` (N,), ``quat`` (N, 4), ``u``, ``R``, ``m``, ``n``,
     ``d3``) with the query arc lengths ``s_q`` (M,) that are not stations (within ``tol``
@@ -414,20 +424,13 @@ def merged_stations_nb(s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks):  
     s, Rg, mg, ng = np.empty(T), np.empty((T, 3, 3)), np.empty((T, 3)), np.empty((T, 3))
     i = k = 0
     for t in range(T):
-        # element by element: a sliced assignment compiles a shape check with its message
         if k < c and (i >= N or new[k] <= s_n[i]):
             s[t] = new[k]
-            for a in range(3):
-                mg[t, a], ng[t, a] = mi[k, a], ni[k, a]
-                for b in range(3):
-                    Rg[t, a, b] = Ri[k, a, b]
+            _put_station(Ri[k], mi[k], ni[k], Rg[t], mg[t], ng[t])
             k += 1
         else:
             s[t] = s_n[i]
-            for a in range(3):
-                mg[t, a], ng[t, a] = m[i, a], n[i, a]
-                for b in range(3):
-                    Rg[t, a, b] = R[i, a, b]
+            _put_station(R[i], m[i], n[i], Rg[t], mg[t], ng[t])
             i += 1
     at = np.empty(M, dtype=np.int64)
     for j in range(M):
