@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._status import ContactStatus
+from .._status import ContactStatus, RodStatus
 from ._contact_newton import Problem, State, summary
 from ._grid import _build_grid, _load_setup, _segment_nodes
 from ._rod_kernels import NUMBA_KERNELS
-from ._solver import _STATUS, RodSolution, _Shooter, _station_fields
+from ._solver import RodSolution, _Shooter, _shot_solution, _station_fields
 from ._spec import _section_params
 from .loads import Loads, PointLoad
 
@@ -171,33 +171,18 @@ def tip_held_continuation(prob: Problem, st: State, sol: RodSolution, alpha: flo
 
 def _held_solution(ts: _TipShooter, prob: Problem, force: np.ndarray, out) -> RodSolution:
     """The rod solution of the shooter's last evaluation (the tip force as a load)."""
-    sh = ts.shoot
-    Rn, nn, un = _station_fields(sh)
-    node_y = sh.node_y
     loads = _with_tip_force(prob.loads, force, prob.spec.length_m)
-    return RodSolution._trusted(
-        {
-            "s_m": sh.node_s.copy(),
-            "p": node_y[:, 0:3].copy(),
-            "R": Rn,
-            "n": nn,
-            "m": node_y[:, 7:10].copy(),
-            "u": un,
-            "success": True,
-            "status": _STATUS[0],
-            "message": (
-                "converged with the tip held on the obstacle (as a free rod under this dead "
-                "tip force the equilibrium is past its stability limit)"
-            ),
-            "residual": float(out[0]),
-            "nit": 0,
-            "nfev": int(sh.nfev),
-            "pressures_pa": prob.P.copy(),
-            "loads": loads,
-            "spec": prob.spec,
-            "jacobians": None,
-            "error_estimate_m": float(out[1]),
-            "segments": 1,
-            "_cache": {"quat": node_y[:, 3:7].copy()},
-        }
+    return _shot_solution(
+        ts.shoot,
+        _station_fields(ts.shoot),
+        status=RodStatus.CONVERGED,
+        message=(
+            "converged with the tip held on the obstacle (as a free rod under this dead "
+            "tip force the equilibrium is past its stability limit)"
+        ),
+        out=out,
+        nit=0,
+        pressures_pa=prob.P,
+        loads=loads,
+        jacobians=None,
     )

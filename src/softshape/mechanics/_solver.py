@@ -688,6 +688,35 @@ def _solve_statics(
             if nc
             else _no_chamber_jacobians(grid.n_nodes)
         )
+    return _shot_solution(
+        shoot,
+        (Rn, nn, un),
+        status=status,
+        message=message,
+        out=out,
+        nit=int(total_it),
+        pressures_pa=P,
+        loads=loads,
+        jacobians=jac,
+    )
+
+
+def _shot_solution(
+    shoot: _Shooter,
+    fields: tuple[np.ndarray, np.ndarray, np.ndarray],
+    *,
+    status: int,
+    message: str,
+    out: np.ndarray,
+    nit: int,
+    pressures_pa: np.ndarray,
+    loads: Loads,
+    jacobians: np.ndarray | None,
+) -> RodSolution:
+    """The :class:`RodSolution` of the shooter's last evaluation: its nodes, the station
+    ``fields`` ``(R, n, u)`` (:func:`_station_fields`), the residual and error estimate
+    ``out`` of the shooting kernel, and the given outcome."""
+    Rn, nn, un = fields
     node_y = shoot.node_y
     return RodSolution._trusted(
         {
@@ -697,16 +726,16 @@ def _solve_statics(
             "n": nn,
             "m": node_y[:, 7:10].copy(),
             "u": un,
-            "success": success,
-            "status": _STATUS[status],
+            "success": status == RodStatus.CONVERGED,
+            "status": _STATUS[int(status)],
             "message": message,
             "residual": float(out[0]),
-            "nit": int(total_it),
+            "nit": nit,
             "nfev": int(shoot.nfev),
-            "pressures_pa": P.copy(),
+            "pressures_pa": pressures_pa.copy(),
             "loads": loads,
-            "spec": spec,
-            "jacobians": jac,
+            "spec": shoot.spec,
+            "jacobians": jacobians,
             "error_estimate_m": float(out[1]),
             "segments": shoot.K,
             "_cache": {"quat": node_y[:, 3:7].copy()},  # continuous along the rod
