@@ -1,15 +1,17 @@
 """Small sorting and searching helpers for compiled kernels (numba).
 
-numba's ``np.unique`` and ``np.searchsorted`` compile a general sort or search with their
-error paths, which costs seconds of first-run compilation per caller; the kernels sort a few
-dozen values at most, so these plain loops serve them (``docs/speed.md``).
+numba's ``np.unique``, ``np.sort`` and ``np.searchsorted`` compile a general sort or search
+with their error paths, which costs seconds of first-run compilation per caller; the kernels
+sort at most a few hundred values, so these plain loops serve them (``docs/speed.md``).
 """
 
 from __future__ import annotations
 
 from numba import njit
 
-__all__ = ["searchsorted_left", "sort_unique"]
+__all__ = ["searchsorted_left", "sort_inplace", "sort_unique"]
+
+_GAPS = (701, 301, 132, 57, 23, 10, 4, 1)  # Ciura's shell-sort gaps
 
 
 @njit(cache=True)
@@ -28,18 +30,26 @@ def searchsorted_left(a, x):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def sort_unique(values, n):  # pragma: no cover - compiled
-    """Sort ``values[:n]`` in place (insertion sort) and move its distinct values to the
+    """Sort ``values[:n]`` in place (:func:`sort_inplace`) and move its distinct values to the
     front; returns how many there are (``values[:count]`` is then ``np.unique(values[:n])``)."""
-    for a in range(1, n):
-        x = values[a]
-        b = a - 1
-        while b >= 0 and values[b] > x:
-            values[b + 1] = values[b]
-            b -= 1
-        values[b + 1] = x
+    sort_inplace(values, n)
     count = 0
     for a in range(n):
         if count == 0 or values[a] != values[count - 1]:
             values[count] = values[a]
             count += 1
     return count
+
+
+@njit(cache=True)
+def sort_inplace(values, n):  # pragma: no cover - compiled
+    """Sort ``values[:n]`` in place, ascending (a shell sort: insertion sorts over shrinking
+    gaps; NaN-free input): ``values[:n] = np.sort(values[:n])``."""
+    for gap in _GAPS:
+        for a in range(gap, n):
+            x = values[a]
+            b = a
+            while b >= gap and values[b - gap] > x:
+                values[b] = values[b - gap]
+                b -= gap
+            values[b] = x

@@ -12,6 +12,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .._sort_nb import sort_inplace
 from .quaternion import _nb_aib
 
 #: Default coarse grid size per angle and number of grid minima polished.
@@ -371,9 +372,9 @@ def _nb_energy_adaptive(P, rtol, cutoff, edges):  # pragma: no cover - compiled
     if edges.shape[0] == 0:
         return total, 0
     # accepted intervals [la[k], next] tile [0, 1]: sort the left ends, close with 1
-    srt = np.sort(la[:nl])
     for k in range(nl):
-        edges[k] = srt[k]
+        edges[k] = la[k]
+    sort_inplace(edges, nl)
     edges[nl] = 1.0
     return total, nl + 1
 

@@ -15,6 +15,7 @@ from numba import njit
 
 from .._geometry_nb import qmul_into as _nb_qmul
 from .._geometry_nb import quaternion_from_matrix as _nb_quat_from_matrix
+from .._sort_nb import searchsorted_left
 from ._angle_kernels import (
     GRID,
     STARTS,
@@ -143,7 +144,7 @@ def _nb_self_approach(Ac):  # pragma: no cover - compiled
     for i in range(n):
         target = ss[i] + LOOP_MIN_ARC * L
         while target <= L:
-            j = np.searchsorted(ss, target)
+            j = searchsorted_left(ss, target)
             if j < i + 3:
                 j = i + 3
             if j >= n:

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from .._roots_nb import unit_interval_roots
 from .._sort_nb import sort_unique
 from ..curves._ph_eval import _nb_darboux
 from ..curves._ph_kernels import SPEED_WARN
@@ -202,20 +203,19 @@ def _turning(H, arc, slow, out):  # pragma: no cover - compiled
     for i in range(5):
         for j in range(5):
             c[i] += _B4P[i, j] * b[j]
-    # complex coefficients: numba's roots of a real polynomial raise on complex roots
-    poly = np.empty(5, np.complex128)
+    # where the speed crosses slow: the real roots in (0, 1) of c - slow
+    shifted = np.empty(5)
     for i in range(5):
-        poly[i] = c[4 - i]
-    poly[4] -= slow
-    roots = np.roots(poly)
-    knots = np.empty(roots.size + 2)
+        shifted[i] = c[i]
+    shifted[0] -= slow
+    roots = np.empty(4)
+    nr = unit_interval_roots(shifted, roots)
+    knots = np.empty(nr + 2)
     knots[0] = 0.0
     knots[1] = 1.0
-    nk = 2
-    for r in roots:
-        if abs(r.imag) <= 1e-12 * max(1.0, abs(r)) and 0.0 < r.real < 1.0:
-            knots[nk] = r.real
-            nk += 1
+    for i in range(nr):
+        knots[2 + i] = roots[i]
+    nk = nr + 2
     # sorted distinct knots, as np.unique (which would compile a sort)
     knots = knots[: sort_unique(knots, nk)]
     v = np.empty(3)
