@@ -263,7 +263,8 @@ def _nb_darboux(H, a, b, out):  # pragma: no cover - compiled
     est = _nb_darboux_rule(H, a, b, v)
     sa[0] = a
     sb[0] = b
-    sv[0] = v
+    for d in range(3):  # element by element: a row assignment compiles a shape check
+        sv[0, d] = v[d]
     n = 1
     while n > 0:
         n -= 1
@@ -283,11 +284,13 @@ def _nb_darboux(H, a, b, out):  # pragma: no cover - compiled
         else:
             sa[n] = x0
             sb[n] = m
-            sv[n] = vl
+            for d in range(3):
+                sv[n, d] = vl[d]
             n += 1
             sa[n] = m
             sb[n] = x1
-            sv[n] = vr
+            for d in range(3):
+                sv[n, d] = vr[d]
             n += 1
 
 
