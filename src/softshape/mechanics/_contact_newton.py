@@ -16,6 +16,7 @@ from .._status import ContactStatus
 from .._validation import SoftshapeError
 from ._compliance import point_force_compliance_blocks
 from ._contact_kernels import hermite_positions_nb, new_candidates_nb, violation_nb
+from ._contact_rod import ContactRod
 from ._contact_step_kernels import follower_lcp_nb, lcp_nb, predicted_normals_nb
 from ._solver import RodSolution, _solve_statics
 from .loads import Loads
@@ -117,6 +118,15 @@ class State:
             setattr(self, name, getattr(self, name)[idx])
 
 
+def _with_base_moment(initial: RodSolution, m0: np.ndarray, ld: Loads) -> RodSolution:
+    """``initial`` with base moment ``m0`` and loads ``ld``: a warm start for ``ld``."""
+    m = initial.m.copy()
+    m[0] = m0
+    values = dict(initial.__dict__)
+    values.update(m=m, loads=ld, jacobians=None, _cache={})
+    return RodSolution._trusted(values)
+
+
 class Problem:
     """The fixed data of one contact solve and its rod solves (counted)."""
 
@@ -135,6 +145,7 @@ class Problem:
         # the linear response of the base moment about the last linearised rod: (solution,
         # station arc lengths (M,), forces (M, 3) [N], d m(0) / d F (M, 3, 3) [m])
         self._base_response = None
+        self._rod = None  # the lean rod solves (``_contact_rod.ContactRod``), on first use
 
     def scaled(self, alpha: float) -> Problem:
         return Problem(
@@ -163,31 +174,36 @@ class Problem:
                 f"({self.force_limit:.4g} N): the contact set cannot hold the rod"
             )
         on = np.flatnonzero(np.any(F != 0.0, axis=1))
-        ld = self.loads._with_point_forces([st.active[j][0] for j in on.tolist()], F[on])
+        s_on = [st.active[j][0] for j in on.tolist()]
+        ld = self.loads._with_point_forces(s_on, F[on])
         self.nfev += 1
-        initial = self._predicted(initial, st, F, ld)
+        m0 = self._predicted_moment(initial, st, F)
         try:
+            if m0 is not None and ContactRod.applies(self.loads):
+                if self._rod is None:
+                    self._rod = ContactRod(self.spec, self.P, self.loads, self.rod_tol)
+                sol = self._rod.solve(tuple(s_on), F[on], m0, ld)
+                if sol is not None:
+                    return sol
+            if m0 is not None:
+                initial = _with_base_moment(initial, m0, ld)
             return _solve_statics(self.spec, self.P, ld, tol_m=self.rod_tol, initial=initial)
         except SoftshapeError as exc:  # forces so large that the grid cannot resolve them
             raise _Unstable(str(exc)) from None
 
-    def _predicted(self, initial, st: State, F: np.ndarray, ld: Loads):
-        """``initial`` with its base moment moved by the linear response to the change of the
-        contact forces (a single-segment solution linearised last), as a warm start for
-        ``ld``; else ``initial`` itself."""
+    def _predicted_moment(self, initial, st: State, F: np.ndarray):
+        """The base moment (3,) [N m] of ``initial`` moved by the linear response to the change
+        of the contact forces (a single-segment solution linearised last), as a warm start;
+        else None."""
         hit = self._base_response
         if hit is None or hit[0] is not initial or initial.segments != 1:
-            return initial
+            return None
         _sol, s_lin, F_lin, dm0 = hit
         if len(st.active) != len(s_lin) or any(
             a[0] != b for a, b in zip(st.active, s_lin.tolist(), strict=True)
         ):
-            return initial
-        m = initial.m.copy()
-        m[0] += np.einsum("jac,jc->a", dm0, F - F_lin)
-        values = dict(initial.__dict__)
-        values.update(m=m, loads=ld, jacobians=None, _cache={})
-        return RodSolution._trusted(values)
+            return None
+        return initial.m[0] + np.einsum("jac,jc->a", dm0, F - F_lin)
 
     def query(self, sol, st: State):
         """Gaps (M,) [m], normals (M, 3) and positions (M, 3) [m] of the candidates (looked up

@@ -1,0 +1,278 @@
+"""The contact Newton's rod solves on a reused grid: point forces at candidate stations.
+
+Each Newton step of the contact statics solves the rod with new contact forces at the same
+candidate stations. :class:`ContactRod` keeps, per set of loaded stations, the intervals of the
+load set-up (the loaded stations as breaks), and per step count of the grid its shooter; a new
+force vector only refills the distal force sums (``iv_nb``, one compiled call) before the
+shooting Newton of the rod solver runs. The set-up equals the rod solver's ``_load_setup`` for
+the loads plus those point forces (the same arithmetic, so the same grid and the same solution;
+tested against ``_solve_statics``). Used by ``_contact_newton.Problem.solve``; the design is in
+``docs/contact.md`` ("Speed").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .._status import RodStatus
+from ._grid import _build_grid, _LoadSetup, _n_segments, _segment_nodes
+from ._rod_kernels import NUMBA_KERNELS
+from ._solver import (
+    _newton,
+    _outcome_message,
+    _residual_floor,
+    _Shooter,
+    _shot_solution,
+    _station_fields,
+)
+from ._spec import RodSpec, _section_params
+from .loads import Loads
+
+_NEWTON_BUDGET = 25  # the rod solver's first Newton (``_solver._solve``) with its default budget
+_SKIP, _TIP = -2, -1  # a force on the clamp (no effect), a force at the tip
+
+
+@njit(cache=True)
+def point_force_sums_nb(
+    F, load_group, n_groups, tip_force, m_tip_norm, lens, mu, iv_f, gn, start_group, iv_nb, m_bound
+):  # pragma: no cover - compiled
+    """Distal force sums and moment bounds of the rod with point forces (``_load_setup``'s
+    backward pass, the same operations in the same order).
+
+    ``F`` (k, 3) [N] the point forces, ``load_group`` (k,) the interior point of each (``-1``
+    the tip, ``-2`` the clamp), ``start_group`` (n_iv,) the interior point at each interval
+    start (``-1`` none). Fills ``iv_nb`` (n_iv, 3) [N] and ``m_bound`` (n_iv,) [N m]; returns the
+    forces at the load points, the tip's first (n_pts, 3), their intervals (n_pts,) and the
+    force bound at the base [N].
+    """
+    n_iv = lens.shape[0]
+    acc = np.zeros((n_groups, 3))
+    n_here = np.empty(3)
+    for a in range(3):
+        n_here[a] = tip_force[a]
+    for j in range(F.shape[0]):
+        g = load_group[j]
+        if g == _TIP:
+            for a in range(3):
+                n_here[a] = n_here[a] + F[j, a]
+        elif g >= 0:
+            for a in range(3):
+                acc[g, a] = acc[g, a] + F[j, a]
+    pt_force = np.empty((n_groups + 1, 3))
+    pt_iv = np.empty(n_groups + 1, dtype=np.int64)
+    for a in range(3):
+        pt_force[0, a] = n_here[a]
+    pt_iv[0] = n_iv
+    n_pts = 1
+    nbound = math.sqrt(n_here[0] * n_here[0] + n_here[1] * n_here[1] + n_here[2] * n_here[2])
+    mbound = m_tip_norm
+    for i in range(n_iv - 1, -1, -1):
+        for a in range(3):
+            iv_nb[i, a] = n_here[a]
+        h = lens[i]
+        n_a = nbound + gn * mu[i] * h
+        mbound += 0.5 * (nbound + n_a) * h
+        m_bound[i] = mbound
+        for a in range(3):
+            n_here[a] = n_here[a] + iv_f[i, a] * h
+        nbound = n_a
+        g = start_group[i]
+        if i > 0 and g >= 0:
+            for a in range(3):
+                n_here[a] = n_here[a] + acc[g, a]
+                pt_force[n_pts, a] = acc[g, a]
+            nbound += math.sqrt(acc[g, 0] * acc[g, 0] + acc[g, 1] * acc[g, 1] + acc[g, 2] ** 2)
+            pt_iv[n_pts] = i
+            n_pts += 1
+    return pt_force[:n_pts], pt_iv[:n_pts], nbound
+
+
+class _Intervals:
+    """The intervals of the rod with point loads at fixed arc lengths (``_load_setup``'s
+    grouping: a load on the clamp does nothing, one at the tip adds to the tip force, loads
+    within ``1e-12 L`` of a section break or of each other act at one point)."""
+
+    def __init__(self, spec: RodSpec, gravity: np.ndarray, s_loads: tuple):
+        L = spec.length_m
+        eps = 1e-12 * L
+        keys: list[float] = []
+        group = []
+        for s in s_loads:
+            if s <= eps:
+                group.append(_SKIP)
+                continue
+            if s >= L - eps:
+                group.append(_TIP)
+                continue
+            for bk in spec._breaks[1:-1]:
+                if abs(bk - s) <= eps:
+                    s = float(bk)
+            for s_old in keys:
+                if abs(s_old - s) <= eps:
+                    s = s_old
+            if s not in keys:
+                keys.append(s)
+            group.append(keys.index(s))
+        self.load_group = np.array(group, dtype=np.int64)
+        self.n_groups = len(keys)
+        if keys:
+            bps = np.unique(np.concatenate([spec._breaks, np.array(keys, dtype=float)]))
+        else:
+            bps = spec._breaks
+        self.iv_a = bps[:-1].copy()
+        self.iv_b = bps[1:].copy()
+        self.lens = self.iv_b - self.iv_a
+        mid = 0.5 * (self.iv_a + self.iv_b)
+        self.iv_sec = np.clip(
+            np.searchsorted(spec._breaks, mid, side="right") - 1, 0, spec.n_sections - 1
+        ).astype(np.int64)
+        self.mu = spec._sec_mu[self.iv_sec]
+        self.iv_f = self.mu[:, None] * gravity[None, :]
+        where = {s: g for g, s in enumerate(keys)}
+        self.start_group = np.array(
+            [where.get(float(a), -1) for a in self.iv_a.tolist()], dtype=np.int64
+        )
+        n_iv = len(self.iv_a)
+        self.iv_jump = np.zeros((n_iv, 3))
+        self.iv_zero = np.zeros((n_iv, 3))
+        self.sec_list = self.iv_sec.tolist()
+        self.len_list = self.lens.tolist()
+        self.shooters: dict[tuple, _Shooter] = {}  # by the grid's step counts
+
+
+class ContactRod:
+    """Rod solves of one contact problem (rod, pressures, loads without point loads) with
+    point forces at candidate stations, warm-started from a base moment.
+
+    ``solve`` returns the :class:`RodSolution` that ``_solve_statics`` gives for the loads plus
+    the point forces when its first Newton converges to a stable equilibrium, else ``None``
+    (the caller then runs the rod solver, with its load continuation).
+    """
+
+    def __init__(self, spec: RodSpec, P: np.ndarray, loads: Loads, tol_m: float):
+        self.spec, self.P, self.loads, self.tol = spec, P, loads, tol_m
+        self.kinv, self.ustar, self.ch_a, self.ch_b = _section_params(spec, P)
+        g = loads.gravity
+        self.gn = float(np.linalg.norm(g))
+        self.m_tip = loads.tip_moment.copy()
+        self.m_tip_norm = float(np.linalg.norm(self.m_tip))
+        self.tip_force = np.ascontiguousarray(loads.tip_force, dtype=float)
+        self.g_abs = float(np.abs(g).sum()) * float(spec._sec_mu @ spec._sec_len)
+        self._intervals: dict[tuple, _Intervals] = {}
+
+    @staticmethod
+    def applies(loads: Loads) -> bool:
+        """Whether the lean path covers these loads (no point loads of their own)."""
+        return not loads.point_loads
+
+    def _intervals_of(self, s_loads: tuple) -> _Intervals:
+        iv = self._intervals.get(s_loads)
+        if iv is None:
+            if len(self._intervals) > 64:
+                self._intervals.clear()
+            iv = self._intervals[s_loads] = _Intervals(self.spec, self.loads.gravity, s_loads)
+        return iv
+
+    def setup(self, s_loads: tuple, F: np.ndarray) -> tuple[_LoadSetup, _Intervals]:
+        """The rod solver's load set-up of the loads plus point forces ``F`` (k, 3) [N] at arc
+        lengths ``s_loads`` (k,) [m]."""
+        iv = self._intervals_of(s_loads)
+        n_iv = len(iv.iv_a)
+        iv_nb = np.empty((n_iv, 3))
+        m_bound = np.empty(n_iv)
+        pt_force, pt_iv, nbound0 = point_force_sums_nb(
+            np.ascontiguousarray(F, dtype=float).reshape(-1, 3),
+            iv.load_group,
+            iv.n_groups,
+            self.tip_force,
+            self.m_tip_norm,
+            iv.lens,
+            iv.mu,
+            iv.iv_f,
+            self.gn,
+            iv.start_group,
+            iv_nb,
+            m_bound,
+        )
+        L = self.spec.length_m
+        iv_a = iv.iv_a
+        moment_sum = self.m_tip.copy()
+        ls = _LoadSetup(
+            iv_a=iv_a,
+            iv_b=iv.iv_b,
+            iv_len=iv.lens,
+            iv_sec=iv.iv_sec,
+            iv_nb=iv_nb,
+            iv_f=iv.iv_f,
+            iv_jump=iv.iv_jump,
+            iv_zero=iv.iv_zero,
+            m_tip=self.m_tip,
+            m_bound=m_bound,
+            pt_iv=pt_iv,
+            pt_force=pt_force,
+            pt_s=np.array([L if k == n_iv else float(iv_a[k]) for k in pt_iv.tolist()]),
+            moment_sum=moment_sum,
+            has_weight=bool(self.gn > 0 and np.any(iv.mu > 0)),
+            n_bound0=float(nbound0),
+            load_moment_scale=float(
+                np.abs(moment_sum).sum()
+                + sum(float(np.abs(f).sum()) for f in pt_force) * L
+                + self.g_abs * L
+            ),
+            steps_input=tuple(zip(iv.sec_list, iv.len_list, m_bound.tolist(), strict=True)),
+        )
+        return ls, iv
+
+    def solve(self, s_loads: tuple, F: np.ndarray, m0: np.ndarray, loads: Loads):
+        """The rod with point forces ``F`` (k, 3) [N] at ``s_loads`` (k,) [m] (``loads``: the
+        problem's loads plus those forces, kept with the solution), from the base moment
+        ``m0`` (3,) [N m]; ``None`` when the first Newton does not reach a stable equilibrium or
+        the rod needs multiple shooting."""
+        spec, kinv, ustar = self.spec, self.kinv, self.ustar
+        ls, iv = self.setup(s_loads, F)
+        if _n_segments(spec, ls, kinv) != 1:
+            return None
+        grid = _build_grid(spec, ls, ustar, kinv, self.tol, None)
+        key = tuple(grid.iv_steps.tolist())
+        shoot = iv.shooters.get(key)
+        if shoot is None:
+            shoot = _Shooter(
+                spec,
+                grid,
+                kinv,
+                ustar,
+                self.ch_a,
+                self.ch_b,
+                0,
+                _segment_nodes(grid, spec, 1),
+                NUMBA_KERNELS,
+            )
+            iv.shooters[key] = shoot
+        # the forces change the distal force sums only (the shooter reads them at lambda 1)
+        shoot.grid = grid
+        shoot.ls = ls
+        shoot.nb = ls.iv_nb
+        shoot.nfev = 0
+        rfloor = _residual_floor(spec, loads, ls, kinv, ustar)
+        seg_q = shoot.q0[None, :].copy()
+        seg_m = np.ascontiguousarray(m0, dtype=float).reshape(1, 3).copy()
+        status, seg_q, seg_m, out, nit = _newton(
+            shoot, seg_q, seg_m, self.tol, _NEWTON_BUDGET, rfloor
+        )
+        if status != RodStatus.CONVERGED or shoot.unstable_at() is not None:
+            return None
+        message = _outcome_message(status, "", nit, 100, None, out)
+        return _shot_solution(
+            shoot,
+            _station_fields(shoot),
+            status=status,
+            message=message,
+            out=out,
+            nit=int(nit),
+            pressures_pa=self.P,
+            loads=loads,
+            jacobians=None,
+        )
