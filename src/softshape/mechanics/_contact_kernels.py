@@ -64,21 +64,25 @@ def _coefficients(Rk, mk, nk, kinv, A, C, Sm):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def _heun_rhs(A, Y, out):  # pragma: no cover - compiled
-    """``out = A @ Y`` for the sparsity of the variational equations (9x9 times 9xC); the
-    columns 6-8 (a base displacement, which nothing feeds back) have zero rate."""
+    """``out = A @ Y`` for the sparsity of the variational equations (9x9 times 9x12); the
+    columns 6-8 (a base displacement, which nothing feeds back) have zero rate. The loops run
+    along the columns (contiguous, vectorised); each entry sums its terms in the order of
+    the rows of ``Y``."""
     C = Y.shape[1]
-    for c in range(C):
-        if 6 <= c < 9:
-            for a in range(9):
-                out[a, c] = 0.0
-            continue
-        for a in range(3):
-            acc = 0.0
-            for b in range(6):
-                acc += A[a, b] * Y[b, c]
-            out[a, c] = acc
-        for a in range(3, 9):
-            out[a, c] = A[a, 0] * Y[0, c] + A[a, 1] * Y[1, c] + A[a, 2] * Y[2, c]
+    for a in range(3):
+        for c in range(C):
+            out[a, c] = 0.0
+        for b in range(6):
+            w = A[a, b]
+            for c in range(C):
+                out[a, c] += w * Y[b, c]
+    for a in range(3, 9):
+        w0, w1, w2 = A[a, 0], A[a, 1], A[a, 2]
+        for c in range(C):
+            out[a, c] = w0 * Y[0, c] + w1 * Y[1, c] + w2 * Y[2, c]
+    for a in range(9):
+        for c in range(6, 9):
+            out[a, c] = 0.0
 
 
 @njit(cache=True)
@@ -148,6 +152,8 @@ def compliance_blocks_nb(s, R, m, n, kinv, at, G, dm0):  # pragma: no cover - co
     Yt = np.empty((9, 12))
     Cs = np.empty((3, 3))
     Ss = np.empty((3, 3))
+    have = -1  # the station whose coefficients A0 holds (with the kinv row ``kv``)
+    kv = np.empty(3)
     for k in range(N - 1):
         h = s[k + 1] - s[k]
         if not h > 0.0:
@@ -155,7 +161,8 @@ def compliance_blocks_nb(s, R, m, n, kinv, at, G, dm0):  # pragma: no cover - co
                 for c in range(12):
                     Y[k + 1, a, c] = Y[k, a, c]
             continue
-        _coefficients(R[k], m[k], n[k], kinv[k], A0, Cs, Ss)
+        if not (have == k and kv[0] == kinv[k, 0] and kv[1] == kinv[k, 1] and kv[2] == kinv[k, 2]):
+            _coefficients(R[k], m[k], n[k], kinv[k], A0, Cs, Ss)
         _coefficients(R[k + 1], m[k + 1], n[k + 1], kinv[k], A1, Cs, Ss)
         _heun_rhs(A0, Y[k], k1)
         for e in range(3):
@@ -171,6 +178,11 @@ def compliance_blocks_nb(s, R, m, n, kinv, at, G, dm0):  # pragma: no cover - co
         for a in range(9):
             for c in range(12):
                 Y[k + 1, a, c] = Y[k, a, c] + 0.5 * h * (k1[a, c] + k2[a, c])
+        # the next step starts where this one ended: its coefficients, when its stiffness holds
+        A0, A1 = A1, A0
+        have = k + 1
+        for a in range(3):
+            kv[a] = kinv[k, a]
     H = np.ascontiguousarray(Y[N - 1, 3:6, 3:6])
     # the response beyond each force: the fundamental matrix carries its forced state on;
     # X = Phi^-1 Z with Phi = [[Phi6, 0], [Pp, I]] (the displacement does not feed back)
@@ -291,9 +303,11 @@ def station_fields_nb(s_nodes, quat, u, m, n, d3, sq, R_out, m_out, n_out):  # p
 
 
 @njit(cache=True)
-def hermite_positions_nb(s_nodes, p, d3, d2p, sq, out):  # pragma: no cover - compiled
-    """Quintic Hermite positions at ``sq`` (Q,) from node positions, tangents and second
-    derivatives (fills ``out`` (Q, 3)); the interpolation of ``StationCurveMixin.at``."""
+def hermite_positions_nb(s_nodes, p, R, u, sq, out):  # pragma: no cover - compiled
+    """Quintic Hermite positions at ``sq`` (Q,) from node positions ``p`` (N, 3), tangents
+    ``d3`` and second derivatives ``p'' = u2 d1 - u1 d2`` (of the frames ``R`` (N, 3, 3) and
+    curvatures ``u`` (N, 3)) (fills ``out`` (Q, 3)); the interpolation of
+    ``StationCurveMixin.at``."""
     for q in range(sq.shape[0]):
         x = sq[q]
         i = _interval(s_nodes, x)
@@ -310,13 +324,15 @@ def hermite_positions_nb(s_nodes, p, d3, d2p, sq, out):  # pragma: no cover - co
         H4 = -4 * t3 + 7 * t4 - 3 * t5
         H5 = 0.5 * t3 - t4 + 0.5 * t5
         for a in range(3):
+            e0 = u[i, 1] * R[i, a, 0] - u[i, 0] * R[i, a, 1]
+            e1 = u[i + 1, 1] * R[i + 1, a, 0] - u[i + 1, 0] * R[i + 1, a, 1]
             out[q, a] = (
                 H0 * p[i, a]
-                + H1 * d3[i, a] * h
-                + H2 * d2p[i, a] * h * h
+                + H1 * R[i, a, 2] * h
+                + H2 * e0 * h * h
                 + H3 * p[i + 1, a]
-                + H4 * d3[i + 1, a] * h
-                + H5 * d2p[i + 1, a] * h * h
+                + H4 * R[i + 1, a, 2] * h
+                + H5 * e1 * h * h
             )
 
 

@@ -37,15 +37,7 @@ def positions(sol: RodSolution, s: np.ndarray) -> np.ndarray:
     (``sol.at`` compiled)."""
     sq = np.ascontiguousarray(s, dtype=float)
     out = np.empty((sq.shape[0], 3))
-    d2p = sol._cache.get("d2p")
-    if d2p is None:
-        d2p = np.ascontiguousarray(sol._d2p())
-        sol._cache["d2p"] = d2p
-    d3 = sol._cache.get("d3")
-    if d3 is None:
-        d3 = np.ascontiguousarray(sol.R[:, :, 2])
-        sol._cache["d3"] = d3
-    hermite_positions_nb(sol.s_m, sol.p, d3, d2p, sq, out)
+    hermite_positions_nb(sol.s_m, sol.p, sol.R, sol.u, sq, out)
     return out
 
 
@@ -136,7 +128,10 @@ class Problem:
         self.friction = friction
         L = spec.length_m
         self.s_check = np.linspace(0.0, L, n_check + 1)[1:]
-        self.coarse = np.unique(np.r_[np.arange(3, n_check, 4), n_check - 1])
+        coarse = list(range(3, n_check, 4))
+        if coarse[-1] != n_check - 1:
+            coarse.append(n_check - 1)
+        self.coarse = np.array(coarse, dtype=np.int64)
         self.n_check = n_check
         self.nfev = 0
         ei = min(s.youngs_modulus_pa * float(np.min(s.second_moment_m4)) for s in spec.sections)
@@ -234,7 +229,7 @@ class Problem:
             s = np.array([a[0] for a in st.active])
             ks = np.array([a[1] for a in st.active], dtype=np.int64)
             j = np.rint(s / self.s_check[0]).astype(np.int64) - 1
-            ok = j.min() >= 0 and j.max() < self.n_check and np.array_equal(self.s_check[j], s)
+            ok = j.min() >= 0 and j.max() < self.n_check and bool((self.s_check[j] == s).all())
             hit = (self.s_check, j if ok else None, ks)
             st._index = hit
         return hit[1], hit[2]
@@ -335,7 +330,7 @@ def newton_target(prob: Problem, st: State, sol: RodSolution, g, n_now, pts):
     """One Newton step of the normal forces: the target forces and normals, and the
     compliance's diagonal along the normals (a displacement scale per unit force)."""
     G = _blocks(prob, st, sol)
-    if np.any(st.mode != FREE):
+    if st.mode.any():  # a stick or slip contact (FREE is 0)
         Gf, D = _follower(prob, st, G, pts, st.mode != STICK)
         return _mixed_target(prob, st, Gf, D, g, n_now, pts)
     F_used = st.forces()
@@ -368,6 +363,8 @@ def newton_target(prob: Problem, st: State, sol: RodSolution, g, n_now, pts):
 
 def _normal_derivatives(prob, st, pts) -> np.ndarray:
     """``d normal / d point`` (M, 3, 3) [1/m] at the candidates' positions."""
+    if len(prob.obs) == 1:
+        return prob.obs[0].normal_derivative(pts)
     M = len(st.active)
     D = np.zeros((M, 3, 3))
     ks = np.array([a[1] for a in st.active])

@@ -118,8 +118,8 @@ class _Intervals:
             group.append(keys.index(s))
         self.load_group = np.array(group, dtype=np.int64)
         self.n_groups = len(keys)
-        if keys:
-            bps = np.unique(np.concatenate([spec._breaks, np.array(keys, dtype=float)]))
+        if keys:  # sorted, each once (``np.unique`` of a handful of floats)
+            bps = np.array(sorted(set(spec._breaks.tolist() + keys)), dtype=float)
         else:
             bps = spec._breaks
         self.iv_a = bps[:-1].copy()
@@ -138,6 +138,7 @@ class _Intervals:
         n_iv = len(self.iv_a)
         self.iv_jump = np.zeros((n_iv, 3))
         self.iv_zero = np.zeros((n_iv, 3))
+        self.has_weight = bool(float(np.linalg.norm(gravity)) > 0 and np.any(self.mu > 0))
         self.sec_list = self.iv_sec.tolist()
         self.len_list = self.lens.tolist()
         self.shooters: dict[tuple, _Shooter] = {}  # by the grid's step counts
@@ -213,9 +214,9 @@ class ContactRod:
             m_bound=m_bound,
             pt_iv=pt_iv,
             pt_force=pt_force,
-            pt_s=np.array([L if k == n_iv else float(iv_a[k]) for k in pt_iv.tolist()]),
+            pt_s=np.where(pt_iv == n_iv, L, iv_a[np.minimum(pt_iv, n_iv - 1)]),
             moment_sum=moment_sum,
-            has_weight=bool(self.gn > 0 and np.any(iv.mu > 0)),
+            has_weight=iv.has_weight,
             n_bound0=float(nbound0),
             load_moment_scale=float(
                 np.abs(moment_sum).sum()
