@@ -91,7 +91,15 @@ def point_force_compliance_blocks(
     if d3 is None:
         d3 = sol._cache["d3"] = np.ascontiguousarray(sol.R[:, :, 2])
     # the load points that are not stations of the solution are inserted (interpolated)
-    grid, R, m, n, kinv, at = merged_stations_nb(
+    N = sol.s_m.shape[0]
+    grid, R, m, n = (
+        np.empty(N + M),
+        np.empty((N + M, 3, 3)),
+        np.empty((N + M, 3)),
+        np.empty((N + M, 3)),
+    )
+    kinv, at = np.empty((N + M - 1, 3)), np.empty(M, dtype=np.int64)
+    T = merged_stations_nb(
         sol.s_m,
         sol._quat(),
         sol.u,
@@ -103,7 +111,14 @@ def point_force_compliance_blocks(
         1e-12 * sol.s_m[-1],
         np.ascontiguousarray(kinv_sections, dtype=float),
         np.ascontiguousarray(spec.section_breaks_m, dtype=float),
+        grid,
+        R,
+        m,
+        n,
+        kinv,
+        at,
     )
+    grid, R, m, n, kinv = grid[:T], R[:T], m[:T], n[:T], kinv[: T - 1]
     G = np.empty((M, 3, M, 3))
     dm0 = np.empty((M, 3, 3)) if base_moments is None else base_moments
     ok = compliance_blocks_nb(grid, R, m, n, kinv, at, G, dm0)

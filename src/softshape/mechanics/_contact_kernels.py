@@ -413,13 +413,17 @@ def _put_station(R, m, n, R_out, m_out, n_out):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def merged_stations_nb(s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks):  # pragma: no cover
+def merged_stations_nb(
+    s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks, s, Rg, mg, ng, kinv, at
+):  # pragma: no cover - compiled
     """The stations of a solution (``s_n`` (N,), ``quat`` (N, 4), ``u``, ``R``, ``m``, ``n``,
     ``d3``) with the query arc lengths ``s_q`` (M,) that are not stations (within ``tol``
     [m]) inserted before the first station at or beyond them, their fields interpolated as
-    :func:`station_fields_nb`. Returns the merged ``(s, R, m, n)``, the inverse stiffness
-    (N' - 1, 3) of each interval (``kinv_sec`` (n_sections, 3) of the section holding its
-    midpoint, ``breaks`` (n_sections + 1,)) and the merged index of each query (M,)."""
+    :func:`station_fields_nb`. Fills the first ``T`` rows of the merged ``s`` (N + M,),
+    ``Rg`` (N + M, 3, 3), ``mg``, ``ng`` (N + M, 3), the inverse stiffness ``kinv``
+    (N + M - 1, 3) of each interval (``kinv_sec`` (n_sections, 3) of the section holding its
+    midpoint, ``breaks`` (n_sections + 1,)) and the merged index of each query ``at`` (M,);
+    returns ``T`` (the outputs are filled in place: arrays returned by a kernel cost more)."""
     N = s_n.shape[0]
     M = s_q.shape[0]
     new = np.empty(M)
@@ -437,7 +441,6 @@ def merged_stations_nb(s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks):  
     if c:
         station_fields_nb(s_n, quat, u, m, n, d3, new, Ri, mi, ni)
     T = N + c
-    s, Rg, mg, ng = np.empty(T), np.empty((T, 3, 3)), np.empty((T, 3)), np.empty((T, 3))
     i = k = 0
     for t in range(T):
         if k < c and (i >= N or new[k] <= s_n[i]):
@@ -448,11 +451,9 @@ def merged_stations_nb(s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks):  
             s[t] = s_n[i]
             _put_station(R[i], m[i], n[i], Rg[t], mg[t], ng[t])
             i += 1
-    at = np.empty(M, dtype=np.int64)
     for j in range(M):
-        at[j] = searchsorted_left(s, s_q[j])
+        at[j] = searchsorted_left(s[:T], s_q[j])
     ns = kinv_sec.shape[0]
-    kinv = np.empty((T - 1, 3))
     for t in range(T - 1):
         sec = 0
         if ns > 1:
@@ -460,4 +461,4 @@ def merged_stations_nb(s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks):  
             sec = min(max(lo - 1, 0), ns - 1)  # minus one, clipped
         for a in range(3):
             kinv[t, a] = kinv_sec[sec, a]
-    return s, Rg, mg, ng, kinv, at
+    return T

@@ -37,19 +37,32 @@ _SKIP, _TIP = -2, -1  # a force on the clamp (no effect), a force at the tip
 
 @njit(cache=True)
 def point_force_sums_nb(
-    F, load_group, n_groups, tip_force, m_tip_norm, lens, mu, iv_f, gn, start_group, iv_nb, m_bound
+    F,
+    load_group,
+    tip_force,
+    m_tip_norm,
+    lens,
+    mu,
+    iv_f,
+    gn,
+    start_group,
+    iv_nb,
+    m_bound,
+    pt_force,
+    pt_iv,
 ):  # pragma: no cover - compiled
     """Distal force sums and moment bounds of the rod with point forces (``_load_setup``'s
     backward pass, the same operations in the same order).
 
     ``F`` (k, 3) [N] the point forces, ``load_group`` (k,) the interior point of each (``-1``
     the tip, ``-2`` the clamp), ``start_group`` (n_iv,) the interior point at each interval
-    start (``-1`` none). Fills ``iv_nb`` (n_iv, 3) [N] and ``m_bound`` (n_iv,) [N m]; returns the
-    forces at the load points, the tip's first (n_pts, 3), their intervals (n_pts,) and the
-    force bound at the base [N].
+    start (``-1`` none). Fills ``iv_nb`` (n_iv, 3) [N], ``m_bound`` (n_iv,) [N m] and the first
+    ``n_pts`` rows of the forces at the load points ``pt_force`` (n_groups + 1, 3) [N], the
+    tip's first, and their intervals ``pt_iv`` (n_groups + 1,); returns ``n_pts`` and the force
+    bound at the base [N] (outputs in place: arrays returned by a kernel cost more).
     """
     n_iv = lens.shape[0]
-    acc = np.zeros((n_groups, 3))
+    acc = np.zeros((pt_iv.shape[0] - 1, 3))
     n_here = np.empty(3)
     for a in range(3):
         n_here[a] = tip_force[a]
@@ -61,8 +74,6 @@ def point_force_sums_nb(
         elif g >= 0:
             for a in range(3):
                 acc[g, a] = acc[g, a] + F[j, a]
-    pt_force = np.empty((n_groups + 1, 3))
-    pt_iv = np.empty(n_groups + 1, dtype=np.int64)
     for a in range(3):
         pt_force[0, a] = n_here[a]
     pt_iv[0] = n_iv
@@ -87,7 +98,7 @@ def point_force_sums_nb(
             nbound += math.sqrt(acc[g, 0] * acc[g, 0] + acc[g, 1] * acc[g, 1] + acc[g, 2] ** 2)
             pt_iv[n_pts] = i
             n_pts += 1
-    return pt_force[:n_pts], pt_iv[:n_pts], nbound
+    return n_pts, nbound
 
 
 class _Intervals:
@@ -184,10 +195,11 @@ class ContactRod:
         n_iv = len(iv.iv_a)
         iv_nb = np.empty((n_iv, 3))
         m_bound = np.empty(n_iv)
-        pt_force, pt_iv, nbound0 = point_force_sums_nb(
+        pt_force = np.empty((iv.n_groups + 1, 3))
+        pt_iv = np.empty(iv.n_groups + 1, dtype=np.int64)
+        n_pts, nbound0 = point_force_sums_nb(
             np.ascontiguousarray(F, dtype=float).reshape(-1, 3),
             iv.load_group,
-            iv.n_groups,
             self.tip_force,
             self.m_tip_norm,
             iv.lens,
@@ -197,7 +209,10 @@ class ContactRod:
             iv.start_group,
             iv_nb,
             m_bound,
+            pt_force,
+            pt_iv,
         )
+        pt_force, pt_iv = pt_force[:n_pts], pt_iv[:n_pts]
         L = self.spec.length_m
         iv_a = iv.iv_a
         moment_sum = self.m_tip.copy()
