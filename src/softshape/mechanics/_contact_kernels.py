@@ -64,25 +64,21 @@ def _coefficients(Rk, mk, nk, kinv, A, C, Sm):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def _heun_rhs(A, Y, out):  # pragma: no cover - compiled
-    """``out = A @ Y`` for the sparsity of the variational equations (9x9 times 9x12); the
-    columns 6-8 (a base displacement, which nothing feeds back) have zero rate. The loops run
-    along the columns (contiguous, vectorised); each entry sums its terms in the order of
-    the rows of ``Y``."""
+    """``out = A @ Y`` for the sparsity of the variational equations (9x9 times 9xC); the
+    columns 6-8 (a base displacement, which nothing feeds back) have zero rate."""
     C = Y.shape[1]
-    for a in range(3):
-        for c in range(C):
-            out[a, c] = 0.0
-        for b in range(6):
-            w = A[a, b]
-            for c in range(C):
-                out[a, c] += w * Y[b, c]
-    for a in range(3, 9):
-        w0, w1, w2 = A[a, 0], A[a, 1], A[a, 2]
-        for c in range(C):
-            out[a, c] = w0 * Y[0, c] + w1 * Y[1, c] + w2 * Y[2, c]
-    for a in range(9):
-        for c in range(6, 9):
-            out[a, c] = 0.0
+    for c in range(C):
+        if 6 <= c < 9:
+            for a in range(9):
+                out[a, c] = 0.0
+            continue
+        for a in range(3):
+            acc = 0.0
+            for b in range(6):
+                acc += A[a, b] * Y[b, c]
+            out[a, c] = acc
+        for a in range(3, 9):
+            out[a, c] = A[a, 0] * Y[0, c] + A[a, 1] * Y[1, c] + A[a, 2] * Y[2, c]
 
 
 @njit(cache=True)

@@ -3,7 +3,7 @@
 Each Newton step of the contact statics solves the rod with new contact forces at the same
 candidate stations. :class:`ContactRod` keeps, per set of loaded stations, the intervals of the
 load set-up (the loaded stations as breaks), and per step count of the grid its shooter; a new
-force vector only refills the distal force sums (``iv_nb``, one compiled call) before the
+force vector only refills the distal force sums (``iv_nb``, a short loop on plain floats) before the
 shooting Newton of the rod solver runs. The set-up equals the rod solver's ``_load_setup`` for
 the loads plus those point forces (the same arithmetic, so the same grid and the same solution;
 tested against ``_solve_statics``). Used by ``_contact_newton.Problem.solve``; the design is in
@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from .._status import RodStatus
 from ._grid import _build_grid, _LoadSetup, _n_segments, _segment_nodes
@@ -35,70 +34,49 @@ _NEWTON_BUDGET = 25  # the rod solver's first Newton (``_solver._solve``) with i
 _SKIP, _TIP = -2, -1  # a force on the clamp (no effect), a force at the tip
 
 
-@njit(cache=True)
-def point_force_sums_nb(
-    F,
-    load_group,
-    tip_force,
-    m_tip_norm,
-    lens,
-    mu,
-    iv_f,
-    gn,
-    start_group,
-    iv_nb,
-    m_bound,
-    pt_force,
-    pt_iv,
-):  # pragma: no cover - compiled
-    """Distal force sums and moment bounds of the rod with point forces (``_load_setup``'s
-    backward pass, the same operations in the same order).
+def _point_force_sums(F, load_group, n_groups, tip_force, m_tip_norm, lens, mu, iv_f, gn, start):
+    """Distal force sums and moment bounds of the rod with point forces: ``_load_setup``'s
+    backward pass, the same operations in the same order, on plain floats (a handful of
+    intervals; a compiled kernel here would cost seconds of compilation for microseconds).
 
-    ``F`` (k, 3) [N] the point forces, ``load_group`` (k,) the interior point of each (``-1``
-    the tip, ``-2`` the clamp), ``start_group`` (n_iv,) the interior point at each interval
-    start (``-1`` none). Fills ``iv_nb`` (n_iv, 3) [N], ``m_bound`` (n_iv,) [N m] and the first
-    ``n_pts`` rows of the forces at the load points ``pt_force`` (n_groups + 1, 3) [N], the
-    tip's first, and their intervals ``pt_iv`` (n_groups + 1,); returns ``n_pts`` and the force
-    bound at the base [N] (outputs in place: arrays returned by a kernel cost more).
+    ``F`` (k, 3) [N] the point forces (lists), ``load_group`` (k,) the interior point of each
+    (``-1`` the tip, ``-2`` the clamp), ``start`` (n_iv,) the interior point at each interval
+    start (``-1`` none); ``lens``, ``mu`` (n_iv,), ``iv_f`` (n_iv, 3) as lists. Returns
+    ``iv_nb`` (n_iv, 3) [N], ``m_bound`` (n_iv,) [N m], the forces at the load points, the
+    tip's first (n_pts, 3) [N], their intervals (n_pts,) and the force bound at the base [N].
     """
-    n_iv = lens.shape[0]
-    acc = np.zeros((pt_iv.shape[0] - 1, 3))
-    n_here = np.empty(3)
-    for a in range(3):
-        n_here[a] = tip_force[a]
-    for j in range(F.shape[0]):
-        g = load_group[j]
+    n_iv = len(lens)
+    acc = [[0.0, 0.0, 0.0] for _ in range(n_groups)]
+    x, y, z = tip_force
+    for f, g in zip(F, load_group, strict=True):
         if g == _TIP:
-            for a in range(3):
-                n_here[a] = n_here[a] + F[j, a]
+            x, y, z = x + f[0], y + f[1], z + f[2]
         elif g >= 0:
-            for a in range(3):
-                acc[g, a] = acc[g, a] + F[j, a]
-    for a in range(3):
-        pt_force[0, a] = n_here[a]
-    pt_iv[0] = n_iv
-    n_pts = 1
-    nbound = math.sqrt(n_here[0] * n_here[0] + n_here[1] * n_here[1] + n_here[2] * n_here[2])
+            a = acc[g]
+            a[0], a[1], a[2] = a[0] + f[0], a[1] + f[1], a[2] + f[2]
+    pt_force = [[x, y, z]]
+    pt_iv = [n_iv]
+    nbound = math.sqrt(x * x + y * y + z * z)
     mbound = m_tip_norm
+    iv_nb = [None] * n_iv
+    m_bound = [0.0] * n_iv
     for i in range(n_iv - 1, -1, -1):
-        for a in range(3):
-            iv_nb[i, a] = n_here[a]
+        iv_nb[i] = (x, y, z)
         h = lens[i]
         n_a = nbound + gn * mu[i] * h
         mbound += 0.5 * (nbound + n_a) * h
         m_bound[i] = mbound
-        for a in range(3):
-            n_here[a] = n_here[a] + iv_f[i, a] * h
+        fi = iv_f[i]
+        x, y, z = x + fi[0] * h, y + fi[1] * h, z + fi[2] * h
         nbound = n_a
-        g = start_group[i]
+        g = start[i]
         if i > 0 and g >= 0:
-            for a in range(3):
-                n_here[a] = n_here[a] + acc[g, a]
-                pt_force[n_pts, a] = acc[g, a]
-            nbound += math.sqrt(acc[g, 0] * acc[g, 0] + acc[g, 1] * acc[g, 1] + acc[g, 2] ** 2)
-            pt_iv[n_pts] = i
-            n_pts += 1
-    return n_pts, nbound
+            a = acc[g]
+            x, y, z = x + a[0], y + a[1], z + a[2]
+            nbound += math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+            pt_force.append(a)
+            pt_iv.append(i)
+    return iv_nb, m_bound, pt_force, pt_iv, nbound
 
 
 class _Intervals:
@@ -151,6 +129,10 @@ class _Intervals:
         self.iv_zero = np.zeros((n_iv, 3))
         self.has_weight = bool(float(np.linalg.norm(gravity)) > 0 and np.any(self.mu > 0))
         self.sec_list = self.iv_sec.tolist()
+        self.group_list = self.load_group.tolist()
+        self.start_list = self.start_group.tolist()
+        self.mu_list = self.mu.tolist()
+        self.f_list = self.iv_f.tolist()
         self.len_list = self.lens.tolist()
         self.shooters: dict[tuple, _Shooter] = {}  # by the grid's step counts
 
@@ -171,7 +153,7 @@ class ContactRod:
         self.gn = float(np.linalg.norm(g))
         self.m_tip = loads.tip_moment.copy()
         self.m_tip_norm = float(np.linalg.norm(self.m_tip))
-        self.tip_force = np.ascontiguousarray(loads.tip_force, dtype=float)
+        self.tip_list = loads.tip_force.tolist()
         self.g_abs = float(np.abs(g).sum()) * float(spec._sec_mu @ spec._sec_len)
         self._intervals: dict[tuple, _Intervals] = {}
 
@@ -193,26 +175,22 @@ class ContactRod:
         lengths ``s_loads`` (k,) [m]."""
         iv = self._intervals_of(s_loads)
         n_iv = len(iv.iv_a)
-        iv_nb = np.empty((n_iv, 3))
-        m_bound = np.empty(n_iv)
-        pt_force = np.empty((iv.n_groups + 1, 3))
-        pt_iv = np.empty(iv.n_groups + 1, dtype=np.int64)
-        n_pts, nbound0 = point_force_sums_nb(
-            np.ascontiguousarray(F, dtype=float).reshape(-1, 3),
-            iv.load_group,
-            self.tip_force,
+        nb, mb, pf, piv, nbound0 = _point_force_sums(
+            np.asarray(F, dtype=float).reshape(-1, 3).tolist(),
+            iv.group_list,
+            iv.n_groups,
+            self.tip_list,
             self.m_tip_norm,
-            iv.lens,
-            iv.mu,
-            iv.iv_f,
+            iv.len_list,
+            iv.mu_list,
+            iv.f_list,
             self.gn,
-            iv.start_group,
-            iv_nb,
-            m_bound,
-            pt_force,
-            pt_iv,
+            iv.start_list,
         )
-        pt_force, pt_iv = pt_force[:n_pts], pt_iv[:n_pts]
+        iv_nb = np.array(nb)
+        m_bound = np.array(mb)
+        pt_force = np.array(pf)
+        pt_iv = np.array(piv, dtype=np.int64)
         L = self.spec.length_m
         iv_a = iv.iv_a
         moment_sum = self.m_tip.copy()
@@ -238,7 +216,7 @@ class ContactRod:
                 + sum(float(np.abs(f).sum()) for f in pt_force) * L
                 + self.g_abs * L
             ),
-            steps_input=tuple(zip(iv.sec_list, iv.len_list, m_bound.tolist(), strict=True)),
+            steps_input=tuple(zip(iv.sec_list, iv.len_list, mb, strict=True)),
         )
         return ls, iv
 
