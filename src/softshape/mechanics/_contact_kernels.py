@@ -148,6 +148,8 @@ def compliance_blocks_nb(s, R, m, n, kinv, at, G, dm0):  # pragma: no cover - co
     Yt = np.empty((9, 12))
     Cs = np.empty((3, 3))
     Ss = np.empty((3, 3))
+    have = -1  # the station whose coefficients A0 holds (with the kinv row ``kv``)
+    kv = np.empty(3)
     for k in range(N - 1):
         h = s[k + 1] - s[k]
         if not h > 0.0:
@@ -155,7 +157,8 @@ def compliance_blocks_nb(s, R, m, n, kinv, at, G, dm0):  # pragma: no cover - co
                 for c in range(12):
                     Y[k + 1, a, c] = Y[k, a, c]
             continue
-        _coefficients(R[k], m[k], n[k], kinv[k], A0, Cs, Ss)
+        if not (have == k and kv[0] == kinv[k, 0] and kv[1] == kinv[k, 1] and kv[2] == kinv[k, 2]):
+            _coefficients(R[k], m[k], n[k], kinv[k], A0, Cs, Ss)
         _coefficients(R[k + 1], m[k + 1], n[k + 1], kinv[k], A1, Cs, Ss)
         _heun_rhs(A0, Y[k], k1)
         for e in range(3):
@@ -171,6 +174,11 @@ def compliance_blocks_nb(s, R, m, n, kinv, at, G, dm0):  # pragma: no cover - co
         for a in range(9):
             for c in range(12):
                 Y[k + 1, a, c] = Y[k, a, c] + 0.5 * h * (k1[a, c] + k2[a, c])
+        # the next step starts where this one ended: its coefficients, when its stiffness holds
+        A0, A1 = A1, A0
+        have = k + 1
+        for a in range(3):
+            kv[a] = kinv[k, a]
     H = np.ascontiguousarray(Y[N - 1, 3:6, 3:6])
     # the response beyond each force: the fundamental matrix carries its forced state on;
     # X = Phi^-1 Z with Phi = [[Phi6, 0], [Pp, I]] (the displacement does not feed back)
@@ -291,9 +299,11 @@ def station_fields_nb(s_nodes, quat, u, m, n, d3, sq, R_out, m_out, n_out):  # p
 
 
 @njit(cache=True)
-def hermite_positions_nb(s_nodes, p, d3, d2p, sq, out):  # pragma: no cover - compiled
-    """Quintic Hermite positions at ``sq`` (Q,) from node positions, tangents and second
-    derivatives (fills ``out`` (Q, 3)); the interpolation of ``StationCurveMixin.at``."""
+def hermite_positions_nb(s_nodes, p, R, u, sq, out):  # pragma: no cover - compiled
+    """Quintic Hermite positions at ``sq`` (Q,) from node positions ``p`` (N, 3), tangents
+    ``d3`` and second derivatives ``p'' = u2 d1 - u1 d2`` (of the frames ``R`` (N, 3, 3) and
+    curvatures ``u`` (N, 3)) (fills ``out`` (Q, 3)); the interpolation of
+    ``StationCurveMixin.at``."""
     for q in range(sq.shape[0]):
         x = sq[q]
         i = _interval(s_nodes, x)
@@ -310,13 +320,15 @@ def hermite_positions_nb(s_nodes, p, d3, d2p, sq, out):  # pragma: no cover - co
         H4 = -4 * t3 + 7 * t4 - 3 * t5
         H5 = 0.5 * t3 - t4 + 0.5 * t5
         for a in range(3):
+            e0 = u[i, 1] * R[i, a, 0] - u[i, 0] * R[i, a, 1]
+            e1 = u[i + 1, 1] * R[i + 1, a, 0] - u[i + 1, 0] * R[i + 1, a, 1]
             out[q, a] = (
                 H0 * p[i, a]
-                + H1 * d3[i, a] * h
-                + H2 * d2p[i, a] * h * h
+                + H1 * R[i, a, 2] * h
+                + H2 * e0 * h * h
                 + H3 * p[i + 1, a]
-                + H4 * d3[i + 1, a] * h
-                + H5 * d2p[i + 1, a] * h * h
+                + H4 * R[i + 1, a, 2] * h
+                + H5 * e1 * h * h
             )
 
 
@@ -397,13 +409,17 @@ def _put_station(R, m, n, R_out, m_out, n_out):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def merged_stations_nb(s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks):  # pragma: no cover
+def merged_stations_nb(
+    s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks, s, Rg, mg, ng, kinv, at
+):  # pragma: no cover - compiled
     """The stations of a solution (``s_n`` (N,), ``quat`` (N, 4), ``u``, ``R``, ``m``, ``n``,
     ``d3``) with the query arc lengths ``s_q`` (M,) that are not stations (within ``tol``
     [m]) inserted before the first station at or beyond them, their fields interpolated as
-    :func:`station_fields_nb`. Returns the merged ``(s, R, m, n)``, the inverse stiffness
-    (N' - 1, 3) of each interval (``kinv_sec`` (n_sections, 3) of the section holding its
-    midpoint, ``breaks`` (n_sections + 1,)) and the merged index of each query (M,)."""
+    :func:`station_fields_nb`. Fills the first ``T`` rows of the merged ``s`` (N + M,),
+    ``Rg`` (N + M, 3, 3), ``mg``, ``ng`` (N + M, 3), the inverse stiffness ``kinv``
+    (N + M - 1, 3) of each interval (``kinv_sec`` (n_sections, 3) of the section holding its
+    midpoint, ``breaks`` (n_sections + 1,)) and the merged index of each query ``at`` (M,);
+    returns ``T`` (the outputs are filled in place: arrays returned by a kernel cost more)."""
     N = s_n.shape[0]
     M = s_q.shape[0]
     new = np.empty(M)
@@ -421,7 +437,6 @@ def merged_stations_nb(s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks):  
     if c:
         station_fields_nb(s_n, quat, u, m, n, d3, new, Ri, mi, ni)
     T = N + c
-    s, Rg, mg, ng = np.empty(T), np.empty((T, 3, 3)), np.empty((T, 3)), np.empty((T, 3))
     i = k = 0
     for t in range(T):
         if k < c and (i >= N or new[k] <= s_n[i]):
@@ -432,11 +447,9 @@ def merged_stations_nb(s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks):  
             s[t] = s_n[i]
             _put_station(R[i], m[i], n[i], Rg[t], mg[t], ng[t])
             i += 1
-    at = np.empty(M, dtype=np.int64)
     for j in range(M):
-        at[j] = searchsorted_left(s, s_q[j])
+        at[j] = searchsorted_left(s[:T], s_q[j])
     ns = kinv_sec.shape[0]
-    kinv = np.empty((T - 1, 3))
     for t in range(T - 1):
         sec = 0
         if ns > 1:
@@ -444,4 +457,4 @@ def merged_stations_nb(s_n, quat, u, R, m, n, d3, s_q, tol, kinv_sec, breaks):  
             sec = min(max(lo - 1, 0), ns - 1)  # minus one, clipped
         for a in range(3):
             kinv[t, a] = kinv_sec[sec, a]
-    return s, Rg, mg, ng, kinv, at
+    return T

@@ -16,6 +16,7 @@ from .._status import ContactStatus
 from .._validation import SoftshapeError
 from ._compliance import point_force_compliance_blocks
 from ._contact_kernels import hermite_positions_nb, new_candidates_nb, violation_nb
+from ._contact_rod import ContactRod
 from ._contact_step_kernels import follower_lcp_nb, lcp_nb, predicted_normals_nb
 from ._solver import RodSolution, _solve_statics
 from .loads import Loads
@@ -36,15 +37,7 @@ def positions(sol: RodSolution, s: np.ndarray) -> np.ndarray:
     (``sol.at`` compiled)."""
     sq = np.ascontiguousarray(s, dtype=float)
     out = np.empty((sq.shape[0], 3))
-    d2p = sol._cache.get("d2p")
-    if d2p is None:
-        d2p = np.ascontiguousarray(sol._d2p())
-        sol._cache["d2p"] = d2p
-    d3 = sol._cache.get("d3")
-    if d3 is None:
-        d3 = np.ascontiguousarray(sol.R[:, :, 2])
-        sol._cache["d3"] = d3
-    hermite_positions_nb(sol.s_m, sol.p, d3, d2p, sq, out)
+    hermite_positions_nb(sol.s_m, sol.p, sol.R, sol.u, sq, out)
     return out
 
 
@@ -117,6 +110,15 @@ class State:
             setattr(self, name, getattr(self, name)[idx])
 
 
+def _with_base_moment(initial: RodSolution, m0: np.ndarray, ld: Loads) -> RodSolution:
+    """``initial`` with base moment ``m0`` and loads ``ld``: a warm start for ``ld``."""
+    m = initial.m.copy()
+    m[0] = m0
+    values = dict(initial.__dict__)
+    values.update(m=m, loads=ld, jacobians=None, _cache={})
+    return RodSolution._trusted(values)
+
+
 class Problem:
     """The fixed data of one contact solve and its rod solves (counted)."""
 
@@ -126,7 +128,10 @@ class Problem:
         self.friction = friction
         L = spec.length_m
         self.s_check = np.linspace(0.0, L, n_check + 1)[1:]
-        self.coarse = np.unique(np.r_[np.arange(3, n_check, 4), n_check - 1])
+        coarse = list(range(3, n_check, 4))
+        if coarse[-1] != n_check - 1:
+            coarse.append(n_check - 1)
+        self.coarse = np.array(coarse, dtype=np.int64)
         self.n_check = n_check
         self.nfev = 0
         ei = min(s.youngs_modulus_pa * float(np.min(s.second_moment_m4)) for s in spec.sections)
@@ -135,6 +140,7 @@ class Problem:
         # the linear response of the base moment about the last linearised rod: (solution,
         # station arc lengths (M,), forces (M, 3) [N], d m(0) / d F (M, 3, 3) [m])
         self._base_response = None
+        self._rod = None  # the lean rod solves (``_contact_rod.ContactRod``), on first use
 
     def scaled(self, alpha: float) -> Problem:
         return Problem(
@@ -163,31 +169,36 @@ class Problem:
                 f"({self.force_limit:.4g} N): the contact set cannot hold the rod"
             )
         on = np.flatnonzero(np.any(F != 0.0, axis=1))
-        ld = self.loads._with_point_forces([st.active[j][0] for j in on.tolist()], F[on])
+        s_on = [st.active[j][0] for j in on.tolist()]
+        ld = self.loads._with_point_forces(s_on, F[on])
         self.nfev += 1
-        initial = self._predicted(initial, st, F, ld)
+        m0 = self._predicted_moment(initial, st, F)
         try:
+            if m0 is not None and ContactRod.applies(self.loads):
+                if self._rod is None:
+                    self._rod = ContactRod(self.spec, self.P, self.loads, self.rod_tol)
+                sol = self._rod.solve(tuple(s_on), F[on], m0, ld)
+                if sol is not None:
+                    return sol
+            if m0 is not None:
+                initial = _with_base_moment(initial, m0, ld)
             return _solve_statics(self.spec, self.P, ld, tol_m=self.rod_tol, initial=initial)
         except SoftshapeError as exc:  # forces so large that the grid cannot resolve them
             raise _Unstable(str(exc)) from None
 
-    def _predicted(self, initial, st: State, F: np.ndarray, ld: Loads):
-        """``initial`` with its base moment moved by the linear response to the change of the
-        contact forces (a single-segment solution linearised last), as a warm start for
-        ``ld``; else ``initial`` itself."""
+    def _predicted_moment(self, initial, st: State, F: np.ndarray):
+        """The base moment (3,) [N m] of ``initial`` moved by the linear response to the change
+        of the contact forces (a single-segment solution linearised last), as a warm start;
+        else None."""
         hit = self._base_response
         if hit is None or hit[0] is not initial or initial.segments != 1:
-            return initial
+            return None
         _sol, s_lin, F_lin, dm0 = hit
         if len(st.active) != len(s_lin) or any(
             a[0] != b for a, b in zip(st.active, s_lin.tolist(), strict=True)
         ):
-            return initial
-        m = initial.m.copy()
-        m[0] += np.einsum("jac,jc->a", dm0, F - F_lin)
-        values = dict(initial.__dict__)
-        values.update(m=m, loads=ld, jacobians=None, _cache={})
-        return RodSolution._trusted(values)
+            return None
+        return initial.m[0] + np.einsum("jac,jc->a", dm0, F - F_lin)
 
     def query(self, sol, st: State):
         """Gaps (M,) [m], normals (M, 3) and positions (M, 3) [m] of the candidates (looked up
@@ -218,7 +229,7 @@ class Problem:
             s = np.array([a[0] for a in st.active])
             ks = np.array([a[1] for a in st.active], dtype=np.int64)
             j = np.rint(s / self.s_check[0]).astype(np.int64) - 1
-            ok = j.min() >= 0 and j.max() < self.n_check and np.array_equal(self.s_check[j], s)
+            ok = j.min() >= 0 and j.max() < self.n_check and bool((self.s_check[j] == s).all())
             hit = (self.s_check, j if ok else None, ks)
             st._index = hit
         return hit[1], hit[2]
@@ -319,7 +330,7 @@ def newton_target(prob: Problem, st: State, sol: RodSolution, g, n_now, pts):
     """One Newton step of the normal forces: the target forces and normals, and the
     compliance's diagonal along the normals (a displacement scale per unit force)."""
     G = _blocks(prob, st, sol)
-    if np.any(st.mode != FREE):
+    if st.mode.any():  # a stick or slip contact (FREE is 0)
         Gf, D = _follower(prob, st, G, pts, st.mode != STICK)
         return _mixed_target(prob, st, Gf, D, g, n_now, pts)
     F_used = st.forces()
@@ -352,6 +363,8 @@ def newton_target(prob: Problem, st: State, sol: RodSolution, g, n_now, pts):
 
 def _normal_derivatives(prob, st, pts) -> np.ndarray:
     """``d normal / d point`` (M, 3, 3) [1/m] at the candidates' positions."""
+    if len(prob.obs) == 1:
+        return prob.obs[0].normal_derivative(pts)
     M = len(st.active)
     D = np.zeros((M, 3, 3))
     ks = np.array([a[1] for a in st.active])
