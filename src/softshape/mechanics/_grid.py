@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -51,6 +51,8 @@ class _LoadSetup:
     n_bound0: float  # bound of |n| at the base [N]
     load_moment_scale: float = 0.0  # moment scale of the loads alone [N m] (residual floor)
     steps_input: tuple = ()  # per interval (section, length [m], m_bound [N m]) as floats
+    # the grids built on this set-up, by their step counts (a grid is never written)
+    grids: dict = field(default_factory=dict, repr=False, compare=False)
 
 
 def _load_setup(spec: RodSpec, loads: Loads) -> _LoadSetup:
@@ -156,13 +158,20 @@ def _load_setup(spec: RodSpec, loads: Loads) -> _LoadSetup:
     return setup
 
 
-@dataclass
+@dataclass(eq=False)
 class _Grid:
     ls: _LoadSetup
     iv_steps: np.ndarray
     iv_first: np.ndarray  # (nI + 1,) node index of each interval start; last = N - 1 (tip)
     node_iv: np.ndarray
     n_nodes: int
+    # work arrays of the solves on this grid, reused from solve to solve (``_solver``)
+    spare: dict = field(default_factory=dict, repr=False)
+    unloaded_scratch: tuple | None = field(default=None, repr=False)
+
+
+#: grids kept per load set-up (different step counts: other tolerances or pressures)
+_MAX_GRIDS = 32
 
 
 def _build_grid(
@@ -178,7 +187,7 @@ def _build_grid(
         # a handful of intervals: plain floats are faster than numpy here
         h_theta = min(_STEP_ANGLE_MAX, _STEP_COEF * (tol_m / L) ** 0.25)
         us = ustar.tolist()
-        kmax = [max(row) for row in kinv.tolist()]
+        kmax = np.maximum.reduce(kinv, axis=1).tolist()
         counts = []
         for k, length, mb in ls.steps_input:
             u = us[k]
@@ -195,6 +204,10 @@ def _build_grid(
             f"tol_m = {tol_m:.3g} m asks for {total} integration steps "
             f"(more than {_MAX_STEPS_TOTAL}); use a looser tolerance or give steps"
         )
+    key = tuple(counts)
+    hit = ls.grids.get(key)
+    if hit is not None:
+        return hit
     # node index of each interval start, and the interval of each node (Python lists: fewer
     # numpy calls for a handful of intervals)
     first_l = [0]
@@ -207,7 +220,11 @@ def _build_grid(
     iv_steps = np.array(counts, dtype=np.int64)
     first = np.array(first_l, dtype=np.int64)
     node_iv = np.array(node_l, dtype=np.int64)
-    return _Grid(ls=ls, iv_steps=iv_steps, iv_first=first, node_iv=node_iv, n_nodes=n_nodes)
+    grid = _Grid(ls=ls, iv_steps=iv_steps, iv_first=first, node_iv=node_iv, n_nodes=n_nodes)
+    if len(ls.grids) >= _MAX_GRIDS:
+        ls.grids.clear()
+    ls.grids[key] = grid
+    return grid
 
 
 def _grid_node_s(grid: _Grid) -> np.ndarray:
@@ -269,25 +286,27 @@ def _distal_moments(
 
     ``m(s) = M_tip + sum_{s_i > s} M_i + sum_{s_i > s} (p_i - p(s)) x F_i
     + int_s^L (p - p(s)) x mu g``; ``p_points`` are the positions of ``ls.pt_force``
-    (weight integrated with the trapezoid rule on the nodes). Returns ``(len(idx), 3)``.
+    (weight integrated with the trapezoid rule on the nodes). The positions are the first
+    three columns of ``p_nodes`` (N, >= 3) and ``p_points`` (k, >= 3). Returns
+    ``(len(idx), 3)``.
     """
-    out = np.empty((len(idx), 3))
+    out = np.empty((idx.shape[0], 3))
     distal_moments_nb(
         s_nodes,
-        np.ascontiguousarray(p_nodes),
+        p_nodes if p_nodes.flags.c_contiguous else np.ascontiguousarray(p_nodes),
         spec._breaks,
         spec._sec_mu,
         gravity,
         ls.has_weight,
         ls.pt_s,
-        np.ascontiguousarray(p_points),
+        p_points if p_points.flags.c_contiguous else np.ascontiguousarray(p_points),
         ls.pt_force,
         ls.iv_b,
         ls.iv_jump,
         ls.m_tip,
         ls.moment_sum,
-        np.asarray(idx, dtype=np.int64),
-        1e-15 * spec.length_m,
+        idx if idx.dtype == np.int64 else idx.astype(np.int64),
+        1e-15 * spec._length,
         out,
     )
     return out
@@ -295,7 +314,7 @@ def _distal_moments(
 
 def _n_segments(spec: RodSpec, ls: _LoadSetup, kinv: np.ndarray) -> int:
     """Segments for multiple shooting: perturbations grow like ``exp(k s)``, ``k^2 = |n|/EI``."""
-    bend = 1.0 / max(max(r[0], r[1]) for r in kinv.tolist())
+    bend = 1.0 / float(np.maximum.reduce(kinv[:, 0:2], axis=None))
     kL = spec.length_m * math.sqrt(ls.n_bound0 / bend)
     if kL <= _KL_SINGLE:
         return 1

@@ -145,20 +145,31 @@ class _Shooter:
         self.post = kernels.postprocess
         self._unstable = kernels.unstable_node
         self.station_jac = kernels.station_jacobians
-        N = grid.n_nodes
-        self.node_s = np.empty(N)
-        self.node_y = np.empty((N, 10))
-        self.node_dy = np.empty((N, 10, self.ncol))
-        self.end_y = np.empty((K, 10))
-        self.end_dy = np.empty((K, 10, self.ncol))
-        self.F = np.empty(self.nz)
-        self.Jz = np.empty((self.nz, self.nz))
-        self.Jp = np.empty((self.nz, n_pcols))
-        self.step = np.zeros(self.nz)
+        # the work arrays: those of an earlier solve on this grid when one was released
+        key = (K, self.ncol)
+        try:
+            bufs = grid.spare[key].pop()
+        except (KeyError, IndexError):
+            bufs = _work_arrays(grid.n_nodes, K, self.ncol, self.nz, n_pcols)
+        self._bufs = (key, bufs)
+        (
+            self.node_s,
+            self.node_y,
+            self.node_dy,
+            self.end_y,
+            self.end_dy,
+            self.F,
+            self.Jz,
+            self.Jp,
+            self.step,
+            self._un_s,
+            self._un_y,
+        ) = bufs
+        self.step[:] = 0.0
         self.nfev = 0
         self.lam = None
         self.set_lambda(1.0)
-        self.L = spec.length_m
+        self.L = spec._length
         self.p0 = spec._p0
         self.q0 = spec._q0
 
@@ -211,10 +222,16 @@ class _Shooter:
         )
         return out, self.step.copy()
 
+    def release(self) -> None:
+        """Hand the work arrays to the next solve on this grid (call when done with them: the
+        solution built from them holds copies)."""
+        key, bufs = self._bufs
+        self.grid.spare.setdefault(key, []).append(bufs)
+
     def update(self, seg_q: np.ndarray, seg_m: np.ndarray, dz: np.ndarray, alpha: float = 1.0):
         """The unknowns after the Newton correction ``alpha dz`` (new arrays)."""
-        q = np.empty_like(seg_q)
-        m = np.empty_like(seg_m)
+        q = np.empty(seg_q.shape)
+        m = np.empty(seg_m.shape)
         segment_update_nb(seg_q, seg_m, dz, alpha, q, m)
         return q, m
 
@@ -226,10 +243,10 @@ class _Shooter:
     def unloaded(self) -> tuple[np.ndarray, np.ndarray]:
         """Node arc lengths, positions and quaternions of the unloaded rod (``m = 0``)."""
         ls = self.ls
-        N = self.grid.n_nodes
-        node_s = np.empty(N)
-        node_y = np.empty((N, 10))
+        node_s = self._un_s
+        node_y = self._un_y
         z = ls.iv_zero
+        no_dy, end_y, no_end_dy = _unloaded_scratch(self.grid)
         self.integrate(
             self.p0,
             _ONE_SEGMENT,
@@ -251,9 +268,9 @@ class _Shooter:
             self.ch_b,
             node_s,
             node_y,
-            np.empty((N, 10, 0)),
-            np.empty((1, 10)),
-            np.empty((1, 10, 0)),
+            no_dy,
+            end_y,
+            no_end_dy,
         )
         return node_s, node_y[:, 0:3], node_y[:, 3:7]
 
@@ -262,6 +279,37 @@ class _Shooter:
 #: arrays dispatch faster): one segment from node 0, zero moment, no tangent columns
 _ONE_SEGMENT = np.zeros(1, dtype=np.int64)
 _ZERO_MOMENT = np.zeros((1, 3))
+
+
+def _work_arrays(n_nodes: int, K: int, ncol: int, nz: int, n_pcols: int) -> tuple:
+    """The work arrays of a :class:`_Shooter` (every one filled by the kernels before it is
+    read): nodes, segment ends, residual, Jacobians, step, and the unloaded rod's nodes."""
+    return (
+        np.empty(n_nodes),
+        np.empty((n_nodes, 10)),
+        np.empty((n_nodes, 10, ncol)),
+        np.empty((K, 10)),
+        np.empty((K, 10, ncol)),
+        np.empty(nz),
+        np.empty((nz, nz)),
+        np.empty((nz, n_pcols)),
+        np.empty(nz),
+        np.empty(n_nodes),
+        np.empty((n_nodes, 10)),
+    )
+
+
+def _unloaded_scratch(grid: _Grid) -> tuple:
+    """Outputs of the unloaded integration that nobody reads (no tangent columns, the end
+    state): one set per grid, written only inside a kernel call."""
+    hit = grid.unloaded_scratch
+    if hit is None:
+        hit = grid.unloaded_scratch = (
+            np.empty((grid.n_nodes, 10, 0)),
+            np.empty((1, 10)),
+            np.empty((1, 10, 0)),
+        )
+    return hit
 
 
 def _newton(shoot: _Shooter, seg_q, seg_m, tol: float, max_iter: int, rfloor: float):
@@ -356,11 +404,13 @@ class _Unloaded:
 
     def distal_moments(self, loads: Loads) -> np.ndarray:
         """Moments at the segment starts balancing the loads on the unloaded shape."""
-        s_un, p_un, _ = self()
+        s_un, _, _ = self()
         shoot = self._shoot
         ls, grid = shoot.ls, shoot.grid
+        # the node states themselves: the kernel reads their positions (columns 0-2)
+        y_un = shoot._un_y
         return _distal_moments(
-            ls, shoot.spec, loads.gravity, s_un, p_un, p_un[grid.iv_first[ls.pt_iv]], shoot.seg_node
+            ls, shoot.spec, loads.gravity, s_un, y_un, y_un[grid.iv_first[ls.pt_iv]], shoot.seg_node
         )
 
 
@@ -670,9 +720,9 @@ def _solve_statics(
         seg_q, seg_m = _warm_guess(shoot, loads, P, initial)
         m_guess = None
     else:
-        seg_q = unloaded()[2][seg_node].copy()
+        seg_q = unloaded()[2][seg_node]  # a new array (an index array's selection)
         seg_m = unloaded.distal_moments(loads)
-        m_guess = seg_m.copy()
+        m_guess = seg_m  # never written: Newton and the continuation make new arrays
     # ---- Newton, then load continuation
     status, seg_q, seg_m, out, total_it, message, focal = _solve(
         shoot, loads, seg_q, seg_m, m_guess, unloaded, tol, rfloor, max_iter
@@ -688,7 +738,7 @@ def _solve_statics(
             if nc
             else _no_chamber_jacobians(grid.n_nodes)
         )
-    return _shot_solution(
+    sol = _shot_solution(
         shoot,
         (Rn, nn, un),
         status=status,
@@ -699,6 +749,8 @@ def _solve_statics(
         loads=loads,
         jacobians=jac,
     )
+    shoot.release()
+    return sol
 
 
 def _shot_solution(

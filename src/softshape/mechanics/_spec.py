@@ -272,19 +272,18 @@ class RodSpec:
 
     def check_pressures(self, pressures_pa: object) -> np.ndarray:
         """Validate a pressure vector ``(n_chambers,)`` [Pa] and return it as float64."""
-        P = (
-            np.asarray(pressures_pa, dtype=float)
-            if not isinstance(pressures_pa, np.ndarray)
-            else pressures_pa.astype(float, copy=False)
-        )
-        if P.ndim == 0 or P.shape != (self.n_chambers,):
+        if isinstance(pressures_pa, np.ndarray):
+            P = pressures_pa if pressures_pa.dtype == np.float64 else pressures_pa.astype(float)
+        else:
+            P = np.asarray(pressures_pa, dtype=float)
+        if P.shape != (self._ch_sec.shape[0],):
             P = as_array(pressures_pa, "pressures_pa", unit="Pa").reshape(-1)
             if P.shape != (self.n_chambers,):
                 raise SoftshapeError(
                     f"pressures_pa has shape {np.shape(pressures_pa)}: expected "
                     f"({self.n_chambers},), one gauge pressure [Pa] per chamber"
                 )
-        if not np.isfinite(P).all():
+        if not np.logical_and.reduce(np.isfinite(P)):
             raise SoftshapeError(f"pressures_pa [Pa] = {P.tolist()}: contains non-finite values")
         return kernel_input(P)
 
@@ -367,11 +366,13 @@ def intrinsic_curvature(spec: RodSpec, pressures_pa: object) -> np.ndarray:
 def _section_params(spec: RodSpec, P: np.ndarray):
     """Inverse stiffness, intrinsic curvature and explicit pressure-sensitivity terms of one
     validated pressure vector ``P`` (n_chambers,)."""
-    nsec, nc = spec.n_sections, spec.n_chambers
-    kinv = np.empty((nsec, 3))
-    ustar = np.empty((nsec, 3))
-    ch_a = np.empty((nc, 3))
-    ch_b = np.empty((nc, 3))
+    nsec, nc = spec._sec_E.shape[0], spec._ch_sec.shape[0]
+    # one allocation; its row blocks are C-contiguous, writable (the kernels' layout)
+    buf = np.empty((2 * (nsec + nc), 3))
+    kinv = buf[:nsec]
+    ustar = buf[nsec : 2 * nsec]
+    ch_a = buf[2 * nsec : 2 * nsec + nc]
+    ch_b = buf[2 * nsec + nc :]
     bad = section_params_nb(
         P,
         spec._ch_sec,

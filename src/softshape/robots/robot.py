@@ -454,7 +454,15 @@ class RobotDescription:
         return Loads(gravity=g, tip_force=f, tip_moment=mom)
 
     def default_loads(self) -> Loads:
-        """The robot's default scenario: its own weight under its default gravity."""
+        """The robot's default scenario: its own weight under its default gravity.
+
+        The same (immutable) object on every call, so that the solver set-up cached on it is
+        reused by every ``forward`` without loads.
+        """
+        return self._default_loads
+
+    @_cached_once
+    def _default_loads(self) -> Loads:
         return self.loads()
 
     def summary(self) -> dict[str, Any]:
