@@ -202,7 +202,7 @@ def forward(
         )
     if model == "rod":
         sol = _solve_statics(spec, p, ld, tol_m=tol, initial=warm, jacobian=bool(jacobian))
-        return Shape.from_rod_solution(sol, pressures_pa=p)
+        return Shape.from_rod_solution(sol)  # the solve's own copy of the checked pressures
 
     # PH-EB
     lengths = robot.section_lengths_m

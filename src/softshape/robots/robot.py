@@ -320,17 +320,26 @@ class RobotDescription:
                 f"{name} has {p.shape[0]} value(s): robot {self.name!r} has "
                 f"{self.n_chambers} chamber(s) ({', '.join(c.name for c in self.chambers)})"
             )
-        tol = 1e-9
+        lo, hi = self._pressure_limits_pa
+        if not np.logical_or.reduce((p < lo) | (p > hi)):
+            return p
         for i, (c, v) in enumerate(zip(self.chambers, p, strict=True)):
-            if v < c.min_pressure_pa - tol * max(1.0, c.max_pressure_pa) or (
-                v > c.max_pressure_pa * (1 + tol)
-            ):
+            if v < lo[i] or v > hi[i]:
                 raise SoftshapeError(
                     f"{name}[{i}] = {v:.6g} Pa ({v / 1e3:.3f} kPa) for chamber {c.name}: "
                     f"outside its range [{c.min_pressure_pa / 1e3:g}, "
                     f"{c.max_pressure_pa / 1e3:g}] kPa"
                 )
         return p
+
+    @_cached_once
+    def _pressure_limits_pa(self) -> tuple[np.ndarray, np.ndarray]:
+        """The bounds :meth:`check_pressures` holds each chamber to [Pa]: its range widened by
+        1e-9 relative (a pressure computed at a bound may round past it)."""
+        tol = 1e-9
+        lo = [c.min_pressure_pa - tol * max(1.0, c.max_pressure_pa) for c in self.chambers]
+        hi = [c.max_pressure_pa * (1 + tol) for c in self.chambers]
+        return readonly(lo), readonly(hi)
 
     # -- variants ------------------------------------------------------------------------
     def scaled(
