@@ -171,7 +171,7 @@ class _Grid:
 
 
 #: grids kept per load set-up (different step counts: other tolerances or pressures)
-_MAX_GRIDS = 32
+_MAX_GRIDS = 16
 
 
 def _build_grid(

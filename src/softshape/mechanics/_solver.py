@@ -35,6 +35,7 @@ from .loads import Loads
 __all__ = ["RodSolution", "solve_statics"]
 
 _MAX_STEP_ROT = 1.0  # [rad] largest frame rotation of one Newton step
+_SPARE_MAX_NODES = 1024  # work arrays of larger grids are not kept for the next solve
 DEFAULT_TOL_M = 1e-7  # [m] default accuracy of a solve
 
 
@@ -147,9 +148,14 @@ class _Shooter:
         self.station_jac = kernels.station_jacobians
         # the work arrays: those of an earlier solve on this grid when one was released
         key = (K, self.ncol)
-        try:
-            bufs = grid.spare[key].pop()
-        except (KeyError, IndexError):
+        pool = grid.spare.get(key)
+        bufs = None
+        if pool:
+            try:
+                bufs = pool.pop()
+            except IndexError:  # another thread took the last one
+                pass
+        if bufs is None:
             bufs = _work_arrays(grid.n_nodes, K, self.ncol, self.nz, n_pcols)
         self._bufs = (key, bufs)
         (
@@ -226,7 +232,8 @@ class _Shooter:
         """Hand the work arrays to the next solve on this grid (call when done with them: the
         solution built from them holds copies)."""
         key, bufs = self._bufs
-        self.grid.spare.setdefault(key, []).append(bufs)
+        if self.grid.n_nodes <= _SPARE_MAX_NODES:
+            self.grid.spare.setdefault(key, []).append(bufs)
 
     def update(self, seg_q: np.ndarray, seg_m: np.ndarray, dz: np.ndarray, alpha: float = 1.0):
         """The unknowns after the Newton correction ``alpha dz`` (new arrays)."""
