@@ -14,7 +14,7 @@ from _support.photo_render import Ellipse, distance_to, paste_marker, render
 from softshape.planning import ContourError
 from softshape.planning.fairing import convex_envelope, estimate_noise_m, fair_contour
 from softshape.planning.grasp import plan_grasp
-from softshape.planning.photo import contour_from_photo
+from softshape.planning.photo import contour_from_photo, resolution_note
 from softshape.planning.placement import search_grasp
 
 PHOTOS = Path(__file__).resolve().parents[1] / "data" / "photos"
@@ -70,28 +70,73 @@ def test_rendered_photo_outline_and_lengths(shape, ell, blur, seed):
     assert np.max(np.abs(err)) < 2e-3, err
 
 
+# renders 1-18 (1-3 by default): the criterion must hold on renders nothing was tuned on
+RENDERS = [(1, 2, 3), pytest.param(tuple(range(1, 19)), marks=pytest.mark.slow)]
+
+
+@pytest.mark.parametrize("seeds", RENDERS)
 @pytest.mark.parametrize(
-    "seeds", [(1, 2, 3), pytest.param(tuple(range(1, 10)), marks=pytest.mark.slow)]
-)
-@pytest.mark.parametrize(
-    ("ell", "blur"),
+    ("shape", "ell", "blur"),
     [
-        (Ellipse(160.3, 120.2, 40, 30, 0.3), 0.7),
-        (Ellipse(160.3, 120.2, 60, 45, 0.3), 0.7),
-        (Ellipse(160.3, 120.2, 75, 60, -0.5), 1.0),
+        ((240, 320), Ellipse(160.3, 120.2, 61.5, 46, 0.3), 0.7),  # 121 px across
+        ((240, 320), Ellipse(160.3, 120.2, 75, 60, -0.5), 1.0),  # 144 px
+        pytest.param(  # 294 px (one render of it in test_rendered_photo_outline_and_lengths)
+            (480, 640), Ellipse(288.3, 225.8, 150, 110, 0.3), 0.7, marks=pytest.mark.slow
+        ),
     ],
 )
-def test_small_rendered_objects_lengths(ell, blur, seeds):
-    # objects 80-150 px across, three renders (nine: slow): every stretch of a third of the outline
-    # within 0.2 % of the true stretch (the edge fitted to the colours across it, over a
-    # window reaching 3 px into the object; over 6 px the object's rim shading left the
-    # 80 px object's stretches -0.21..+0.20 %, the steepest rise of the colour distance with
-    # a shading correction 0.5 %)
-    err = np.concatenate(
-        [_stretch_errors((240, 320), ell, blur, seed, starts=20)[0] for seed in seeds]
-    )
+def test_rendered_objects_stretch_lengths_from_the_resolution_limit(shape, ell, blur, seeds):
+    # objects from MIN_ACCURATE_PX (120 px) across: every stretch of a third of the outline
+    # within 0.2 % of the true stretch, the mean within 0.1 % (renders 1-18: at most 0.11 %,
+    # docs/grasp.md)
+    err = np.concatenate([_stretch_errors(shape, ell, blur, seed, starts=20)[0] for seed in seeds])
     assert abs(np.mean(err)) < 1e-3
     assert np.max(np.abs(err)) < 2e-3, err
+
+
+@pytest.mark.parametrize("seeds", [(1,), pytest.param(tuple(range(1, 19)), marks=pytest.mark.slow)])
+@pytest.mark.parametrize(
+    "ell",
+    [Ellipse(160.3, 120.2, 30, 22.5, 0.3), Ellipse(160.3, 120.2, 40, 30, 0.3)],  # 59, 78 px
+)
+def test_small_rendered_objects_are_warned_about_and_within_the_warning(fea1, ell, seeds):
+    # under 120 px the random error of the edge (texture, noise, JPEG) no longer averages
+    # out over a stretch: 80 px gave up to 0.23 %, 60 px 0.30 % over renders 1-18; the
+    # warning states the accuracy, which every stretch must meet
+    pc = contour_from_photo(render((240, 320), ell, seed=1), mm_per_px=0.25)
+    n_px = pc.contour.size_m / 0.25e-3
+    warn = resolution_note(pc.contour)
+    assert warn is not None and f"object is {n_px:.0f} px across" in warn
+    assert "photograph it closer or at a higher resolution" in warn
+    assert f"warning: {warn}" in pc.notes
+    stated = float(warn.split("accurate to about ")[1].split(" %")[0]) * 1e-2
+    err = np.concatenate(
+        [_stretch_errors((240, 320), ell, 0.7, seed, starts=20)[0] for seed in seeds]
+    )
+    assert np.max(np.abs(err)) < stated, err
+    # the plan says it too (at 1.2 mm/px the object is 94 mm across, for fea-1)
+    big = contour_from_photo(render((240, 320), ell, seed=1), mm_per_px=1.2)
+    assert warn.split(":")[0] in plan_grasp(big.contour, fea1).message
+    # and not from the limit on, nor for contours not from photos
+    assert resolution_note(fair_contour(pc.contour)) == warn
+    assert resolution_note(softshape.planning.builtin_object("ball")) is None
+
+
+def test_downscaled_small_object_is_traced_again_at_a_finer_resolution():
+    # a 156 px object in a photo worked at 1/2 (max_side_px=320) would be 78 px across:
+    # the reader traces it again round itself at full resolution, with no warning
+    ell = Ellipse(320.3, 240.2, 80, 60, 0.3)
+    img = render((480, 640), ell, seed=2, blur_px=1.0)
+    pc = contour_from_photo(img, mm_per_px=0.25, max_side_px=320)
+    assert pc.segmentation.factor == 1 and pc.contour.pixel_m == 0.25e-3
+    assert any("traced again round itself at 1/1" in n for n in pc.notes), pc.notes
+    assert resolution_note(pc.contour) is None
+    assert np.sqrt(np.mean(distance_to(ell, pc.outline_px) ** 2)) < 0.5
+    # one 147 px across at 1/2 is not traced again
+    img = render((480, 640), Ellipse(288.3, 225.8, 150, 110, 0.3), seed=1)
+    big = contour_from_photo(img, mm_per_px=0.25, max_side_px=320)
+    assert big.segmentation.factor == 2 and not any("traced again" in n for n in big.notes)
+    assert resolution_note(big.contour) is None
 
 
 def test_noise_estimate_of_an_exact_outline_is_nil():

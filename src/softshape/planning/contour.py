@@ -59,6 +59,11 @@ class Contour:
         Object name (e.g. ``"mango"``).
     source : str
         Where the contour came from (e.g. ``"builtin:mango"``, ``"image:photo.png"``).
+    pixel_m : float, optional
+        Side of the image pixel the outline was traced at [m], for contours from photographs
+        (:func:`softshape.planning.photo.contour_from_photo`; the working image's pixel);
+        ``None`` otherwise. A grasp plan on a photo of an object few pixels across says how
+        accurate its stretch lengths are (:func:`softshape.planning.photo.resolution_note`).
 
     Notes
     -----
@@ -73,6 +78,7 @@ class Contour:
     points_m: np.ndarray
     name: str = "contour"
     source: str = "points"
+    pixel_m: float | None = None
 
     def __post_init__(self) -> None:
         try:
@@ -102,6 +108,9 @@ class Contour:
         object.__setattr__(self, "points_m", p)
         object.__setattr__(self, "name", str(self.name))
         object.__setattr__(self, "source", str(self.source))
+        if self.pixel_m is not None:
+            px = as_contour_float(self.pixel_m, "pixel_m", unit="m", positive=True)
+            object.__setattr__(self, "pixel_m", px)
 
     def __repr__(self) -> str:
         return (
@@ -403,7 +412,7 @@ class Contour:
             n = max(3, round(n_f))
         n = _as_int(n, "n", minimum=3)
         pts = self.point_at(np.arange(n) * (self.length_m / n))
-        return Contour(pts, name=self.name, source=self.source)
+        return Contour(pts, name=self.name, source=self.source, pixel_m=self.pixel_m)
 
 
 # --------------------------------------------------------------------------------------------

@@ -130,7 +130,7 @@ def fair_contour(
     out = np.column_stack([x, y])
     if _signed_area(out) < 0:  # pragma: no cover - the input is counter-clockwise
         out = out[::-1]
-    return Contour(out, name=contour.name, source=contour.source)
+    return Contour(out, name=contour.name, source=contour.source, pixel_m=contour.pixel_m)
 
 
 def _signed_area(p: np.ndarray) -> float:
@@ -230,4 +230,7 @@ def convex_envelope(
     env = np.vstack(pieces)
     keep = np.concatenate([[True], np.any(np.diff(env, axis=0) != 0, axis=1)])
     env = env[keep]
-    return Contour(env, name=contour.name, source=contour.source), tuple(bridges)
+    return (
+        Contour(env, name=contour.name, source=contour.source, pixel_m=contour.pixel_m),
+        tuple(bridges),
+    )

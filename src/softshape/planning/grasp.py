@@ -37,6 +37,7 @@ from .contact_grasp import ContactGrasp, press_grasp
 from .contour import Contour, contour_from_points
 from .fairing import Bridge, convex_envelope, fair_contour
 from .objects import builtin_object
+from .photo import resolution_note
 
 __all__ = ["FingerPlan", "GraspError", "GraspPlan", "plan_grasp", "plan_on_envelope"]
 
@@ -119,10 +120,17 @@ class GraspPlan:
 
     @property
     def message(self) -> str:
-        """The outcome: the shape error, or which finger fails and why."""
+        """The outcome: the shape error, or which finger fails and why; for a contour from a
+        photo of an object under :data:`~softshape.planning.photo.MIN_ACCURATE_PX` px
+        across, also how accurate its stretch lengths are."""
         if self.success:
-            return f"both fingers reach their desired shapes (mean error {self.sme_m * 1e3:.3g} mm)"
-        return "; ".join(f"finger {f.side:+d}: {f.message}" for f in self.fingers if not f.success)
+            msg = f"both fingers reach their desired shapes (mean error {self.sme_m * 1e3:.3g} mm)"
+        else:
+            msg = "; ".join(
+                f"finger {f.side:+d}: {f.message}" for f in self.fingers if not f.success
+            )
+        warn = resolution_note(self.contour)
+        return msg if warn is None else f"{msg}; {warn}"
 
     @property
     def sme_m(self) -> float:

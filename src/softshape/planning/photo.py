@@ -32,11 +32,23 @@ from .contour_readers import _read_array, _skimage, _source_and_name
 from .fiducial import Marker, find_marker
 from .segmentation import Segmentation, segment_photo, to_rgb
 
-__all__ = ["MAX_EDGE_WIDTH_PX", "PhotoContour", "contour_from_photo"]
+__all__ = [
+    "MAX_EDGE_WIDTH_PX",
+    "MIN_ACCURATE_PX",
+    "PhotoContour",
+    "contour_from_photo",
+    "resolution_note",
+]
 
 #: Widest edge accepted, in working pixels (10-90 % rise of the colour distance); wider
 #: means a blurred photo whose outline cannot be placed to a pixel.
 MAX_EDGE_WIDTH_PX = 12.0
+#: Smallest object (the longer side of its bounding box, in the pixels it is traced at)
+#: whose outline's stretches are within 0.2 % of their true length on photo-like renders
+#: (shading, texture, noise, JPEG 90), with margin (docs/grasp.md has the measured table).
+#: A smaller object in a downscaled photo is traced again at a finer resolution; one
+#: smaller in the photo itself gets a warning (:func:`resolution_note`).
+MIN_ACCURATE_PX = 120
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,6 +80,79 @@ class PhotoContour:
     outline_px: np.ndarray
     edge_width_px: float
     notes: tuple[str, ...]
+
+
+def resolution_note(contour: Contour) -> str | None:
+    """The warning for a contour traced from a photo at under :data:`MIN_ACCURATE_PX` px
+    (its size over its ``pixel_m``), or ``None``.
+
+    The accuracy it states is the 0.2 % bound scaled as the size ``n`` to the power -1.5
+    (``0.2 % * (MIN_ACCURATE_PX / n)**1.5``): the edge's error is random along the outline
+    (texture, noise, JPEG), correlated over a few pixels, so its mean over a stretch falls
+    as the square root of the stretch's length, and the length error it makes (curvature
+    times offset) as the size once more. The same margin as at the limit: 80 px gave up to
+    0.23 % (0.37 % stated), 60 px 0.30 % (0.55 %), docs/grasp.md.
+    """
+    if contour.pixel_m is None:
+        return None
+    n = contour.size_m / contour.pixel_m
+    if n >= MIN_ACCURATE_PX:
+        return None
+    err = 0.2 * (MIN_ACCURATE_PX / n) ** 1.5
+    return (
+        f"object is {n:.0f} px across: stretch lengths are accurate to about {err:.2g} % "
+        f"below {MIN_ACCURATE_PX} px (0.2 % from {MIN_ACCURATE_PX} px on): photograph it "
+        "closer or at a higher resolution"
+    )
+
+
+def _finer(
+    arr: np.ndarray, seg: Segmentation, *, label: str, **kw: Any
+) -> tuple[Segmentation, str] | None:
+    """The object segmented again around itself at a finer resolution, when the working
+    image holds it at under :data:`MIN_ACCURATE_PX` px and the photo at more, with a note;
+    ``None`` when there is nothing to gain or the finer segmentation finds another object.
+    ``kw``: :func:`segment_photo`'s ``threshold``, ``seed_px``, ``roi_px``, ``exclude_px``."""
+    f = seg.factor
+    if f == 1 or seg.kind != "colour distance":
+        return None
+    rows = np.flatnonzero(seg.mask.any(axis=1))
+    cols = np.flatnonzero(seg.mask.any(axis=0))
+    ox, oy = seg.offset_px
+    box = [ox + cols[0] * f, oy + rows[0] * f, ox + (cols[-1] + 1) * f, oy + (rows[-1] + 1) * f]
+    span = max(box[2] - box[0], box[3] - box[1])
+    f2 = max(1, span // MIN_ACCURATE_PX)
+    if span >= MIN_ACCURATE_PX * f or f2 >= f:
+        return None
+    h0, w0 = seg.shape_px
+    given = kw.pop("roi_px", None)
+    lim = (0, 0, w0, h0) if given is None else tuple(round(float(v)) for v in given)
+    pad = max(span // 2, 8 * f)  # background enough round it for its colours
+    roi = (
+        max(box[0] - pad, lim[0]),
+        max(box[1] - pad, lim[1]),
+        min(box[2] + pad, lim[2]),
+        min(box[3] + pad, lim[3]),
+    )
+    seed = kw.pop("seed_px", None)
+    if seed is None:  # the object's innermost pixel
+        r, c = np.unravel_index(np.argmax(ndimage.distance_transform_edt(seg.mask)), seg.mask.shape)
+        seed = (ox + (c + 0.5) * f - 0.5, oy + (r + 0.5) * f - 0.5)
+    side = max(roi[2] - roi[0], roi[3] - roi[1])
+    try:
+        fine = segment_photo(
+            arr, label=label, seed_px=seed, roi_px=roi, max_side_px=-(-side // f2), **kw
+        )
+    except ContourError:
+        return None
+    area = np.count_nonzero(fine.mask) * fine.factor**2
+    if fine.kind != seg.kind or abs(area / (np.count_nonzero(seg.mask) * f * f) - 1) > 0.15:
+        return None
+    note = (
+        f"the object, {span / f:.0f} px across at 1/{f} of the resolution, traced again "
+        f"round itself at 1/{fine.factor}"
+    )
+    return fine, note
 
 
 def _trace(seg: Segmentation) -> np.ndarray:
@@ -355,6 +440,20 @@ def contour_from_photo(
         max_side_px=max_side_px,
         exclude_px=None if marker is None else [marker.corners_px],
     )
+    notes: tuple[str, ...] = ()
+    if mask is None:
+        finer = _finer(
+            arr,
+            seg,
+            label=label,
+            threshold=threshold,
+            seed_px=seed_px,
+            roi_px=roi_px,
+            exclude_px=None if marker is None else [marker.corners_px],
+        )
+        if finer is not None:
+            seg, note = finer
+            notes = (note,)
     rc = rc_iso = _trace(seg)
     if seg.kind == "colour distance":
         rc, width = _refine(seg, rc)
@@ -381,7 +480,7 @@ def contour_from_photo(
         f"the object in {label}",
         f" ({span:.0f} px at {scale:.4g} mm/px)",
     )
-    notes = seg.notes
+    notes = (*seg.notes, *notes)
     try:
         p = normalise_polygon(xy)
     except ContourError:
@@ -399,7 +498,11 @@ def contour_from_photo(
                 p = normalise_polygon(to_m(xy_px))
             except ContourError as exc:
                 raise ContourError(f"{label}: {exc}") from None
-    c = Contour(p, name=name, source=source).resample(spacing_m=s * seg.factor)
+    c = Contour(p, name=name, source=source, pixel_m=s * seg.factor)
+    c = c.resample(spacing_m=s * seg.factor)
+    warn = resolution_note(c)
+    if warn is not None:
+        notes = (*notes, f"warning: {warn}")
     return PhotoContour(
         contour=c,
         mm_per_px=scale,
