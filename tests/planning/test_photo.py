@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import imageio.v3 as iio
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -331,3 +332,30 @@ def test_cli_photo_to_grasp_searches_by_default(capsys):
     # the placement search (the default) finds where both fingers reach
     assert main([*args, "--robot", "fea-1"]) == 0
     assert "placement search: approach" in capsys.readouterr().out
+
+
+def test_cli_bad_photo_input_and_the_small_object_warning(tmp_path, capsys):
+    from softshape.cli.main import main
+
+    scale = ["--mm-per-px", "0.32"]
+    assert main(["grasp", "--image", str(tmp_path), *scale]) == 2
+    assert "is a directory, expected an image file" in capsys.readouterr().err
+    cut = tmp_path / "cut.jpg"
+    cut.write_bytes((PHOTOS / "apple.jpg").read_bytes()[:8000])  # a truncated JPEG
+    assert main(["grasp", "--image", str(cut), *scale]) == 2
+    err = capsys.readouterr().err
+    assert "cannot read as an image" in err and "Traceback" not in err
+    # a seed on the table: the nearest object pixel is named (the seed's own colour, tried
+    # next, takes the table, which the border cuts)
+    assert main(["grasp", "--image", str(PHOTOS / "apple.jpg"), *scale, "--seed-px", "5,5"]) == 2
+    err = capsys.readouterr().err
+    assert "is not on an object" in err and "nearest object pixel is (82, 83) px" in err
+    # a 78 px object: planned, with the warning
+    png = tmp_path / "small.png"
+    iio.imwrite(png, render((240, 320), Ellipse(160.3, 120.2, 40, 30, 0.3), seed=1))
+    main(["grasp", "--image", str(png), "--mm-per-px", "1.2", "--robot", "fea-1", "--json"])
+    out = capsys.readouterr().out
+    assert "object is 78 px across: stretch lengths are accurate to about 0.38 %" in out
+    main(["grasp", "--image", str(png), "--mm-per-px", "1.2", "--robot", "fea-1"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert "warning: object is 78 px across" in out and "photograph it closer" in out

@@ -156,6 +156,8 @@ def _read_array(path_or_array: Any, what: str) -> tuple[np.ndarray, str]:
     if isinstance(path_or_array, str | Path):
         path = Path(path_or_array)
         label = str(path)
+        if path.is_dir():
+            raise ContourError(f"{what} {label}: is a directory, expected an image file")
         if not path.is_file():
             raise ContourError(f"{what} {label}: file not found")
         if path.suffix.lower() == ".npy":

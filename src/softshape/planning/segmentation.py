@@ -397,7 +397,12 @@ def _segment_colour(
         notes2 = [*notes[:1], f"background colours failed ({first}); using the seed's colour"]
         t2 = -_threshold(-near, threshold, notes2, " from the seed's colour")
         seg2 = _segment_field(near, t2, kind, f, offset, shape, tuple(notes2))
-        return _pick(seg2, label, seed_px, exclude_px, threshold_given=given), True
+        try:
+            return _pick(seg2, label, seed_px, exclude_px, threshold_given=given), True
+        except ContourError:
+            # the seed's colour finds nothing better (a seed on the table takes the table,
+            # cut by the border): the first reason stands, e.g. the nearest object pixel
+            raise first from None
 
 
 def _threshold(dist: np.ndarray, threshold: Any, notes: list[str], what: str) -> float:
