@@ -2,7 +2,9 @@
 
 :func:`contour_from_photo` reads the image (PNG, JPEG, TIFF, ... or ``.npy``), finds the scale
 (``mm_per_px`` given, or a fiducial marker of ``marker_mm``), segments the object
-(:func:`softshape.planning.segmentation.segment_photo`), traces its outline (marching squares
+(:func:`softshape.planning.segmentation.segment_photo`; again round the object at a finer
+resolution when the downscaled working image holds it at under :data:`MIN_ACCURATE_PX` px),
+traces its outline (marching squares
 on the colour-distance field at the threshold), places every outline point on the edge fitted
 to the image's colours across it (sub-pixel) and checks that the edge is sharp. The result
 carries the contour (metres, ``x`` along the columns, ``y`` up, origin at the centre of the
@@ -394,7 +396,11 @@ def contour_from_photo(
     name : str, optional
         Object name; default: the file's stem (``"photo"`` for arrays).
     max_side_px : int
-        Working size (see :func:`~softshape.planning.segmentation.segment_photo`).
+        Working size (see :func:`~softshape.planning.segmentation.segment_photo`); an object
+        under :data:`MIN_ACCURATE_PX` working px across but larger in the photo is segmented
+        again round itself at a finer block size (a note says so). An object under
+        :data:`MIN_ACCURATE_PX` px as traced gets a warning among the notes
+        (:func:`resolution_note`), and so does a grasp plan's message on its contour.
 
     Raises
     ------
