@@ -51,7 +51,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 #: The notice of a first run that compiles in several processes.
 PARALLEL_NOTICE = (
     "softshape: compiling numerical kernels in {jobs} processes, first run only "
-    "(cached for later runs; about a minute or two)"
+    "(cached for later runs; under a minute on two idle cores)"
 )
 
 

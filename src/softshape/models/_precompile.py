@@ -82,12 +82,17 @@ def _models() -> None:
         loads = r.loads(scenario="payload-200g") if r.scenarios else r.default_loads()
         r.forward(P, loads=loads)
         r.forward(P, loads=loads, jacobian=True)
-    for r in robots:
+    targets = []
+    for r in robots:  # PH-EB from the model's own spline (no fit_ph: the other group's last)
         P = 0.4 * r.pressure_bounds_pa[:, 1]
         loads = r.loads(scenario="payload-200g") if r.scenarios else r.default_loads()
-        target = r.forward(P, model="ph-eb", loads=loads).points(200)
+        shape = r.forward(P, model="ph-eb", loads=loads)
+        targets.append((r, shape.points(200), loads))
         for method in ("ph-eb", "optimal"):
-            r.inverse(target, loads=loads, method=method)
+            r.inverse(shape, loads=loads, method=method)
+    for r, points, loads in targets:  # from points: fit_ph, cached by the other group by now
+        for method in ("ph-eb", "optimal"):
+            r.inverse(points, loads=loads, method=method)
 
 
 def _contact() -> None:
