@@ -26,6 +26,7 @@ def _result():
         "python_s": 2e-4,
         "python_over_kernel": 2.0,
         "kernel_calls": 5.0,
+        "python_unprofiled_over_kernel": 1.0,
     }
     case = {
         "rod": "TPURod",
@@ -64,3 +65,5 @@ def test_markdown_names_the_machine_and_every_row():
     row = next(ln for ln in tables if "inverse ph-eb, b" in ln)
     assert row.split("|")[2].strip() == "1.500" and row.split("|")[3].strip() == "7"
     assert "median ratio 40.0" in md
+    over = next(ln for ln in tables if "solve_statics, c" in ln).split("|")
+    assert [c.strip() for c in over[5:7]] == ["2.00", "1.00"]  # profiled, unprofiled ratio

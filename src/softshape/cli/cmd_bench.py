@@ -73,7 +73,14 @@ _BVP_HEAD = [
     "solve_statics [ms]",
     "ratio",
 ]
-_OVERHEAD_HEAD = ["call", "median [ms]", "kernels [ms]", "Python [ms]", "Python / kernels"]
+_OVERHEAD_HEAD = [
+    "call",
+    "median [ms]",
+    "kernels [ms]",
+    "Python [ms]",
+    "Python / kernels",
+    "unprofiled Python / kernels",
+]
 
 
 def _overhead_rows(res: dict) -> list[list[str]]:
@@ -84,6 +91,7 @@ def _overhead_rows(res: dict) -> list[list[str]]:
             fmt(o["kernel_s"] * 1e3),
             fmt(o["python_s"] * 1e3),
             fmt(o["python_over_kernel"], 3),
+            fmt(o["python_unprofiled_over_kernel"], 3),
         ]
         for o in res.get("overhead", [])
     ]
@@ -107,7 +115,8 @@ def markdown_bench(res: dict) -> str:
             [[r["name"], fmt(r["median_s"] * 1e3), str(r["n_calls"])] for r in res["rows"]],
         ),
         "Kernel and Python time of one call (cProfile; the profiler slows Python, so its share "
-        "is an upper bound):",
+        "is an upper bound; the last column is the unprofiled median less the kernel time, over "
+        "the kernel time):",
         _md_table(_OVERHEAD_HEAD, _overhead_rows(res)),
         f"`solve_statics` against scipy's `solve_bvp` at matched accuracy ({b['accuracy']:g} L), "
         f"both timed in the same run: median ratio {fmt(b['ratio'], 3)}",
