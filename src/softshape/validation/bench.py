@@ -33,7 +33,7 @@ import numpy as np
 import scipy
 
 from .. import __version__, load_robot
-from ..curves import CurveWarning, PHQuintic, fit_ph
+from ..curves import CurveWarning, PHQuintic, PHSpline, fit_ph
 from ..io.sorosim import SOROSIM_RODS, load_sorosim_statics, sorosim_loads, sorosim_rod_spec
 from ..mechanics import Loads, solve_statics
 from ..mechanics.bvp_reference import solve_statics_bvp
@@ -383,6 +383,17 @@ def _inverse_jobs(cbha: Any, fea2: Any, no: Loads, pay: Loads, targets: dict) ->
         )
         for rb, lab in ((fea2, "fea-2"), (cbha, "cbha"))
     ]
+    # the same targets as new spline objects: a spline keeps its kernel array once made
+    # (ph_spline._kernel_block), so a target given again skips that copy; a control loop's
+    # new target does not (the wrapper's own construction, about 0.6 us, is included)
+    jobs.append(
+        (
+            "inverse ph-eb, cbha free, a new PHSpline object each call, pressures only",
+            "inverse",
+            lambda t: cbha.inverse(PHSpline(t.sections), loads=no, evaluate=False),
+            [(t,) for t in _spline_targets(cbha, no, n_t, 104)],
+        )
+    )
     cases = (
         ("cbha free, 400 points (fit_ph incl.), pressures only", no, False, free_t),
         ("cbha free, 400 points, with rod prediction", no, True, free_t),
@@ -497,6 +508,12 @@ def _overhead_jobs(cbha: Any, fea2: Any, no: Loads, pay: Loads) -> list[_Job]:
             )
             for rb in (fea2, cbha)
         ],
+        (
+            "inverse ph-eb, cbha free, a new PHSpline object each call, pressures only",
+            "overhead",
+            lambda t: cbha.inverse(PHSpline(t.sections), loads=no, evaluate=False),
+            [(t,) for t in spl["cbha"]],
+        ),
     ]
 
 
