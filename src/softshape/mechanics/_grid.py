@@ -168,6 +168,10 @@ class _Grid:
     # work arrays of the solves on this grid, reused from solve to solve (``_solver``)
     spare: dict = field(default_factory=dict, repr=False)
     unloaded_scratch: tuple | None = field(default=None, repr=False)
+    # segment start nodes by segment count (:func:`_segment_nodes`; never written)
+    seg_nodes: dict = field(default_factory=dict, repr=False)
+    # node index of each point load of ``ls`` (``iv_first[ls.pt_iv]``; never written)
+    pt_node: np.ndarray | None = field(default=None, repr=False)
 
 
 #: grids kept per load set-up (different step counts: other tolerances or pressures)
@@ -187,7 +191,7 @@ def _build_grid(
         # a handful of intervals: plain floats are faster than numpy here
         h_theta = min(_STEP_ANGLE_MAX, _STEP_COEF * (tol_m / L) ** 0.25)
         us = ustar.tolist()
-        kmax = np.maximum.reduce(kinv, axis=1).tolist()
+        kmax = [max(row) for row in kinv.tolist()]  # positive finite: the same as numpy's
         counts = []
         for k, length, mb in ls.steps_input:
             u = us[k]
@@ -232,6 +236,15 @@ def _grid_node_s(grid: _Grid) -> np.ndarray:
     ls = grid.ls
     parts = [ls.iv_a[i] + ls.iv_len[i] * np.arange(n + 1) / n for i, n in enumerate(grid.iv_steps)]
     return np.concatenate(parts)
+
+
+def _kept_segment_nodes(grid: _Grid, spec: RodSpec, K: int) -> np.ndarray:
+    """:func:`_segment_nodes`, kept on the grid (one array per ``K``, shared by the solves on
+    the grid: read only)."""
+    hit = grid.seg_nodes.get(K)
+    if hit is None:
+        hit = grid.seg_nodes[K] = _segment_nodes(grid, spec, K)
+    return hit
 
 
 def _segment_nodes(grid: _Grid, spec: RodSpec, K: int) -> np.ndarray:
@@ -314,7 +327,8 @@ def _distal_moments(
 
 def _n_segments(spec: RodSpec, ls: _LoadSetup, kinv: np.ndarray) -> int:
     """Segments for multiple shooting: perturbations grow like ``exp(k s)``, ``k^2 = |n|/EI``."""
-    bend = 1.0 / float(np.maximum.reduce(kinv[:, 0:2], axis=None))
+    # a handful of sections: plain floats (positive finite: the same maximum as numpy's)
+    bend = 1.0 / max(max(row[0], row[1]) for row in kinv.tolist())
     kL = spec.length_m * math.sqrt(ls.n_bound0 / bend)
     if kL <= _KL_SINGLE:
         return 1

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from operator import truediv
 
 import numpy as np
 
@@ -21,10 +22,10 @@ from ._grid import (
     _distal_moments,
     _Grid,
     _grid_node_s,
+    _kept_segment_nodes,
     _load_setup,
     _LoadSetup,
     _n_segments,
-    _segment_nodes,
 )
 from ._rod_kernels import NUMBA_KERNELS, RodKernels
 from ._rod_setup_kernels import segment_update_nb
@@ -393,7 +394,9 @@ def _check_arguments(spec, loads, tol_m, max_iter, steps, segments, initial) -> 
 def _residual_floor(spec: RodSpec, loads: Loads, ls: _LoadSetup, kinv, ustar) -> float:
     """Round-off floor of the shooting residual [N m], from a moment scale of the problem."""
     # a handful of sections: the sum of plain floats (in row order)
-    mscale = ls.load_moment_scale + sum(map(abs, (ustar / kinv).ravel().tolist()))
+    mscale = ls.load_moment_scale + sum(
+        map(abs, map(truediv, ustar.ravel().tolist(), kinv.ravel().tolist()))
+    )
     return 1e-13 * max(mscale, 1e-300)
 
 
@@ -416,8 +419,13 @@ class _Unloaded:
         ls, grid = shoot.ls, shoot.grid
         # the node states themselves: the kernel reads their positions (columns 0-2)
         y_un = shoot._un_y
+        pt_node = grid.pt_node if ls is grid.ls else None
+        if pt_node is None:
+            pt_node = grid.iv_first[ls.pt_iv]
+            if ls is grid.ls:
+                grid.pt_node = pt_node
         return _distal_moments(
-            ls, shoot.spec, loads.gravity, s_un, y_un, y_un[grid.iv_first[ls.pt_iv]], shoot.seg_node
+            ls, shoot.spec, loads.gravity, s_un, y_un, y_un[pt_node], shoot.seg_node
         )
 
 
@@ -718,7 +726,7 @@ def _solve_statics(
     grid = _build_grid(spec, ls, ustar, kinv, tol, steps)
     nc = spec.n_chambers
     K = segments if segments is not None else _n_segments(spec, ls, kinv)
-    seg_node = _segment_nodes(grid, spec, int(K))
+    seg_node = _kept_segment_nodes(grid, spec, int(K))
     shoot = _Shooter(spec, grid, kinv, ustar, ch_a, ch_b, nc if jacobian else 0, seg_node, kernels)
     rfloor = _residual_floor(spec, loads, ls, kinv, ustar)
     # ---- initial guess: moment balance of the distal loads on a nearby shape

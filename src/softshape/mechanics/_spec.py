@@ -283,7 +283,8 @@ class RodSpec:
                     f"pressures_pa has shape {np.shape(pressures_pa)}: expected "
                     f"({self.n_chambers},), one gauge pressure [Pa] per chamber"
                 )
-        if not np.logical_and.reduce(np.isfinite(P)):
+        # a handful of chambers: plain floats (np.isfinite costs a microsecond even on none)
+        if not all(map(math.isfinite, P.tolist())):
             raise SoftshapeError(f"pressures_pa [Pa] = {P.tolist()}: contains non-finite values")
         return kernel_input(P)
 
@@ -365,8 +366,15 @@ def intrinsic_curvature(spec: RodSpec, pressures_pa: object) -> np.ndarray:
 
 def _section_params(spec: RodSpec, P: np.ndarray):
     """Inverse stiffness, intrinsic curvature and explicit pressure-sensitivity terms of one
-    validated pressure vector ``P`` (n_chambers,)."""
+    validated pressure vector ``P`` (n_chambers,).
+
+    A rod without chambers has one set, kept on the spec and shared by its solves: read only.
+    """
     nsec, nc = spec._sec_E.shape[0], spec._ch_sec.shape[0]
+    if nc == 0:
+        hit = spec.__dict__.get("_params_no_chambers")
+        if hit is not None:
+            return hit
     # one allocation; its row blocks are C-contiguous, writable (the kernels' layout)
     buf = np.empty((2 * (nsec + nc), 3))
     kinv = buf[:nsec]
@@ -389,4 +397,6 @@ def _section_params(spec: RodSpec, P: np.ndarray):
     )
     if bad >= 0:
         _stiffness(spec, P)  # raises the error that names the section
+    if nc == 0:
+        object.__setattr__(spec, "_params_no_chambers", (kinv, ustar, ch_a, ch_b))
     return kinv, ustar, ch_a, ch_b
