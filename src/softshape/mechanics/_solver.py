@@ -172,10 +172,11 @@ class _Shooter:
             self._un_s,
             self._un_y,
         ) = bufs
-        self.step[:] = 0.0
+        self.step.fill(0.0)
         self.nfev = 0
-        self.lam = None
-        self.set_lambda(1.0)
+        ls = self.ls
+        self.lam = 1.0  # set_lambda(1.0)
+        self.nb, self.f, self.jump, self.mtip = ls.iv_nb, ls.iv_f, ls.iv_jump, ls.m_tip
         self.L = spec._length
         self.p0 = spec._p0
         self.q0 = spec._q0
@@ -227,7 +228,8 @@ class _Shooter:
             self.Jp,
             self.step,
         )
-        return out, self.step.copy()
+        # the measures as plain floats: the Newton loop reads them several times
+        return out.tolist(), self.step.copy()
 
     def release(self) -> None:
         """Hand the work arrays to the next solve on this grid (call when done with them: the
