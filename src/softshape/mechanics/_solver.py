@@ -737,7 +737,8 @@ def _solve_statics(
         seg_q, seg_m = _warm_guess(shoot, loads, P, initial)
         m_guess = None
     else:
-        seg_q = unloaded()[2][seg_node]  # a new array (an index array's selection)
+        # a new array; node 0 of the unloaded rod holds the clamp frame itself
+        seg_q = spec._q0_row.copy() if shoot.K == 1 else unloaded()[2][seg_node]
         seg_m = unloaded.distal_moments(loads)
         m_guess = seg_m  # never written: Newton and the continuation make new arrays
     # ---- Newton, then load continuation
