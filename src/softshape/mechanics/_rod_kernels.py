@@ -67,16 +67,38 @@ __all__ = [
 
 
 @njit(cache=True, error_model="numpy")
-def _rhs(y, dy, nloc, ncol, n0, n1, n2, ustar, kinv, sec, ch_sec, ch_a, ch_b, f, df, R, dR):
+def _rhs(
+    y,
+    dy,
+    nloc,
+    ncol,
+    n0,
+    n1,
+    n2,
+    us0,
+    us1,
+    us2,
+    ki0,
+    ki1,
+    ki2,
+    sec,
+    ch_sec,
+    ch_a,
+    ch_b,
+    f,
+    df,
+    R,
+    dR,
+):
     w, x, yy, z = y[3], y[4], y[5], y[6]
     matrix_from_quaternion(w, x, yy, z, R)
     m0, m1, m2 = y[7], y[8], y[9]
     v0 = R[0, 0] * m0 + R[1, 0] * m1 + R[2, 0] * m2
     v1 = R[0, 1] * m0 + R[1, 1] * m1 + R[2, 1] * m2
     v2 = R[0, 2] * m0 + R[1, 2] * m1 + R[2, 2] * m2
-    u0 = ustar[0] + kinv[0] * v0
-    u1 = ustar[1] + kinv[1] * v1
-    u2 = ustar[2] + kinv[2] * v2
+    u0 = us0 + ki0 * v0
+    u1 = us1 + ki1 * v1
+    u2 = us2 + ki2 * v2
     t0, t1, t2 = R[0, 2], R[1, 2], R[2, 2]
     f[0] = t0
     f[1] = t1
@@ -123,9 +145,9 @@ def _rhs(y, dy, nloc, ncol, n0, n1, n2, ustar, kinv, sec, ch_sec, ch_a, ch_b, f,
             + R[1, 2] * e1
             + R[2, 2] * e2
         )
-        du0 = kinv[0] * dv0
-        du1 = kinv[1] * dv1
-        du2 = kinv[2] * dv2
+        du0 = ki0 * dv0
+        du1 = ki1 * dv1
+        du2 = ki2 * dv2
         if c >= nloc:
             j = c - nloc
             if ch_sec[j] == sec:
@@ -232,8 +254,9 @@ def integrate_nb(
         nsteps = iv_steps[i]
         sec = iv_sec[i]
         h = (b - a) / nsteps
-        ust = sec_ustar[sec]
-        kin = sec_kinv[sec]
+        # the section's u* and K^-1 as scalars: fewer arguments per right-hand-side call
+        us0, us1, us2 = sec_ustar[sec, 0], sec_ustar[sec, 1], sec_ustar[sec, 2]
+        ki0, ki1, ki2 = sec_kinv[sec, 0], sec_kinv[sec, 1], sec_kinv[sec, 2]
         nb0, nb1, nb2 = iv_nb[i, 0], iv_nb[i, 1], iv_nb[i, 2]
         f0, f1, f2 = iv_f[i, 0], iv_f[i, 1], iv_f[i, 2]
         node_s[node] = a
@@ -253,8 +276,12 @@ def integrate_nb(
                 nb0 + f0 * lv,
                 nb1 + f1 * lv,
                 nb2 + f2 * lv,
-                ust,
-                kin,
+                us0,
+                us1,
+                us2,
+                ki0,
+                ki1,
+                ki2,
                 sec,
                 ch_sec,
                 ch_a,
@@ -277,8 +304,12 @@ def integrate_nb(
                 nb0 + f0 * lv,
                 nb1 + f1 * lv,
                 nb2 + f2 * lv,
-                ust,
-                kin,
+                us0,
+                us1,
+                us2,
+                ki0,
+                ki1,
+                ki2,
                 sec,
                 ch_sec,
                 ch_a,
@@ -300,8 +331,12 @@ def integrate_nb(
                 nb0 + f0 * lv,
                 nb1 + f1 * lv,
                 nb2 + f2 * lv,
-                ust,
-                kin,
+                us0,
+                us1,
+                us2,
+                ki0,
+                ki1,
+                ki2,
                 sec,
                 ch_sec,
                 ch_a,
@@ -324,8 +359,12 @@ def integrate_nb(
                 nb0 + f0 * lv,
                 nb1 + f1 * lv,
                 nb2 + f2 * lv,
-                ust,
-                kin,
+                us0,
+                us1,
+                us2,
+                ki0,
+                ki1,
+                ki2,
                 sec,
                 ch_sec,
                 ch_a,
