@@ -17,12 +17,18 @@ import math
 import numpy as np
 
 from .._status import RodStatus
-from ._grid import _build_grid, _LoadSetup, _n_segments, _segment_nodes
+from ._grid import (
+    _KL_SINGLE,
+    _auto_step_counts,
+    _build_grid,
+    _LoadSetup,
+    _segment_nodes,
+    _step_rule,
+)
 from ._rod_kernels import NUMBA_KERNELS
 from ._solver import (
     _newton,
     _outcome_message,
-    _residual_floor,
     _Shooter,
     _shot_solution,
     _station_fields,
@@ -156,6 +162,13 @@ class ContactRod:
         self.tip_list = loads.tip_force.tolist()
         self.g_abs = float(np.abs(g).sum()) * float(spec._sec_mu @ spec._sec_len)
         self._intervals: dict[tuple, _Intervals] = {}
+        # the pressure-dependent constants of the rod solver's grid rule (``_build_grid``), of
+        # its segment count (``_n_segments``) and residual floor (``_residual_floor``)
+        self.L = spec.length_m
+        self.rule = _step_rule(spec, self.ustar, self.kinv, tol_m)
+        self.bend = 1.0 / float(np.maximum.reduce(self.kinv[:, 0:2], axis=None))
+        self.m_abs = np.abs(self.m_tip).sum()
+        self.rfloor_sum = sum(map(abs, (self.ustar / self.kinv).ravel().tolist()))
 
     @staticmethod
     def applies(loads: Loads) -> bool:
@@ -225,14 +238,28 @@ class ContactRod:
         problem's loads plus those forces, kept with the solution), from the base moment
         ``m0`` (3,) [N m]; ``None`` when the first Newton does not reach a stable equilibrium or
         the rod needs multiple shooting."""
-        spec, kinv, ustar = self.spec, self.kinv, self.ustar
-        ls, iv = self.setup(s_loads, F)
-        if _n_segments(spec, ls, kinv) != 1:
+        spec, kinv, ustar, L = self.spec, self.kinv, self.ustar, self.L
+        iv = self._intervals_of(s_loads)
+        # the set-up's force sums and bounds only (``setup`` builds all of it for a new grid)
+        nb, mb, pf, _piv, nbound0 = _point_force_sums(
+            np.asarray(F, dtype=float).reshape(-1, 3).tolist(),
+            iv.group_list,
+            iv.n_groups,
+            self.tip_list,
+            self.m_tip_norm,
+            iv.len_list,
+            iv.mu_list,
+            iv.f_list,
+            self.gn,
+            iv.start_list,
+        )
+        if not L * math.sqrt(nbound0 / self.bend) <= _KL_SINGLE:  # ``_n_segments(...) != 1``
             return None
-        grid = _build_grid(spec, ls, ustar, kinv, self.tol, None)
-        key = tuple(grid.iv_steps.tolist())
+        key = tuple(_auto_step_counts(zip(iv.sec_list, iv.len_list, mb), self.rule, L))
         shoot = iv.shooters.get(key)
         if shoot is None:
+            ls, _iv = self.setup(s_loads, F)
+            grid = _build_grid(spec, ls, ustar, kinv, self.tol, None)
             shoot = _Shooter(
                 spec,
                 grid,
@@ -245,12 +272,13 @@ class ContactRod:
                 NUMBA_KERNELS,
             )
             iv.shooters[key] = shoot
-        # the forces change the distal force sums only (the shooter reads them at lambda 1)
-        shoot.grid = grid
-        shoot.ls = ls
-        shoot.nb = ls.iv_nb
+        # the forces change the distal force sums only (the shooter reads them at lambda 1;
+        # of its set-up ``shoot.ls`` it reads the intervals, the same for these stations)
+        shoot.nb = np.array(nb)
         shoot.nfev = 0
-        rfloor = _residual_floor(spec, loads, ls, kinv, ustar)
+        # ``_residual_floor`` of the set-up's ``load_moment_scale``, the same arithmetic
+        lms = self.m_abs + sum(abs(f[0]) + abs(f[1]) + abs(f[2]) for f in pf) * L + self.g_abs * L
+        rfloor = 1e-13 * max(float(lms) + self.rfloor_sum, 1e-300)
         seg_q = shoot.q0[None, :].copy()
         seg_m = np.ascontiguousarray(m0, dtype=float).reshape(1, 3).copy()
         status, seg_q, seg_m, out, nit = _newton(

@@ -174,6 +174,27 @@ class _Grid:
 _MAX_GRIDS = 16
 
 
+def _step_rule(spec: RodSpec, ustar: np.ndarray, kinv: np.ndarray, tol_m: float) -> tuple:
+    """The pressure-dependent constants of the automatic step rule: the step angle
+    ``h_theta`` [rad], and per section ``|u*|`` [1/m] and the largest inverse stiffness
+    [1/(N m^2)] (lists)."""
+    h_theta = min(_STEP_ANGLE_MAX, _STEP_COEF * (tol_m / spec.length_m) ** 0.25)
+    unorm = [math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) for u in ustar.tolist()]
+    return h_theta, unorm, np.maximum.reduce(kinv, axis=1).tolist()
+
+
+def _auto_step_counts(steps_input: tuple, rule: tuple, L: float) -> list[int]:
+    """Steps per interval of the automatic rule (``steps_input`` of a :class:`_LoadSetup`,
+    ``rule`` of :func:`_step_rule`); a handful of intervals: plain floats."""
+    h_theta, unorm, kmax = rule
+    counts = []
+    for k, length, mb in steps_input:
+        ub = unorm[k] + mb * kmax[k]
+        ub += _LOAD_SCALE_CURV / L  # the loads vary on the scale of L
+        counts.append(max(_MIN_STEPS, math.ceil(length * ub / h_theta)))
+    return counts
+
+
 def _build_grid(
     spec: RodSpec,
     ls: _LoadSetup,
@@ -184,16 +205,7 @@ def _build_grid(
 ) -> _Grid:
     L = spec.length_m
     if steps is None:
-        # a handful of intervals: plain floats are faster than numpy here
-        h_theta = min(_STEP_ANGLE_MAX, _STEP_COEF * (tol_m / L) ** 0.25)
-        us = ustar.tolist()
-        kmax = np.maximum.reduce(kinv, axis=1).tolist()
-        counts = []
-        for k, length, mb in ls.steps_input:
-            u = us[k]
-            ub = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) + mb * kmax[k]
-            ub += _LOAD_SCALE_CURV / L  # the loads vary on the scale of L
-            counts.append(max(_MIN_STEPS, math.ceil(length * ub / h_theta)))
+        counts = _auto_step_counts(ls.steps_input, _step_rule(spec, ustar, kinv, tol_m), L)
     else:
         counts = [
             max(1, round(length / spec._sec_len[k] * steps)) for k, length, _ in ls.steps_input
