@@ -155,6 +155,12 @@ class Problem:
             self.friction,
         )
 
+    def release(self) -> None:
+        """Hand the lean rod solves on to the next contact solve of these loads."""
+        if self._rod is not None:
+            self._rod.give_back()
+            self._rod = None
+
     def solve_plain(self, initial) -> RodSolution:
         self.nfev += 1
         return _solve_statics(self.spec, self.P, self.loads, tol_m=self.rod_tol, initial=initial)
@@ -176,7 +182,7 @@ class Problem:
         try:
             if m0 is not None and ContactRod.applies(self.loads):
                 if self._rod is None:
-                    self._rod = ContactRod(self.spec, self.P, self.loads, self.rod_tol)
+                    self._rod = ContactRod.take(self.spec, self.P, self.loads, self.rod_tol)
                 sol = self._rod.solve(tuple(s_on), F[on], m0, ld)
                 if sol is not None:
                     return sol

@@ -38,6 +38,7 @@ from .loads import Loads
 
 _NEWTON_BUDGET = 25  # the rod solver's first Newton (``_solver._solve``) with its default budget
 _SKIP, _TIP = -2, -1  # a force on the clamp (no effect), a force at the tip
+_KEPT_RODS = 8  # rod solves kept per loads object (pressures, rods, tolerances)
 
 
 def _point_force_sums(F, load_group, n_groups, tip_force, m_tip_norm, lens, mu, iv_f, gn, start):
@@ -169,6 +170,23 @@ class ContactRod:
         self.bend = 1.0 / float(np.maximum.reduce(self.kinv[:, 0:2], axis=None))
         self.m_abs = np.abs(self.m_tip).sum()
         self.rfloor_sum = sum(map(abs, (self.ustar / self.kinv).ravel().tolist()))
+
+    @classmethod
+    def take(cls, spec: RodSpec, P: np.ndarray, loads: Loads, tol_m: float) -> ContactRod:
+        """The rod solves of an earlier contact solve of this rod, pressures, loads and
+        tolerance handed back with :meth:`give_back` (kept with ``loads``), else new ones.
+        Taken out of the store while in use: a solve in another thread makes its own."""
+        key = (spec, tuple(P.tolist()), tol_m)
+        store = loads._cache.get("contact_rods")
+        rod = store.pop(key, None) if store is not None else None
+        return rod if rod is not None else cls(spec, P, loads, tol_m)
+
+    def give_back(self) -> None:
+        """Keep these rod solves with their loads for the next contact solve (:meth:`take`)."""
+        store = self.loads._cache.setdefault("contact_rods", {})
+        if len(store) >= _KEPT_RODS:
+            store.clear()
+        store[(self.spec, tuple(self.P.tolist()), self.tol)] = self
 
     @staticmethod
     def applies(loads: Loads) -> bool:

@@ -271,6 +271,7 @@ def solve_contact_statics(
 
 
 def _result(prob, sol, st, status, message) -> ContactSolution:
+    prob.release()
     active, lam, normals = st.active, st.lam, st.normals
     dense, _n = prob.dense(sol)
     pen = float(max(0.0, -dense.min())) if dense.size else 0.0
