@@ -119,6 +119,38 @@ def _with_base_moment(initial: RodSolution, m0: np.ndarray, ld: Loads) -> RodSol
     return RodSolution._trusted(values)
 
 
+def _stations(spec, loads: Loads, n_check: int):
+    """The check stations (n_check,) [m], the coarse ones among them (indices) and the largest
+    contact force tried [N] of a rod, kept with ``loads`` (never written)."""
+    store = loads._cache.setdefault("contact_stations", {})
+    hit = store.get((spec, n_check))
+    if hit is None:
+        L = spec.length_m
+        s_check = np.linspace(0.0, L, n_check + 1)[1:]
+        coarse = list(range(3, n_check, 4))
+        if coarse[-1] != n_check - 1:
+            coarse.append(n_check - 1)
+        ei = min(s.youngs_modulus_pa * float(np.min(s.second_moment_m4)) for s in spec.sections)
+        force_limit = _FORCE_LIMIT * ei / L**2  # [N] far beyond what bends the rod
+        if len(store) >= 8:
+            store.clear()
+        hit = store[(spec, n_check)] = (s_check, np.array(coarse, dtype=np.int64), force_limit)
+    return hit
+
+
+def _section_kinv(prob) -> np.ndarray:
+    """Inverse section stiffnesses (n_sections, 3) of the compliance at the problem's pressures,
+    kept with its loads (never written)."""
+    store = prob.loads._cache.setdefault("contact_kinv", {})
+    key = (prob.spec, tuple(prob.P.tolist()))
+    hit = store.get(key)
+    if hit is None:
+        if len(store) >= 8:
+            store.clear()
+        hit = store[key] = 1.0 / prob.spec.section_stiffness(prob.P)[0]
+    return hit
+
+
 class Problem:
     """The fixed data of one contact solve and its rod solves (counted)."""
 
@@ -126,16 +158,9 @@ class Problem:
         self.spec, self.P, self.loads, self.obs = spec, P, loads, obs
         self.radius, self.tol, self.rod_tol = radius, tol, rod_tol
         self.friction = friction
-        L = spec.length_m
-        self.s_check = np.linspace(0.0, L, n_check + 1)[1:]
-        coarse = list(range(3, n_check, 4))
-        if coarse[-1] != n_check - 1:
-            coarse.append(n_check - 1)
-        self.coarse = np.array(coarse, dtype=np.int64)
+        self.s_check, self.coarse, self.force_limit = _stations(spec, loads, n_check)
         self.n_check = n_check
         self.nfev = 0
-        ei = min(s.youngs_modulus_pa * float(np.min(s.second_moment_m4)) for s in spec.sections)
-        self.force_limit = _FORCE_LIMIT * ei / L**2  # [N] far beyond what bends the rod
         self._kinv = None
         # the linear response of the base moment about the last linearised rod: (solution,
         # station arc lengths (M,), forces (M, 3) [N], d m(0) / d F (M, 3, 3) [m])
@@ -168,7 +193,7 @@ class Problem:
     def solve(self, st: State, initial) -> RodSolution:
         """The rod with the contact forces of ``st`` as dead point loads."""
         F = st.forces()
-        big = float(np.max(np.linalg.norm(F, axis=1), initial=0.0))
+        big = float(np.sqrt(np.add.reduce(F * F, axis=1)).max(initial=0.0))  # the rows' norms
         if big > self.force_limit:
             raise _Unstable(
                 f"a contact force of {big:.4g} N, beyond {_FORCE_LIMIT:g} EI/L^2 "
@@ -310,7 +335,7 @@ def _blocks(prob: Problem, st: State, sol: RodSolution) -> np.ndarray:
     s = np.array([a[0] for a in st.active])
     try:
         if prob._kinv is None:
-            prob._kinv = 1.0 / prob.spec.section_stiffness(prob.P)[0]
+            prob._kinv = _section_kinv(prob)
         dm0 = np.empty((len(s), 3, 3))
         G = point_force_compliance_blocks(prob.spec, sol, s, prob._kinv, dm0)
     except np.linalg.LinAlgError:
@@ -364,7 +389,7 @@ def newton_target(prob: Problem, st: State, sol: RodSolution, g, n_now, pts):
     predicted_normals_nb(G, n_now, F_used, D, lam_t, loaded, YB, follow, n_t)
     target = st.copy()
     target.lam, target.normals = lam_t, n_t
-    return target, np.diag(J).copy()
+    return target, J.diagonal().copy()
 
 
 def _normal_derivatives(prob, st, pts) -> np.ndarray:
@@ -603,7 +628,7 @@ def _line_search(prob, st, sol, target, merit, cdiag):
         lam = st.lam + a * (target.lam - st.lam)
         trial.lam = np.where(stick, lam, np.maximum(lam, 0.0))
         nn = st.normals + a * (target.normals - st.normals)
-        trial.normals = nn / np.linalg.norm(nn, axis=1)[:, None]
+        trial.normals = nn / np.sqrt(np.add.reduce(nn * nn, axis=1))[:, None]  # unit rows
         trial.ft = st.ft + a * (target.ft - st.ft)
         refresh_slip(trial, prob.friction)
         try:
