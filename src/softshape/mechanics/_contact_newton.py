@@ -86,6 +86,20 @@ class State:
         out._index = self._index
         return out
 
+    def with_forces(self, lam: np.ndarray, normals: np.ndarray, ft: np.ndarray) -> State:
+        """A copy with the forces ``lam``, ``normals``, ``ft`` (taken, not copied)."""
+        out = State(
+            list(self.active),
+            lam,
+            normals,
+            ft,
+            self.mode.copy(),
+            self.anchor.copy(),
+            self.slip_dir.copy(),
+        )
+        out._index = self._index
+        return out
+
     def forces(self) -> np.ndarray:
         """Contact forces on the rod (M, 3) [N]."""
         return self.lam[:, None] * self.normals + self.ft
@@ -257,11 +271,16 @@ class Problem:
         check station) and its obstacle (M,), kept with ``st`` until its set changes."""
         hit = st._index
         if hit is None or hit[0] is not self.s_check:
-            s = np.array([a[0] for a in st.active])
+            # a few dozen candidates: plain floats (``round`` is ``np.rint``: half to even)
+            s = [a[0] for a in st.active]
             ks = np.array([a[1] for a in st.active], dtype=np.int64)
-            j = np.rint(s / self.s_check[0]).astype(np.int64) - 1
-            ok = j.min() >= 0 and j.max() < self.n_check and bool((self.s_check[j] == s).all())
-            hit = (self.s_check, j if ok else None, ks)
+            h, n = float(self.s_check[0]), self.n_check
+            jl = [round(x / h) - 1 for x in s]
+            ok = min(jl) >= 0 and max(jl) < n
+            if ok:
+                sc = self.s_check
+                ok = all(float(sc[jj]) == x for jj, x in zip(jl, s, strict=True))
+            hit = (self.s_check, np.array(jl, dtype=np.int64) if ok else None, ks)
             st._index = hit
         return hit[1], hit[2]
 
@@ -387,8 +406,7 @@ def newton_target(prob: Problem, st: State, sol: RodSolution, g, n_now, pts):
         break
     n_t = np.empty((M, 3))
     predicted_normals_nb(G, n_now, F_used, D, lam_t, loaded, YB, follow, n_t)
-    target = st.copy()
-    target.lam, target.normals = lam_t, n_t
+    target = st.with_forces(lam_t, n_t, st.ft.copy())
     return target, J.diagonal().copy()
 
 
@@ -623,14 +641,18 @@ def _line_search(prob, st, sol, target, merit, cdiag):
     """The first of the halved steps towards the target that lowers the violation."""
     a = 1.0
     stick = st.mode == STICK
+    free = not st.mode.any()  # all frictionless (FREE is 0): no stick, no friction forces
     for _ in range(6):
-        trial = st.copy()
         lam = st.lam + a * (target.lam - st.lam)
-        trial.lam = np.where(stick, lam, np.maximum(lam, 0.0))
         nn = st.normals + a * (target.normals - st.normals)
-        trial.normals = nn / np.sqrt(np.add.reduce(nn * nn, axis=1))[:, None]  # unit rows
-        trial.ft = st.ft + a * (target.ft - st.ft)
-        refresh_slip(trial, prob.friction)
+        nn = nn / np.sqrt(np.add.reduce(nn * nn, axis=1))[:, None]  # unit rows
+        if free:  # what ``refresh_slip`` leaves: no friction
+            trial = st.with_forces(np.maximum(lam, 0.0), nn, np.zeros(st.ft.shape))
+        else:
+            trial = st.with_forces(
+                np.where(stick, lam, np.maximum(lam, 0.0)), nn, st.ft + a * (target.ft - st.ft)
+            )
+            refresh_slip(trial, prob.friction)
         try:
             sol_t = prob.solve(trial, sol)
         except _Unstable:  # forces beyond reason: a shorter step
@@ -668,8 +690,9 @@ def add_candidates(prob, st, sol, dense, margin) -> None:
 
 def prune(st: State) -> None:
     """Keep only the loaded candidates as the reported contacts, ordered by arc length."""
-    order = np.argsort([a[0] for a in st.active], kind="stable")
-    st.keep([i for i in order if st.lam[i] > 0.0 or st.mode[i] == STICK])
+    order = np.argsort([a[0] for a in st.active], kind="stable").tolist()
+    lam, mode = st.lam.tolist(), st.mode.tolist()
+    st.keep([i for i in order if lam[i] > 0.0 or mode[i] == STICK])
 
 
 def summary(st: State) -> str:
