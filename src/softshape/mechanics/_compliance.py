@@ -110,7 +110,7 @@ def point_force_compliance_blocks(
         s_m,
         1e-12 * sol.s_m[-1],
         np.ascontiguousarray(kinv_sections, dtype=float),
-        np.ascontiguousarray(spec.section_breaks_m, dtype=float),
+        spec._breaks,  # float64, C-contiguous, never written
         grid,
         R,
         m,

@@ -177,7 +177,7 @@ class Problem:
         self.nfev = 0
         self._kinv = None
         # the linear response of the base moment about the last linearised rod: (solution,
-        # station arc lengths (M,), forces (M, 3) [N], d m(0) / d F (M, 3, 3) [m])
+        # station arc lengths (a list of M), forces (M, 3) [N], d m(0) / d F (M, 3, 3) [m])
         self._base_response = None
         self._rod = None  # the lean rod solves (``_contact_rod.ContactRod``), on first use
 
@@ -215,14 +215,15 @@ class Problem:
             )
         on = np.flatnonzero(np.any(F != 0.0, axis=1))
         s_on = [st.active[j][0] for j in on.tolist()]
-        ld = self.loads._with_point_forces(s_on, F[on])
+        F_on = F[on]
+        ld = self.loads._with_point_forces(s_on, F_on)
         self.nfev += 1
         m0 = self._predicted_moment(initial, st, F)
         try:
             if m0 is not None and ContactRod.applies(self.loads):
                 if self._rod is None:
                     self._rod = ContactRod.take(self.spec, self.P, self.loads, self.rod_tol)
-                sol = self._rod.solve(tuple(s_on), F[on], m0, ld)
+                sol = self._rod.solve(tuple(s_on), F_on, m0, ld)
                 if sol is not None:
                     return sol
             if m0 is not None:
@@ -239,9 +240,7 @@ class Problem:
         if hit is None or hit[0] is not initial or initial.segments != 1:
             return None
         _sol, s_lin, F_lin, dm0 = hit
-        if len(st.active) != len(s_lin) or any(
-            a[0] != b for a, b in zip(st.active, s_lin.tolist(), strict=True)
-        ):
+        if [a[0] for a in st.active] != s_lin:
             return None
         return initial.m[0] + np.einsum("jac,jc->a", dm0, F - F_lin)
 
@@ -351,7 +350,8 @@ def lcp(jac: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 def _blocks(prob: Problem, st: State, sol: RodSolution) -> np.ndarray:
     """Compliance (M, 3, M, 3) [m/N] of the candidates, symmetrised."""
-    s = np.array([a[0] for a in st.active])
+    s_list = [a[0] for a in st.active]
+    s = np.array(s_list)
     try:
         if prob._kinv is None:
             prob._kinv = _section_kinv(prob)
@@ -359,7 +359,7 @@ def _blocks(prob: Problem, st: State, sol: RodSolution) -> np.ndarray:
         G = point_force_compliance_blocks(prob.spec, sol, s, prob._kinv, dm0)
     except np.linalg.LinAlgError:
         raise _Unstable("the rod has no unique linear response (an unstable equilibrium)") from None
-    prob._base_response = (sol, s, st.forces(), dm0)
+    prob._base_response = (sol, s_list, st.forces(), dm0)
     M = len(s)
     G2 = G.reshape(3 * M, 3 * M)
     return (0.5 * (G2 + G2.T)).reshape(M, 3, M, 3)
