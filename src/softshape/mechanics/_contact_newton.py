@@ -213,7 +213,7 @@ class Problem:
                 f"a contact force of {big:.4g} N, beyond {_FORCE_LIMIT:g} EI/L^2 "
                 f"({self.force_limit:.4g} N): the contact set cannot hold the rod"
             )
-        on = np.flatnonzero(np.any(F != 0.0, axis=1))
+        on = (F != 0.0).any(axis=1).nonzero()[0]
         s_on = [st.active[j][0] for j in on.tolist()]
         F_on = F[on]
         ld = self.loads._with_point_forces(s_on, F_on)
@@ -328,7 +328,7 @@ def lcp(jac: np.ndarray, c: np.ndarray) -> np.ndarray:
     # close stations make the compliance nearly singular (a smooth Green's function): floor
     # its spectrum at a small fraction of its scale (a Cholesky factor when that suffices; the
     # eigen-decomposition is many times slower with a multi-threaded BLAS on a busy machine)
-    scale = float(np.trace(jac)) / n
+    scale = float(jac.trace()) / n
     if not scale > 0.0:
         raise _Unstable("the contact compliance is not positive (an unstable rod)")
     x = np.empty(n)
@@ -386,8 +386,8 @@ def newton_target(prob: Problem, st: State, sol: RodSolution, g, n_now, pts):
     F_used = st.forces()
     D = _normal_derivatives(prob, st, pts)
     M = len(st.active)
-    loaded = np.flatnonzero((st.mode == FREE) & (st.lam > 0.0))
-    if loaded.size and not np.any(D[loaded]):
+    loaded = ((st.mode == FREE) & (st.lam > 0.0)).nonzero()[0]
+    if loaded.size and not D[loaded].any():
         loaded = loaded[:0]  # no loaded normal turns
     l3 = 3 * loaded.size
     J0, c0, J, c = np.empty((M, M)), np.empty(M), np.empty((M, M)), np.empty(M)
@@ -672,7 +672,7 @@ def _drop_far(st, g, margin) -> bool:
     keep = (st.lam > 0.0) | (st.mode != FREE) | (g < margin)
     if keep.all():
         return False
-    st.keep(np.flatnonzero(keep))
+    st.keep(keep.nonzero()[0])
     return True
 
 
