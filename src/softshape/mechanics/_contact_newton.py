@@ -20,12 +20,14 @@ from ._contact_rod import ContactRod
 from ._contact_step_kernels import follower_lcp_nb, lcp_nb, predicted_normals_nb
 from ._solver import RodSolution, _solve_statics
 from .loads import Loads
+from .obstacles import Cylinder, Sphere
 
 #: modes of a candidate station
 FREE, STICK, SLIP = 0, 1, 2
 _ANGLE_TOL = 1e-6  # [rad] the force direction has settled
 _FORCE_LIMIT = 100.0  # [EI/L^2] largest contact force tried
 _NO_CDIAG = np.zeros(0)
+_RADIAL = (Sphere, Cylinder)  # obstacles that fill given arrays (``_distance_into``)
 
 
 class _Unstable(Exception):
@@ -46,6 +48,10 @@ def gaps(obs, pts: np.ndarray, radius: float):
     g = np.empty((len(obs), len(pts)))
     nrm = np.empty((len(obs), len(pts), 3))
     for k, ob in enumerate(obs):
+        if type(ob) in _RADIAL and pts.ndim == 2:  # in place
+            ob._distance_into(pts, g[k], nrm[k])
+            g[k] -= radius
+            continue
         d, n = ob._distance(pts)
         g[k] = d - radius
         nrm[k] = n

@@ -46,6 +46,12 @@ def _positive(value: object, name: str) -> float:
     return r
 
 
+def _radial_into(p, center, radius, axis, fallback, d_out, n_out) -> None:
+    """:func:`_radial_query` of points ``p`` (N, 3) into ``d_out`` (N,), ``n_out`` (N, 3)
+    (float64, C-contiguous)."""
+    _radial_nb(np.ascontiguousarray(p, dtype=float), center, radius, axis, fallback, d_out, n_out)
+
+
 def _radial_query(p, center, radius, axis, fallback):
     """Distance ``|radial| - radius`` and direction of ``radial`` (the rows of ``p - center``
     (..., 3), without their component along ``axis``; ``fallback`` where it vanishes)."""
@@ -173,6 +179,9 @@ class Sphere(Obstacle):
     def _distance(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return _radial_query(p, self.center_m, self.radius_m, _NO_AXIS, _Z)
 
+    def _distance_into(self, p: np.ndarray, d_out: np.ndarray, n_out: np.ndarray) -> None:
+        _radial_into(p, self.center_m, self.radius_m, _NO_AXIS, _Z, d_out, n_out)
+
     def normal_derivative(self, points_m: np.ndarray) -> np.ndarray:
         return _radial_derivative(points_m, self.center_m, _NO_AXIS, _Z)
 
@@ -208,6 +217,9 @@ class Cylinder(Obstacle):
 
     def _distance(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return _radial_query(p, self.center_m, self.radius_m, self.axis, self._side)
+
+    def _distance_into(self, p: np.ndarray, d_out: np.ndarray, n_out: np.ndarray) -> None:
+        _radial_into(p, self.center_m, self.radius_m, self.axis, self._side, d_out, n_out)
 
     def normal_derivative(self, points_m: np.ndarray) -> np.ndarray:
         return _radial_derivative(points_m, self.center_m, self.axis, self._side)
