@@ -273,7 +273,8 @@ class ContactRod:
         )
         if not L * math.sqrt(nbound0 / self.bend) <= _KL_SINGLE:  # ``_n_segments(...) != 1``
             return None
-        key = tuple(_auto_step_counts(zip(iv.sec_list, iv.len_list, mb), self.rule, L))
+        steps_input = zip(iv.sec_list, iv.len_list, mb, strict=True)
+        key = tuple(_auto_step_counts(steps_input, self.rule, L))
         shoot = iv.shooters.get(key)
         if shoot is None:
             ls, _iv = self.setup(s_loads, F)
