@@ -20,12 +20,14 @@ from ._contact_rod import ContactRod
 from ._contact_step_kernels import follower_lcp_nb, lcp_nb, predicted_normals_nb
 from ._solver import RodSolution, _solve_statics
 from .loads import Loads
+from .obstacles import Cylinder, Sphere
 
 #: modes of a candidate station
 FREE, STICK, SLIP = 0, 1, 2
 _ANGLE_TOL = 1e-6  # [rad] the force direction has settled
 _FORCE_LIMIT = 100.0  # [EI/L^2] largest contact force tried
 _NO_CDIAG = np.zeros(0)
+_RADIAL = (Sphere, Cylinder)  # obstacles that fill given arrays (``_distance_into``)
 
 
 class _Unstable(Exception):
@@ -46,6 +48,10 @@ def gaps(obs, pts: np.ndarray, radius: float):
     g = np.empty((len(obs), len(pts)))
     nrm = np.empty((len(obs), len(pts), 3))
     for k, ob in enumerate(obs):
+        if type(ob) in _RADIAL and pts.ndim == 2:  # in place
+            ob._distance_into(pts, g[k], nrm[k])
+            g[k] -= radius
+            continue
         d, n = ob._distance(pts)
         g[k] = d - radius
         nrm[k] = n
@@ -86,6 +92,20 @@ class State:
         out._index = self._index
         return out
 
+    def with_forces(self, lam: np.ndarray, normals: np.ndarray, ft: np.ndarray) -> State:
+        """A copy with the forces ``lam``, ``normals``, ``ft`` (taken, not copied)."""
+        out = State(
+            list(self.active),
+            lam,
+            normals,
+            ft,
+            self.mode.copy(),
+            self.anchor.copy(),
+            self.slip_dir.copy(),
+        )
+        out._index = self._index
+        return out
+
     def forces(self) -> np.ndarray:
         """Contact forces on the rod (M, 3) [N]."""
         return self.lam[:, None] * self.normals + self.ft
@@ -119,6 +139,38 @@ def _with_base_moment(initial: RodSolution, m0: np.ndarray, ld: Loads) -> RodSol
     return RodSolution._trusted(values)
 
 
+def _stations(spec, loads: Loads, n_check: int):
+    """The check stations (n_check,) [m], the coarse ones among them (indices) and the largest
+    contact force tried [N] of a rod, kept with ``loads`` (never written)."""
+    store = loads._cache.setdefault("contact_stations", {})
+    hit = store.get((spec, n_check))
+    if hit is None:
+        L = spec.length_m
+        s_check = np.linspace(0.0, L, n_check + 1)[1:]
+        coarse = list(range(3, n_check, 4))
+        if coarse[-1] != n_check - 1:
+            coarse.append(n_check - 1)
+        ei = min(s.youngs_modulus_pa * float(np.min(s.second_moment_m4)) for s in spec.sections)
+        force_limit = _FORCE_LIMIT * ei / L**2  # [N] far beyond what bends the rod
+        if len(store) >= 8:
+            store.clear()
+        hit = store[(spec, n_check)] = (s_check, np.array(coarse, dtype=np.int64), force_limit)
+    return hit
+
+
+def _section_kinv(prob) -> np.ndarray:
+    """Inverse section stiffnesses (n_sections, 3) of the compliance at the problem's pressures,
+    kept with its loads (never written)."""
+    store = prob.loads._cache.setdefault("contact_kinv", {})
+    key = (prob.spec, tuple(prob.P.tolist()))
+    hit = store.get(key)
+    if hit is None:
+        if len(store) >= 8:
+            store.clear()
+        hit = store[key] = 1.0 / prob.spec.section_stiffness(prob.P)[0]
+    return hit
+
+
 class Problem:
     """The fixed data of one contact solve and its rod solves (counted)."""
 
@@ -126,19 +178,12 @@ class Problem:
         self.spec, self.P, self.loads, self.obs = spec, P, loads, obs
         self.radius, self.tol, self.rod_tol = radius, tol, rod_tol
         self.friction = friction
-        L = spec.length_m
-        self.s_check = np.linspace(0.0, L, n_check + 1)[1:]
-        coarse = list(range(3, n_check, 4))
-        if coarse[-1] != n_check - 1:
-            coarse.append(n_check - 1)
-        self.coarse = np.array(coarse, dtype=np.int64)
+        self.s_check, self.coarse, self.force_limit = _stations(spec, loads, n_check)
         self.n_check = n_check
         self.nfev = 0
-        ei = min(s.youngs_modulus_pa * float(np.min(s.second_moment_m4)) for s in spec.sections)
-        self.force_limit = _FORCE_LIMIT * ei / L**2  # [N] far beyond what bends the rod
         self._kinv = None
         # the linear response of the base moment about the last linearised rod: (solution,
-        # station arc lengths (M,), forces (M, 3) [N], d m(0) / d F (M, 3, 3) [m])
+        # station arc lengths (a list of M), forces (M, 3) [N], d m(0) / d F (M, 3, 3) [m])
         self._base_response = None
         self._rod = None  # the lean rod solves (``_contact_rod.ContactRod``), on first use
 
@@ -155,6 +200,12 @@ class Problem:
             self.friction,
         )
 
+    def release(self) -> None:
+        """Hand the lean rod solves on to the next contact solve of these loads."""
+        if self._rod is not None:
+            self._rod.give_back()
+            self._rod = None
+
     def solve_plain(self, initial) -> RodSolution:
         self.nfev += 1
         return _solve_statics(self.spec, self.P, self.loads, tol_m=self.rod_tol, initial=initial)
@@ -162,22 +213,23 @@ class Problem:
     def solve(self, st: State, initial) -> RodSolution:
         """The rod with the contact forces of ``st`` as dead point loads."""
         F = st.forces()
-        big = float(np.max(np.linalg.norm(F, axis=1), initial=0.0))
+        big = float(np.sqrt(np.add.reduce(F * F, axis=1)).max(initial=0.0))  # the rows' norms
         if big > self.force_limit:
             raise _Unstable(
                 f"a contact force of {big:.4g} N, beyond {_FORCE_LIMIT:g} EI/L^2 "
                 f"({self.force_limit:.4g} N): the contact set cannot hold the rod"
             )
-        on = np.flatnonzero(np.any(F != 0.0, axis=1))
+        on = (F != 0.0).any(axis=1).nonzero()[0]
         s_on = [st.active[j][0] for j in on.tolist()]
-        ld = self.loads._with_point_forces(s_on, F[on])
+        F_on = F[on]
+        ld = self.loads._with_point_forces(s_on, F_on)
         self.nfev += 1
         m0 = self._predicted_moment(initial, st, F)
         try:
             if m0 is not None and ContactRod.applies(self.loads):
                 if self._rod is None:
-                    self._rod = ContactRod(self.spec, self.P, self.loads, self.rod_tol)
-                sol = self._rod.solve(tuple(s_on), F[on], m0, ld)
+                    self._rod = ContactRod.take(self.spec, self.P, self.loads, self.rod_tol)
+                sol = self._rod.solve(tuple(s_on), F_on, m0, ld)
                 if sol is not None:
                     return sol
             if m0 is not None:
@@ -194,9 +246,7 @@ class Problem:
         if hit is None or hit[0] is not initial or initial.segments != 1:
             return None
         _sol, s_lin, F_lin, dm0 = hit
-        if len(st.active) != len(s_lin) or any(
-            a[0] != b for a, b in zip(st.active, s_lin.tolist(), strict=True)
-        ):
+        if [a[0] for a in st.active] != s_lin:
             return None
         return initial.m[0] + np.einsum("jac,jc->a", dm0, F - F_lin)
 
@@ -226,11 +276,16 @@ class Problem:
         check station) and its obstacle (M,), kept with ``st`` until its set changes."""
         hit = st._index
         if hit is None or hit[0] is not self.s_check:
-            s = np.array([a[0] for a in st.active])
+            # a few dozen candidates: plain floats (``round`` is ``np.rint``: half to even)
+            s = [a[0] for a in st.active]
             ks = np.array([a[1] for a in st.active], dtype=np.int64)
-            j = np.rint(s / self.s_check[0]).astype(np.int64) - 1
-            ok = j.min() >= 0 and j.max() < self.n_check and bool((self.s_check[j] == s).all())
-            hit = (self.s_check, j if ok else None, ks)
+            h, n = float(self.s_check[0]), self.n_check
+            jl = [round(x / h) - 1 for x in s]
+            ok = min(jl) >= 0 and max(jl) < n
+            if ok:
+                sc = self.s_check
+                ok = all(float(sc[jj]) == x for jj, x in zip(jl, s, strict=True))
+            hit = (self.s_check, np.array(jl, dtype=np.int64) if ok else None, ks)
             st._index = hit
         return hit[1], hit[2]
 
@@ -279,7 +334,7 @@ def lcp(jac: np.ndarray, c: np.ndarray) -> np.ndarray:
     # close stations make the compliance nearly singular (a smooth Green's function): floor
     # its spectrum at a small fraction of its scale (a Cholesky factor when that suffices; the
     # eigen-decomposition is many times slower with a multi-threaded BLAS on a busy machine)
-    scale = float(np.trace(jac)) / n
+    scale = float(jac.trace()) / n
     if not scale > 0.0:
         raise _Unstable("the contact compliance is not positive (an unstable rod)")
     x = np.empty(n)
@@ -301,15 +356,16 @@ def lcp(jac: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 def _blocks(prob: Problem, st: State, sol: RodSolution) -> np.ndarray:
     """Compliance (M, 3, M, 3) [m/N] of the candidates, symmetrised."""
-    s = np.array([a[0] for a in st.active])
+    s_list = [a[0] for a in st.active]
+    s = np.array(s_list)
     try:
         if prob._kinv is None:
-            prob._kinv = 1.0 / prob.spec.section_stiffness(prob.P)[0]
+            prob._kinv = _section_kinv(prob)
         dm0 = np.empty((len(s), 3, 3))
         G = point_force_compliance_blocks(prob.spec, sol, s, prob._kinv, dm0)
     except np.linalg.LinAlgError:
         raise _Unstable("the rod has no unique linear response (an unstable equilibrium)") from None
-    prob._base_response = (sol, s, st.forces(), dm0)
+    prob._base_response = (sol, s_list, st.forces(), dm0)
     M = len(s)
     G2 = G.reshape(3 * M, 3 * M)
     return (0.5 * (G2 + G2.T)).reshape(M, 3, M, 3)
@@ -336,8 +392,8 @@ def newton_target(prob: Problem, st: State, sol: RodSolution, g, n_now, pts):
     F_used = st.forces()
     D = _normal_derivatives(prob, st, pts)
     M = len(st.active)
-    loaded = np.flatnonzero((st.mode == FREE) & (st.lam > 0.0))
-    if loaded.size and not np.any(D[loaded]):
+    loaded = ((st.mode == FREE) & (st.lam > 0.0)).nonzero()[0]
+    if loaded.size and not D[loaded].any():
         loaded = loaded[:0]  # no loaded normal turns
     l3 = 3 * loaded.size
     J0, c0, J, c = np.empty((M, M)), np.empty(M), np.empty((M, M)), np.empty(M)
@@ -356,9 +412,8 @@ def newton_target(prob: Problem, st: State, sol: RodSolution, g, n_now, pts):
         break
     n_t = np.empty((M, 3))
     predicted_normals_nb(G, n_now, F_used, D, lam_t, loaded, YB, follow, n_t)
-    target = st.copy()
-    target.lam, target.normals = lam_t, n_t
-    return target, np.diag(J).copy()
+    target = st.with_forces(lam_t, n_t, st.ft.copy())
+    return target, J.diagonal().copy()
 
 
 def _normal_derivatives(prob, st, pts) -> np.ndarray:
@@ -592,14 +647,18 @@ def _line_search(prob, st, sol, target, merit, cdiag):
     """The first of the halved steps towards the target that lowers the violation."""
     a = 1.0
     stick = st.mode == STICK
+    free = not st.mode.any()  # all frictionless (FREE is 0): no stick, no friction forces
     for _ in range(6):
-        trial = st.copy()
         lam = st.lam + a * (target.lam - st.lam)
-        trial.lam = np.where(stick, lam, np.maximum(lam, 0.0))
         nn = st.normals + a * (target.normals - st.normals)
-        trial.normals = nn / np.linalg.norm(nn, axis=1)[:, None]
-        trial.ft = st.ft + a * (target.ft - st.ft)
-        refresh_slip(trial, prob.friction)
+        nn = nn / np.sqrt(np.add.reduce(nn * nn, axis=1))[:, None]  # unit rows
+        if free:  # what ``refresh_slip`` leaves: no friction
+            trial = st.with_forces(np.maximum(lam, 0.0), nn, np.zeros(st.ft.shape))
+        else:
+            trial = st.with_forces(
+                np.where(stick, lam, np.maximum(lam, 0.0)), nn, st.ft + a * (target.ft - st.ft)
+            )
+            refresh_slip(trial, prob.friction)
         try:
             sol_t = prob.solve(trial, sol)
         except _Unstable:  # forces beyond reason: a shorter step
@@ -619,7 +678,7 @@ def _drop_far(st, g, margin) -> bool:
     keep = (st.lam > 0.0) | (st.mode != FREE) | (g < margin)
     if keep.all():
         return False
-    st.keep(np.flatnonzero(keep))
+    st.keep(keep.nonzero()[0])
     return True
 
 
@@ -637,8 +696,9 @@ def add_candidates(prob, st, sol, dense, margin) -> None:
 
 def prune(st: State) -> None:
     """Keep only the loaded candidates as the reported contacts, ordered by arc length."""
-    order = np.argsort([a[0] for a in st.active], kind="stable")
-    st.keep([i for i in order if st.lam[i] > 0.0 or st.mode[i] == STICK])
+    order = np.argsort([a[0] for a in st.active], kind="stable").tolist()
+    lam, mode = st.lam.tolist(), st.mode.tolist()
+    st.keep([i for i in order if lam[i] > 0.0 or mode[i] == STICK])
 
 
 def summary(st: State) -> str:
