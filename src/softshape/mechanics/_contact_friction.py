@@ -48,6 +48,53 @@ def _update_modes(prob: Problem, st: State, sol) -> bool:
     return changed
 
 
+def _release(sub: Problem, trial: State, sol0, budget):
+    """After a failed Newton with stuck contacts: the stuck contact farthest along the rod is
+    released for the step (frictionless) to find which way it slides, then slips with the
+    friction ``mu f_n`` against that slide (the end of a stretch that lies on the surface
+    cannot hold an inextensible rod that must slide there). ``(state, rod, dense, nit)`` to
+    go on from, or None."""
+    stick = np.flatnonzero(trial.mode == STICK)
+    if not stick.size:
+        return None
+    j = int(stick[np.argmax([trial.active[i][0] for i in stick])])
+    free = trial.copy()
+    free.mode[j], free.ft[j] = FREE, 0.0
+    try:
+        sol1 = sub.solve(free, sol0)
+    except _Unstable:
+        return None
+    if not sol1.success:
+        return None
+    dense, _n = sub.dense(sol1)
+    t2, sol_t, status, _m = active_set(sub, free, sol1, dense, budget)
+    nit = t2.nit
+    if status != ContactStatus.CONVERGED:
+        return None
+    k = [i for i, a in enumerate(t2.active) if a == trial.active[j]]
+    if not k or not t2.lam[k[0]] > 0.0:
+        return None
+    k = k[0]
+    _g, n_now, pts = sub.query(sol_t, t2)
+    d = pts[k] - trial.anchor[j]
+    d -= (d @ n_now[k]) * n_now[k]
+    if not np.linalg.norm(d) > 0.0:
+        return None
+    t2.mode[k] = SLIP
+    t2.slip_dir[k] = -d / np.linalg.norm(d)
+    t2.normals[k] = n_now[k]
+    t2.ft[k] = sub.friction * t2.lam[k] * t2.slip_dir[k]
+    try:
+        sol2 = sub.solve(t2, sol_t)
+    except _Unstable:
+        return None
+    if not sol2.success:
+        return None
+    t2.nit = 0
+    dense, _n = sub.dense(sol2)
+    return t2, sol2, dense, nit
+
+
 def _touch_down(prob, st, dense_prev, dense_new):
     """The deepest penetration [m] of a penetrating stretch that holds no candidate (a new
     contact) and its gap in the previous accepted state, or None."""
@@ -84,13 +131,29 @@ def _step(sub: Problem, st: State, sol, dense_prev, budget, refine):
         # a new contact: end the step where it touches (the gap is nearly linear in alpha)
         frac = (worst[1] + 0.5 * _TOUCH * sub.spec.length_m) / (worst[1] - worst[0])
         return min(max(frac, 1e-3), 0.999), st, sol, ContactStatus.CONVERGED, "", 0
+    return _passes(sub, st, trial, sol0, dense, budget, sol)
+
+
+def _passes(sub: Problem, st: State, trial: State, sol0, dense, budget, sol):
+    """The stick/slip passes of one step from ``trial`` (the rod ``sol0`` solved with its
+    forces, ``dense`` its check gaps): ``(outcome, state, rod, status, message, nit)``; on
+    failure the state ``st`` and the rod ``sol`` the step started from."""
     nit = 0
+    released = 0
     for _ in range(_MAX_PASSES):
         t2, sol_t, status, message = active_set(sub, trial, sol0, dense, budget - nit)
         nit += t2.nit
         changed = _update_modes(sub, t2, sol_t)
         if status != ContactStatus.CONVERGED and not changed:
-            return "fail", st, sol, status, message, nit
+            rel = None
+            if released < 2:
+                rel = _release(sub, trial, sol0, budget - nit)
+            if rel is None:
+                return "fail", st, sol, status, message, nit
+            released += 1
+            trial, sol0, dense, k = rel
+            nit += k
+            continue
         if not changed:
             return "ok", t2, sol_t, status, message, nit
         t2.nit = 0
@@ -118,12 +181,14 @@ def friction_continuation(prob: Problem, initial, max_iter: int):
     while alpha < 1.0:
         a_try = min(1.0, alpha + step)
         sub = prob.scaled(a_try)
+        # the budget of Newton iterations is per step: a stretch that settles on the
+        # surface takes many (nearly singular stick sets, released slips)
         out, trial, sol_t, status, message, nit = _step(
-            sub, st, sol, dense_prev, max_iter - total, step > 1e-5
+            sub, st, sol, dense_prev, max_iter, step > 1e-5
         )
-        prob.nfev += sub.nfev
         total += nit
         sets += trial.sets
+        prob.nfev += sub.nfev
         if isinstance(out, float):
             step = (a_try - alpha) * out
             continue
@@ -141,11 +206,9 @@ def friction_continuation(prob: Problem, initial, max_iter: int):
             step = min(2.0 * step, 0.25)
         else:
             step *= 0.5
-            if step < 1e-5 or total >= max_iter:
+            if step < 1e-5:
                 st.nit, st.sets = total, sets
-                if total >= max_iter:
-                    status = ContactStatus.ITERATION_LIMIT
-                elif status == ContactStatus.CONVERGED:
+                if status == ContactStatus.CONVERGED:
                     status = ContactStatus.NOT_CONVERGED
                 return (
                     st,

@@ -26,6 +26,7 @@ FREE, STICK, SLIP = 0, 1, 2
 _ANGLE_TOL = 1e-6  # [rad] the force direction has settled
 _FORCE_LIMIT = 100.0  # [EI/L^2] largest contact force tried
 _NO_CDIAG = np.zeros(0)
+_STICK_RCOND = 1e-6  # relative eigenvalue below which a stick compliance mode is dropped
 
 
 class _Unstable(Exception):
@@ -434,7 +435,7 @@ def _mixed_target(prob, st, G, D, g, n_now, pts):
     G_UU = G2[np.ix_(rU, rU)]
     resid = (st.anchor[S] - pts[S]).ravel()  # the stick points' distance from their anchors
     try:
-        W = np.linalg.solve(G_SS, np.c_[resid, G_SU]) if S.size else np.zeros((0, 1 + rU.size))
+        W = _stick_solve(G_SS, np.c_[resid, G_SU]) if S.size else np.zeros((0, 1 + rU.size))
     except np.linalg.LinAlgError:
         raise _Unstable("the stick contacts' compliance is singular") from None
     w0, W1 = W[:, 0], W[:, 1:]
@@ -492,6 +493,20 @@ def _mixed_target(prob, st, G, D, g, n_now, pts):
     target.normals[U] = n_t / np.linalg.norm(n_t, axis=1)[:, None]
     refresh_slip(target, prob.friction)
     return target, cdiag
+
+
+def _stick_solve(G_SS: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """``G_SS^+ rhs``: the stick forces' increments on the well-determined modes only.
+
+    Stuck stations close together on an inextensible rod make the stick compliance nearly
+    singular (a tension along a stretch that lies on the surface moves no stick point); its
+    modes below ``_STICK_RCOND`` of the largest carry no increment.
+    """
+    w, v = np.linalg.eigh(0.5 * (G_SS + G_SS.T))
+    if not w[-1] > 0.0:
+        raise _Unstable("the stick contacts' compliance is not positive")
+    keep = w > _STICK_RCOND * w[-1]
+    return v[:, keep] @ ((v[:, keep].T @ rhs) / w[keep, None])
 
 
 def refresh_slip(st: State, mu: float) -> None:
