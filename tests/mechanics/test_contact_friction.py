@@ -158,3 +158,78 @@ def test_friction_on_a_wrapped_stretch_is_reported_not_hidden(fea1):
     for c in cs.contacts:  # what it reports still obeys Coulomb's law
         fn = c.force_n @ c.normal
         assert np.linalg.norm(c.tangential_force_n) <= 0.3 * fn * (1 + 1e-9) + 1e-12
+
+
+# the C-clip: fea-1 at 40 kPa clamped tangent to a 45 mm post; at 80 % of the pressure its
+# natural curvature equals the post's and the whole finger lies on it at once
+P_CLIP, R_CLIP = 40e3, 0.045
+POST = Cylinder((0.0, -R_CLIP, 0.0), R_CLIP)
+
+
+def _arc(s):
+    """The post's surface at arc length ``s`` from the clamp: where each material point of the
+    finger touched down (at 80 % of the pressure the finger lies on the post)."""
+    s = np.atleast_1d(s)
+    return np.c_[R_CLIP * np.sin(s / R_CLIP), R_CLIP * (np.cos(s / R_CLIP) - 1.0), 0 * s]
+
+
+def test_c_clip_tip_held_where_it_touched_is_no_equilibrium(fea1):
+    """Why the C-clip's tip slips at any friction: the plain rod whose tip force holds the tip
+    where it touched down (on an inextensible finger the whole arc is then locked) pushes the
+    middle into the post, so no force at the tip alone holds it there."""
+    spec = fea1.rod_spec()
+    anchor = _arc(spec.length_m)[0]
+
+    def rod(f):
+        ld = Loads(gravity=(0, 0, 0), tip_force=[f[0], f[1], 0.0])
+        return solve_statics(spec, [P_CLIP], ld, tol_m=1e-12)
+
+    f = fsolve(lambda f: (rod(f).p[-1] - anchor)[:2], [1.0, -1.0], xtol=1e-13)
+    sol = rod(f)
+    assert np.max(np.abs(sol.p[-1] - anchor)) < 1e-12
+    d, _n = POST.signed_distance(sol.at(np.linspace(0.0, spec.length_m, 201)[1:-1]))
+    assert d.min() < -1e-4  # 0.24 mm inside
+
+
+def test_c_clip_with_vanishing_friction_is_the_frictionless_answer(fea1):
+    spec = fea1.rod_spec()
+    free = solve_contact_statics(spec, [P_CLIP], NO_G, [POST], tol_m=1e-9)
+    tiny = solve_contact_statics(spec, [P_CLIP], NO_G, [POST], friction=1e-9, tol_m=1e-9)
+    assert free.success and tiny.success, tiny.message
+    (c,) = tiny.contacts
+    assert c.s_m == pytest.approx(spec.length_m)
+    np.testing.assert_allclose(c.force_n, free.contacts[0].force_n, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(tiny.rod.p[-1], free.rod.p[-1], atol=1e-8)
+
+
+@pytest.mark.slow  # about 1900 rod solves along the continuation (one to two minutes)
+def test_c_clip_with_friction_slips_at_the_tip_and_holds_a_stretch_at_the_clamp(fea1):
+    spec = fea1.rod_spec()
+    L, mu = spec.length_m, 0.8
+    cs = solve_contact_statics(spec, [P_CLIP], NO_G, [POST], friction=mu)
+    assert cs.success, cs.message
+    assert cs.max_penetration_m <= 1e-6 * L
+    for c in cs.contacts:  # Coulomb's law at every contact
+        fn = c.force_n @ c.normal
+        assert fn > 0
+        np.testing.assert_allclose(c.tangential_force_n @ c.normal, 0.0, atol=1e-12)
+        assert np.linalg.norm(c.tangential_force_n) <= mu * fn * (1 + 1e-9)
+    # the clamp carries the contact forces, the post feels their opposite
+    total = sum(c.force_n for c in cs.contacts)
+    np.testing.assert_allclose(cs.rod.n[0], total, atol=1e-9)
+    np.testing.assert_allclose(cs.obstacle_forces_n[0], -total, atol=1e-15)
+    # the tip slides back along the post from where it touched, the friction against it
+    tip = cs.contacts[-1]
+    assert tip.s_m == pytest.approx(L) and tip.state == "slip"
+    fn = tip.force_n @ tip.normal
+    assert np.linalg.norm(tip.tangential_force_n) == pytest.approx(mu * fn, rel=1e-9)
+    slid = cs.rod.p[-1] - _arc(L)[0]
+    assert np.linalg.norm(slid) > 1e-4
+    assert tip.tangential_force_n @ slid < -0.9 * np.linalg.norm(slid) * mu * fn
+    # a stretch at the clamp stays where it touched down; the middle lifts off
+    stuck = [c for c in cs.contacts if c.stick]
+    assert len(stuck) >= 5 and max(c.s_m for c in stuck) < 0.5 * L
+    for c in stuck:
+        np.testing.assert_allclose(cs.rod.at([c.s_m])[0], _arc(c.s_m)[0], atol=1e-6 * L)
+    d, _n = POST.signed_distance(cs.rod.at([0.7 * L]))
+    assert d[0] > 1e-4
