@@ -171,7 +171,8 @@ def solve_contact_statics(
         Warm start: of the rod solves, and with a ``ContactSolution`` (of nearby pressures or
         loads) also of the contacts and their forces.
     max_iter : int, optional
-        Budget of Newton iterations on the contact forces, over all active sets.
+        Budget of Newton iterations on the contact forces, over all active sets (with
+        ``friction > 0``: of each step of the load continuation).
     n_check : int, optional
         Number of candidate stations, uniform in arc length, at which contact is checked and
         may act. Default 200.
