@@ -168,6 +168,12 @@ def _passes(sub: Problem, st: State, trial: State, sol0, dense, budget, sol):
     return "fail", st, sol, ContactStatus.NOT_CONVERGED, "the stick/slip set did not settle", nit
 
 
+#: Newton iterations along the whole continuation, in units of the per-step budget: a
+#: stretch that settles on the surface takes many (the C-clip with mu = 0.8: 800 with
+#: max_iter = 200), and a failing path stops after this many instead of running on
+_PATH_BUDGET = 5
+
+
 def friction_continuation(prob: Problem, initial, max_iter: int):
     """The contact statics with Coulomb friction along ``alpha * (P, loads)``, alpha from 0
     to 1: the order in which a finger closes on an object, which friction remembers."""
@@ -206,9 +212,15 @@ def friction_continuation(prob: Problem, initial, max_iter: int):
             step = min(2.0 * step, 0.25)
         else:
             step *= 0.5
-            if step < 1e-5:
+            if step < 1e-5 or total >= _PATH_BUDGET * max_iter:
                 st.nit, st.sets = total, sets
-                if status == ContactStatus.CONVERGED:
+                if total >= _PATH_BUDGET * max_iter:
+                    status = ContactStatus.ITERATION_LIMIT
+                    message = (
+                        f"{total} Newton iterations along the path (at most "
+                        f"{_PATH_BUDGET} x max_iter = {_PATH_BUDGET * max_iter})"
+                    )
+                elif status == ContactStatus.CONVERGED:
                     status = ContactStatus.NOT_CONVERGED
                 return (
                     st,

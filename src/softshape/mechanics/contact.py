@@ -172,7 +172,8 @@ def solve_contact_statics(
         loads) also of the contacts and their forces.
     max_iter : int, optional
         Budget of Newton iterations on the contact forces, over all active sets (with
-        ``friction > 0``: of each step of the load continuation).
+        ``friction > 0``: of each step of the load continuation, and at most five times
+        that along the whole continuation).
     n_check : int, optional
         Number of candidate stations, uniform in arc length, at which contact is checked and
         may act. Default 200.
