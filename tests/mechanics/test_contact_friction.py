@@ -15,6 +15,7 @@ import pytest
 from scipy.optimize import fsolve
 
 from softshape import SoftshapeError
+from softshape._status import ContactStatus
 from softshape.mechanics import Loads, solve_statics
 from softshape.mechanics.contact import solve_contact_statics
 from softshape.mechanics.obstacles import Cylinder, Sphere
@@ -233,3 +234,20 @@ def test_c_clip_with_friction_slips_at_the_tip_and_holds_a_stretch_at_the_clamp(
         np.testing.assert_allclose(cs.rod.at([c.s_m])[0], _arc(c.s_m)[0], atol=1e-6 * L)
     d, _n = POST.signed_distance(cs.rod.at([0.7 * L]))
     assert d[0] > 1e-4
+
+
+def test_a_friction_continuation_stops_at_its_path_budget(fea1):
+    """Five per-step budgets along the whole path: a continuation that needs more stops with
+    ITERATION_LIMIT and says so (the C-clip with mu = 0.8 needs 800 iterations)."""
+    cs = solve_contact_statics(
+        fea1.rod_spec(),
+        [40e3],
+        NO_G,
+        [Cylinder((0.0, -0.045, 0.0), 0.045)],
+        friction=0.8,
+        max_iter=3,
+    )
+    assert not cs.success
+    assert cs.status == ContactStatus.ITERATION_LIMIT
+    assert cs.nit >= 15
+    assert "Newton iterations along the path (at most 5 x max_iter = 15)" in cs.message
