@@ -380,7 +380,9 @@ def _follower(prob, st, G, pts, use):
     fc = _follower_reduced(st, G, D, np.zeros((len(st.active), 3)), use)
     if fc is None:
         return G, D
-    return G + np.einsum("iak,kl,jbl->iajb", fc.G_L, fc.YB, fc.G_L), D
+    M, l3 = fc.G_L.shape[0], fc.G_L.shape[2]
+    GL = fc.G_L.reshape(3 * M, l3)  # G[:, L] Y^-1 B G[L, :] as matrix products
+    return G + (GL @ fc.YB @ GL.T).reshape(M, 3, M, 3), D
 
 
 def newton_target(prob: Problem, st: State, sol: RodSolution, g, n_now, pts):
