@@ -8,7 +8,7 @@ import pytest
 
 import softshape
 from softshape.mechanics import Loads
-from softshape.mechanics._contact_newton import _with_base_moment
+from softshape.mechanics._contact_newton import Problem, _with_base_moment
 from softshape.mechanics._contact_rod import ContactRod
 from softshape.mechanics._solver import _solve_statics
 
@@ -79,3 +79,25 @@ def test_lean_rod_solve_equals_the_rod_solver_with_the_same_point_forces(case):
 
 def _with_m0(sol, m0, loads):
     return _with_base_moment(sol, m0, loads)
+
+
+@pytest.mark.parametrize("case", [0, 3])
+def test_free_rod_of_the_contact_problem_equals_the_rod_solver(case):
+    """Without loads the contact solve's first rod solve (``Problem.solve_free``, the lean
+    path from the zero base moment) is the rod solver's solution, array for array."""
+    spec, P, loads, _s, _F = _cases()[case]
+    P = np.asarray(P, dtype=float)
+    tol = 1e-7 * spec.length_m
+    ref = _solve_statics(spec, P, loads, tol_m=tol)
+    prob = Problem(spec, P, loads, (), 0.0, 10 * tol, tol, 200)
+    got = prob.solve_free()
+    assert prob._rod is not None  # the lean path was taken
+    for name in ("s_m", "p", "R", "n", "m", "u"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(ref, name), err_msg=name)
+    assert (got.nit, got.nfev, got.message, got.status) == (
+        ref.nit,
+        ref.nfev,
+        ref.message,
+        ref.status,
+    )
+    assert got.residual == ref.residual and got.error_estimate_m == ref.error_estimate_m

@@ -27,6 +27,7 @@ FREE, STICK, SLIP = 0, 1, 2
 _ANGLE_TOL = 1e-6  # [rad] the force direction has settled
 _FORCE_LIMIT = 100.0  # [EI/L^2] largest contact force tried
 _NO_CDIAG = np.zeros(0)
+_NO_FORCES = np.zeros((0, 3))  # never written
 _RADIAL = (Sphere, Cylinder)  # obstacles that fill given arrays (``_distance_into``)
 
 
@@ -183,7 +184,8 @@ class Problem:
         self.nfev = 0
         self._kinv = None
         # the linear response of the base moment about the last linearised rod: (solution,
-        # station arc lengths (a list of M), forces (M, 3) [N], d m(0) / d F (M, 3, 3) [m])
+        # station arc lengths (a list of M), forces (M, 3) [N], d m(0) / d F (M, 3, 3) [m],
+        # the compliance blocks (3M, 3M) [m/N])
         self._base_response = None
         self._rod = None  # the lean rod solves (``_contact_rod.ContactRod``), on first use
 
@@ -209,6 +211,21 @@ class Problem:
     def solve_plain(self, initial) -> RodSolution:
         self.nfev += 1
         return _solve_statics(self.spec, self.P, self.loads, tol_m=self.rod_tol, initial=initial)
+
+    def solve_free(self) -> RodSolution:
+        """The rod without contact forces: ``solve_statics`` from its own start (checked
+        arguments). Without any load that start is the zero base moment (the moment balance of
+        no loads on the unloaded shape), which the lean rod solves take directly: the same
+        solution, without integrating the unloaded shape or building the grid again."""
+        self.nfev += 1
+        ld = self.loads
+        if not (ld.point_loads or ld.gravity.any() or ld.tip_force.any() or ld.tip_moment.any()):
+            if self._rod is None:
+                self._rod = ContactRod.take(self.spec, self.P, ld, self.rod_tol)
+            sol = self._rod.solve((), _NO_FORCES, np.zeros(3), ld)
+            if sol is not None:
+                return sol
+        return _solve_statics(self.spec, self.P, ld, tol_m=self.rod_tol)
 
     def solve(self, st: State, initial) -> RodSolution:
         """The rod with the contact forces of ``st`` as dead point loads."""
@@ -245,10 +262,18 @@ class Problem:
         hit = self._base_response
         if hit is None or hit[0] is not initial or initial.segments != 1:
             return None
-        _sol, s_lin, F_lin, dm0 = hit
+        _sol, s_lin, F_lin, dm0, G2 = hit
         if [a[0] for a in st.active] != s_lin:
             return None
-        return initial.m[0] + np.einsum("jac,jc->a", dm0, F - F_lin)
+        dF = F - F_lin
+        m0 = initial.m[0] + np.einsum("jac,jc->a", dm0, dF)
+        if self.friction == 0.0:
+            # the moment of the force changes about the points they move (``G dF``): the
+            # second-order term of the moment balance of point loads, a closer start when the
+            # forces change much (the first step from the free rod)
+            dp = (G2 @ dF.reshape(-1)).reshape(-1, 3)
+            m0 = m0 + np.cross(dp, dF).sum(axis=0)
+        return m0
 
     def query(self, sol, st: State):
         """Gaps (M,) [m], normals (M, 3) and positions (M, 3) [m] of the candidates (looked up
@@ -365,9 +390,9 @@ def _blocks(prob: Problem, st: State, sol: RodSolution) -> np.ndarray:
         G = point_force_compliance_blocks(prob.spec, sol, s, prob._kinv, dm0)
     except np.linalg.LinAlgError:
         raise _Unstable("the rod has no unique linear response (an unstable equilibrium)") from None
-    prob._base_response = (sol, s_list, st.forces(), dm0)
     M = len(s)
     G2 = G.reshape(3 * M, 3 * M)
+    prob._base_response = (sol, s_list, st.forces(), dm0, G2)
     return (0.5 * (G2 + G2.T)).reshape(M, 3, M, 3)
 
 

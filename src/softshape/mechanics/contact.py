@@ -21,7 +21,7 @@ from .._validation import SoftshapeError, as_finite_float
 from ._contact_friction import friction_continuation
 from ._contact_newton import STICK, Problem, State, _Unstable, active_set, continuation, gaps
 from ._contact_tip import tip_held_continuation
-from ._solver import RodSolution, solve_statics
+from ._solver import RodSolution, _check_arguments, solve_statics
 from ._spec import RodSpec
 from .loads import Loads
 from .obstacles import Obstacle
@@ -211,8 +211,13 @@ def solve_contact_statics(
     seed = initial if isinstance(initial, ContactSolution) else None
     if seed is not None:
         initial = seed.rod
-    sol = solve_statics(spec, P, loads, tol_m=0.1 * tol, initial=initial)
-    prob.nfev += 1
+    if initial is None:
+        _check_arguments(spec, loads, prob.rod_tol, 100, None, None, None)
+        prob.P = P = spec.check_pressures(P)
+        sol = prob.solve_free()
+    else:
+        sol = solve_statics(spec, P, loads, tol_m=prob.rod_tol, initial=initial)
+        prob.nfev += 1
     if not sol.success:
         return _result(
             prob,
