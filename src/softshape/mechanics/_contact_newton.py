@@ -111,10 +111,20 @@ class State:
         """Contact forces on the rod (M, 3) [N]."""
         return self.lam[:, None] * self.normals + self.ft
 
-    def append(self, add: list, normals: np.ndarray) -> None:
-        """Add free candidates (appended: earlier rows of the compliance stay valid)."""
+    def append(self, add: list, normals: np.ndarray, at=None) -> None:
+        """Add free candidates (appended: earlier rows of the compliance stay valid).
+
+        ``at``, when the candidates are check stations: ``(s_check, j, k)``, the check
+        stations, the index (k,) of each added one among them and its obstacle (k,) (int64),
+        which extend the station index (``Problem.station_index``) instead of dropping it."""
         k = len(add)
-        self._index = None
+        hit = self._index
+        if at is None or (self.active and (hit is None or hit[1] is None or hit[0] is not at[0])):
+            self._index = None
+        elif self.active:
+            self._index = (at[0], np.concatenate([hit[1], at[1]]), np.concatenate([hit[2], at[2]]))
+        else:
+            self._index = (at[0], at[1].copy(), at[2].copy())
         self.active.extend(add)
         self.lam = np.concatenate([self.lam, np.zeros(k)])
         self.normals = np.concatenate([self.normals, normals])
@@ -125,7 +135,8 @@ class State:
 
     def keep(self, idx) -> None:
         idx = np.asarray(idx, dtype=np.int64)
-        self._index = None
+        hit = self._index
+        self._index = None if hit is None or hit[1] is None else (hit[0], hit[1][idx], hit[2][idx])
         self.active = [self.active[i] for i in idx]
         for name in ("lam", "normals", "ft", "mode", "anchor", "slip_dir"):
             setattr(self, name, getattr(self, name)[idx])
@@ -271,8 +282,9 @@ class Problem:
             # the moment of the force changes about the points they move (``G dF``): the
             # second-order term of the moment balance of point loads, a closer start when the
             # forces change much (the first step from the free rod)
-            dp = (G2 @ dF.reshape(-1)).reshape(-1, 3)
-            m0 = m0 + np.cross(dp, dF).sum(axis=0)
+            # (sum_j dp_j x dF_j from the antisymmetric part of sum_j dp_j dF_j^T)
+            a = ((G2 @ dF.reshape(-1)).reshape(-1, 3).T @ dF).tolist()
+            m0 += np.array([a[1][2] - a[2][1], a[2][0] - a[0][2], a[0][1] - a[1][0]])
         return m0
 
     def query(self, sol, st: State):
@@ -716,7 +728,7 @@ def add_candidates(prob, st, sol, dense, margin) -> None:
     jk = out[:c]
     add = [(float(prob.s_check[j]), k) for j, k in jk.tolist()]
     _g, dn, _p = prob._check_fields(sol)
-    st.append(add, dn[jk[:, 1], jk[:, 0]])
+    st.append(add, dn[jk[:, 1], jk[:, 0]], (prob.s_check, jk[:, 0].copy(), jk[:, 1].copy()))
 
 
 def prune(st: State) -> None:
