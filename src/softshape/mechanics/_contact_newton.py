@@ -136,10 +136,13 @@ class State:
     def keep(self, idx) -> None:
         idx = np.asarray(idx, dtype=np.int64)
         hit = self._index
-        self._index = None if hit is None or hit[1] is None else (hit[0], hit[1][idx], hit[2][idx])
-        self.active = [self.active[i] for i in idx]
+        if hit is not None and hit[1] is not None:
+            self._index = (hit[0], hit[1].take(idx), hit[2].take(idx))
+        else:
+            self._index = None
+        self.active = [self.active[i] for i in idx.tolist()]
         for name in ("lam", "normals", "ft", "mode", "anchor", "slip_dir"):
-            setattr(self, name, getattr(self, name)[idx])
+            setattr(self, name, getattr(self, name).take(idx, axis=0))
 
 
 def _with_base_moment(initial: RodSolution, m0: np.ndarray, ld: Loads) -> RodSolution:
@@ -277,15 +280,37 @@ class Problem:
         if [a[0] for a in st.active] != s_lin:
             return None
         dF = F - F_lin
-        m0 = initial.m[0] + np.einsum("jac,jc->a", dm0, dF)
-        if self.friction == 0.0:
-            # the moment of the force changes about the points they move (``G dF``): the
-            # second-order term of the moment balance of point loads, a closer start when the
-            # forces change much (the first step from the free rod)
+        if self.friction != 0.0:
+            return initial.m[0] + np.einsum("jac,jc->a", dm0, dF)
+        # without friction also the moment of the force changes about the points they move
+        # (``dp = G dF``): the second-order term of the moment balance of point loads, a closer
+        # start when the forces change much (the first step from the free rod)
+        dl = dF.tolist()
+        on = [j for j, f in enumerate(dl) if f[0] or f[1] or f[2]]
+        if len(on) > 3:
+            m0 = initial.m[0] + np.einsum("jac,jc->a", dm0, dF)
             # (sum_j dp_j x dF_j from the antisymmetric part of sum_j dp_j dF_j^T)
             a = ((G2 @ dF.reshape(-1)).reshape(-1, 3).T @ dF).tolist()
             m0 += np.array([a[1][2] - a[2][1], a[2][0] - a[0][2], a[0][1] - a[1][0]])
-        return m0
+            return m0
+        x, y, z = initial.m[0].tolist()  # a few changed stations: plain floats
+        for j in on:
+            f = dl[j]
+            (d0, d1, d2) = dm0[j].tolist()
+            x += d0[0] * f[0] + d0[1] * f[1] + d0[2] * f[2]
+            y += d1[0] * f[0] + d1[1] * f[1] + d1[2] * f[2]
+            z += d2[0] * f[0] + d2[1] * f[1] + d2[2] * f[2]
+            p0 = p1 = p2 = 0.0
+            for k in on:
+                e = dl[k]
+                (g0, g1, g2) = G2[3 * j : 3 * j + 3, 3 * k : 3 * k + 3].tolist()
+                p0 += g0[0] * e[0] + g0[1] * e[1] + g0[2] * e[2]
+                p1 += g1[0] * e[0] + g1[1] * e[1] + g1[2] * e[2]
+                p2 += g2[0] * e[0] + g2[1] * e[1] + g2[2] * e[2]
+            x += p1 * f[2] - p2 * f[1]
+            y += p2 * f[0] - p0 * f[2]
+            z += p0 * f[1] - p1 * f[0]
+        return np.array([x, y, z])
 
     def query(self, sol, st: State):
         """Gaps (M,) [m], normals (M, 3) and positions (M, 3) [m] of the candidates (looked up
@@ -296,7 +321,13 @@ class Problem:
         j, ks = self.station_index(st)
         if j is not None:
             dg, dn, dp = self._check_fields(sol)
-            return dg[ks, j], dn[ks, j], dp[j]
+            # ``take`` on the flat (obstacle, station) index: ``dg[ks, j]`` etc., faster
+            at = j if len(self.obs) == 1 else ks * self.n_check + j
+            return (
+                dg.reshape(-1).take(at),
+                dn.reshape(-1, 3).take(at, axis=0),
+                dp.take(j, axis=0),
+            )
         g = np.zeros(M)
         nrm = np.zeros((M, 3))
         s = np.array([a[0] for a in st.active])
@@ -728,7 +759,9 @@ def add_candidates(prob, st, sol, dense, margin) -> None:
     jk = out[:c]
     add = [(float(prob.s_check[j]), k) for j, k in jk.tolist()]
     _g, dn, _p = prob._check_fields(sol)
-    st.append(add, dn[jk[:, 1], jk[:, 0]], (prob.s_check, jk[:, 0].copy(), jk[:, 1].copy()))
+    j, k = jk[:, 0].copy(), jk[:, 1].copy()
+    at = j if len(prob.obs) == 1 else k * prob.n_check + j  # ``dn[k, j]``, faster
+    st.append(add, dn.reshape(-1, 3).take(at, axis=0), (prob.s_check, j, k))
 
 
 def prune(st: State) -> None:
