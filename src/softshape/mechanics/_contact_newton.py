@@ -368,7 +368,8 @@ class Problem:
             j = np.rint(a[:, 0] / self.s_check[0]).astype(np.int64) - 1
             ok = (j >= 0) & (j < self.n_check)
             j, ks = j[ok], ks[ok]
-        out[ks, j] = True
+        # ``out[ks, j] = True`` on the flat index (faster)
+        out.reshape(-1).put(j if len(self.obs) == 1 else ks * self.n_check + j, True)
         return out
 
     def dense(self, sol):
