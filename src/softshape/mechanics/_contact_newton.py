@@ -27,6 +27,7 @@ FREE, STICK, SLIP = 0, 1, 2
 _ANGLE_TOL = 1e-6  # [rad] the force direction has settled
 _FORCE_LIMIT = 100.0  # [EI/L^2] largest contact force tried
 _NO_CDIAG = np.zeros(0)
+_NO_FORCES = np.zeros((0, 3))  # never written
 _RADIAL = (Sphere, Cylinder)  # obstacles that fill given arrays (``_distance_into``)
 _STICK_RCOND = 1e-6  # relative eigenvalue below which a stick compliance mode is dropped
 
@@ -111,10 +112,20 @@ class State:
         """Contact forces on the rod (M, 3) [N]."""
         return self.lam[:, None] * self.normals + self.ft
 
-    def append(self, add: list, normals: np.ndarray) -> None:
-        """Add free candidates (appended: earlier rows of the compliance stay valid)."""
+    def append(self, add: list, normals: np.ndarray, at=None) -> None:
+        """Add free candidates (appended: earlier rows of the compliance stay valid).
+
+        ``at``, when the candidates are check stations: ``(s_check, j, k)``, the check
+        stations, the index (k,) of each added one among them and its obstacle (k,) (int64),
+        which extend the station index (``Problem.station_index``) instead of dropping it."""
         k = len(add)
-        self._index = None
+        hit = self._index
+        if at is None or (self.active and (hit is None or hit[1] is None or hit[0] is not at[0])):
+            self._index = None
+        elif self.active:
+            self._index = (at[0], np.concatenate([hit[1], at[1]]), np.concatenate([hit[2], at[2]]))
+        else:
+            self._index = (at[0], at[1].copy(), at[2].copy())
         self.active.extend(add)
         self.lam = np.concatenate([self.lam, np.zeros(k)])
         self.normals = np.concatenate([self.normals, normals])
@@ -125,10 +136,14 @@ class State:
 
     def keep(self, idx) -> None:
         idx = np.asarray(idx, dtype=np.int64)
-        self._index = None
-        self.active = [self.active[i] for i in idx]
+        hit = self._index
+        if hit is not None and hit[1] is not None:
+            self._index = (hit[0], hit[1].take(idx), hit[2].take(idx))
+        else:
+            self._index = None
+        self.active = [self.active[i] for i in idx.tolist()]
         for name in ("lam", "normals", "ft", "mode", "anchor", "slip_dir"):
-            setattr(self, name, getattr(self, name)[idx])
+            setattr(self, name, getattr(self, name).take(idx, axis=0))
 
 
 def _with_base_moment(initial: RodSolution, m0: np.ndarray, ld: Loads) -> RodSolution:
@@ -184,7 +199,8 @@ class Problem:
         self.nfev = 0
         self._kinv = None
         # the linear response of the base moment about the last linearised rod: (solution,
-        # station arc lengths (a list of M), forces (M, 3) [N], d m(0) / d F (M, 3, 3) [m])
+        # station arc lengths (a list of M), forces (M, 3) [N], d m(0) / d F (M, 3, 3) [m],
+        # the compliance blocks (3M, 3M) [m/N])
         self._base_response = None
         self._rod = None  # the lean rod solves (``_contact_rod.ContactRod``), on first use
 
@@ -210,6 +226,21 @@ class Problem:
     def solve_plain(self, initial) -> RodSolution:
         self.nfev += 1
         return _solve_statics(self.spec, self.P, self.loads, tol_m=self.rod_tol, initial=initial)
+
+    def solve_free(self) -> RodSolution:
+        """The rod without contact forces: ``solve_statics`` from its own start (checked
+        arguments). Without any load that start is the zero base moment (the moment balance of
+        no loads on the unloaded shape), which the lean rod solves take directly: the same
+        solution, without integrating the unloaded shape or building the grid again."""
+        self.nfev += 1
+        ld = self.loads
+        if not (ld.point_loads or ld.gravity.any() or ld.tip_force.any() or ld.tip_moment.any()):
+            if self._rod is None:
+                self._rod = ContactRod.take(self.spec, self.P, ld, self.rod_tol)
+            sol = self._rod.solve((), _NO_FORCES, np.zeros(3), ld)
+            if sol is not None:
+                return sol
+        return _solve_statics(self.spec, self.P, ld, tol_m=self.rod_tol)
 
     def solve(self, st: State, initial) -> RodSolution:
         """The rod with the contact forces of ``st`` as dead point loads."""
@@ -246,10 +277,41 @@ class Problem:
         hit = self._base_response
         if hit is None or hit[0] is not initial or initial.segments != 1:
             return None
-        _sol, s_lin, F_lin, dm0 = hit
+        _sol, s_lin, F_lin, dm0, G2 = hit
         if [a[0] for a in st.active] != s_lin:
             return None
-        return initial.m[0] + np.einsum("jac,jc->a", dm0, F - F_lin)
+        dF = F - F_lin
+        if self.friction != 0.0:
+            return initial.m[0] + np.einsum("jac,jc->a", dm0, dF)
+        # without friction also the moment of the force changes about the points they move
+        # (``dp = G dF``): the second-order term of the moment balance of point loads, a closer
+        # start when the forces change much (the first step from the free rod)
+        dl = dF.tolist()
+        on = [j for j, f in enumerate(dl) if f[0] or f[1] or f[2]]
+        if len(on) > 3:
+            m0 = initial.m[0] + np.einsum("jac,jc->a", dm0, dF)
+            # (sum_j dp_j x dF_j from the antisymmetric part of sum_j dp_j dF_j^T)
+            a = ((G2 @ dF.reshape(-1)).reshape(-1, 3).T @ dF).tolist()
+            m0 += np.array([a[1][2] - a[2][1], a[2][0] - a[0][2], a[0][1] - a[1][0]])
+            return m0
+        x, y, z = initial.m[0].tolist()  # a few changed stations: plain floats
+        for j in on:
+            f = dl[j]
+            (d0, d1, d2) = dm0[j].tolist()
+            x += d0[0] * f[0] + d0[1] * f[1] + d0[2] * f[2]
+            y += d1[0] * f[0] + d1[1] * f[1] + d1[2] * f[2]
+            z += d2[0] * f[0] + d2[1] * f[1] + d2[2] * f[2]
+            p0 = p1 = p2 = 0.0
+            for k in on:
+                e = dl[k]
+                (g0, g1, g2) = G2[3 * j : 3 * j + 3, 3 * k : 3 * k + 3].tolist()
+                p0 += g0[0] * e[0] + g0[1] * e[1] + g0[2] * e[2]
+                p1 += g1[0] * e[0] + g1[1] * e[1] + g1[2] * e[2]
+                p2 += g2[0] * e[0] + g2[1] * e[1] + g2[2] * e[2]
+            x += p1 * f[2] - p2 * f[1]
+            y += p2 * f[0] - p0 * f[2]
+            z += p0 * f[1] - p1 * f[0]
+        return np.array([x, y, z])
 
     def query(self, sol, st: State):
         """Gaps (M,) [m], normals (M, 3) and positions (M, 3) [m] of the candidates (looked up
@@ -260,7 +322,13 @@ class Problem:
         j, ks = self.station_index(st)
         if j is not None:
             dg, dn, dp = self._check_fields(sol)
-            return dg[ks, j], dn[ks, j], dp[j]
+            # ``take`` on the flat (obstacle, station) index: ``dg[ks, j]`` etc., faster
+            at = j if len(self.obs) == 1 else ks * self.n_check + j
+            return (
+                dg.reshape(-1).take(at),
+                dn.reshape(-1, 3).take(at, axis=0),
+                dp.take(j, axis=0),
+            )
         g = np.zeros(M)
         nrm = np.zeros((M, 3))
         s = np.array([a[0] for a in st.active])
@@ -301,7 +369,8 @@ class Problem:
             j = np.rint(a[:, 0] / self.s_check[0]).astype(np.int64) - 1
             ok = (j >= 0) & (j < self.n_check)
             j, ks = j[ok], ks[ok]
-        out[ks, j] = True
+        # ``out[ks, j] = True`` on the flat index (faster)
+        out.reshape(-1).put(j if len(self.obs) == 1 else ks * self.n_check + j, True)
         return out
 
     def dense(self, sol):
@@ -366,9 +435,9 @@ def _blocks(prob: Problem, st: State, sol: RodSolution) -> np.ndarray:
         G = point_force_compliance_blocks(prob.spec, sol, s, prob._kinv, dm0)
     except np.linalg.LinAlgError:
         raise _Unstable("the rod has no unique linear response (an unstable equilibrium)") from None
-    prob._base_response = (sol, s_list, st.forces(), dm0)
     M = len(s)
     G2 = G.reshape(3 * M, 3 * M)
+    prob._base_response = (sol, s_list, st.forces(), dm0, G2)
     return (0.5 * (G2 + G2.T)).reshape(M, 3, M, 3)
 
 
@@ -708,7 +777,9 @@ def add_candidates(prob, st, sol, dense, margin) -> None:
     jk = out[:c]
     add = [(float(prob.s_check[j]), k) for j, k in jk.tolist()]
     _g, dn, _p = prob._check_fields(sol)
-    st.append(add, dn[jk[:, 1], jk[:, 0]])
+    j, k = jk[:, 0].copy(), jk[:, 1].copy()
+    at = j if len(prob.obs) == 1 else k * prob.n_check + j  # ``dn[k, j]``, faster
+    st.append(add, dn.reshape(-1, 3).take(at, axis=0), (prob.s_check, j, k))
 
 
 def prune(st: State) -> None:
