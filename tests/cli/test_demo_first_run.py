@@ -51,3 +51,14 @@ def test_the_demo_groups_hold_every_kernel_the_demo_calls(tmp_path):
     assert run.returncode == 0, run.stderr
     assert "compiling numerical kernels in 2 processes" in run.stderr
     assert NOTICE not in run.stderr, "the demo compiled kernels its groups do not cover"
+    # and the next demo finds the cache warm: no group processes, no notice of either kind
+    again = subprocess.run(
+        [sys.executable, "-m", "softshape", "demo", "--no-plots"],
+        env=env,
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert again.returncode == 0, again.stderr
+    assert "compiling numerical kernels" not in again.stderr

@@ -143,19 +143,23 @@ def run_group(name: str) -> int:
 
 
 def cache_is_warm() -> bool:
-    """Whether the on-disk cache holds the heaviest kernels of every group for these sources.
+    """Whether the on-disk cache holds the kernels that open and close each demo group for
+    these sources.
 
-    Reads numba's cache index of three kernels (missing or stale: cold). Any failure to read
-    it counts as cold.
+    Reads numba's cache index of five kernels (missing or stale: cold): the PH quintic
+    construction and ``fit_ph``'s Jacobian (the curves group's first and last), the rod
+    integration, the loaded PH-EB step and the redundancy step (the models group's first and
+    last). Any failure to read it counts as cold.
     """
     try:
+        from ..curves._fit_kernels import _nb_jac
         from ..curves._ph_kernels import _nb_g1
         from ..mechanics._rod_kernels import integrate_nb
-        from ._ph_eb_kernels import ph_eb_nb
+        from ._ph_eb_kernels import section_curvatures_nb
+        from ._redundancy_kernels import smallest_step_kernel
 
-        return all(
-            len(k._cache._cache_file._load_index()) > 0 for k in (_nb_g1, integrate_nb, ph_eb_nb)
-        )
+        kernels = (_nb_g1, _nb_jac, integrate_nb, section_curvatures_nb, smallest_step_kernel)
+        return all(len(k._cache._cache_file._load_index()) > 0 for k in kernels)
     except Exception:  # private numba API: when in doubt, compile
         return False
 
