@@ -34,31 +34,29 @@ def test_a_warm_cache_or_one_core_compiles_nothing_ahead(monkeypatch, capsys):
     assert capsys.readouterr().err == ""
 
 
+def _demo(env: dict, cwd) -> subprocess.CompletedProcess:
+    """``softshape demo --no-plots`` in a new process (its output captured)."""
+    return subprocess.run(
+        [sys.executable, "-m", "softshape", "demo", "--no-plots"],
+        env=env,
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=1200,
+    )
+
+
 @pytest.mark.slow  # compiles the demo's kernels into an empty cache: one to two minutes
 @pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: the demo compiles in-process")
 def test_the_demo_groups_hold_every_kernel_the_demo_calls(tmp_path):
     """In an empty cache the demo compiles in two processes first, then nothing more itself:
     its own compile notice (printed at the first compilation in its process) never shows."""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
-    run = subprocess.run(
-        [sys.executable, "-m", "softshape", "demo", "--no-plots"],
-        env=env,
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=1200,
-    )
+    run = _demo(env, tmp_path)
     assert run.returncode == 0, run.stderr
     assert "compiling numerical kernels in 2 processes" in run.stderr
     assert NOTICE not in run.stderr, "the demo compiled kernels its groups do not cover"
     # and the next demo finds the cache warm: no group processes, no notice of either kind
-    again = subprocess.run(
-        [sys.executable, "-m", "softshape", "demo", "--no-plots"],
-        env=env,
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    again = _demo(env, tmp_path)
     assert again.returncode == 0, again.stderr
     assert "compiling numerical kernels" not in again.stderr

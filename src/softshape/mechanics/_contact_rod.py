@@ -23,6 +23,7 @@ from ._grid import (
     _build_grid,
     _LoadSetup,
     _segment_nodes,
+    _snap_station,
     _step_rule,
 )
 from ._rod_kernels import NUMBA_KERNELS
@@ -103,12 +104,7 @@ class _Intervals:
             if s >= L - eps:
                 group.append(_TIP)
                 continue
-            for bk in spec._breaks[1:-1]:
-                if abs(bk - s) <= eps:
-                    s = float(bk)
-            for s_old in keys:
-                if abs(s_old - s) <= eps:
-                    s = s_old
+            s = _snap_station(s, spec._breaks[1:-1], keys, eps)
             if s not in keys:
                 keys.append(s)
             group.append(keys.index(s))
@@ -201,12 +197,9 @@ class ContactRod:
             iv = self._intervals[s_loads] = _Intervals(self.spec, self.loads.gravity, s_loads)
         return iv
 
-    def setup(self, s_loads: tuple, F: np.ndarray) -> tuple[_LoadSetup, _Intervals]:
-        """The rod solver's load set-up of the loads plus point forces ``F`` (k, 3) [N] at arc
-        lengths ``s_loads`` (k,) [m]."""
-        iv = self._intervals_of(s_loads)
-        n_iv = len(iv.iv_a)
-        nb, mb, pf, piv, nbound0 = _point_force_sums(
+    def _force_sums(self, iv: _Intervals, F: np.ndarray) -> tuple:
+        """:func:`_point_force_sums` of the point forces ``F`` (k, 3) [N] on ``iv``."""
+        return _point_force_sums(
             np.asarray(F, dtype=float).reshape(-1, 3).tolist(),
             iv.group_list,
             iv.n_groups,
@@ -218,6 +211,13 @@ class ContactRod:
             self.gn,
             iv.start_list,
         )
+
+    def setup(self, s_loads: tuple, F: np.ndarray) -> tuple[_LoadSetup, _Intervals]:
+        """The rod solver's load set-up of the loads plus point forces ``F`` (k, 3) [N] at arc
+        lengths ``s_loads`` (k,) [m]."""
+        iv = self._intervals_of(s_loads)
+        n_iv = len(iv.iv_a)
+        nb, mb, pf, piv, nbound0 = self._force_sums(iv, F)
         iv_nb = np.array(nb)
         m_bound = np.array(mb)
         pt_force = np.array(pf)
@@ -259,18 +259,7 @@ class ContactRod:
         spec, kinv, ustar, L = self.spec, self.kinv, self.ustar, self.L
         iv = self._intervals_of(s_loads)
         # the set-up's force sums and bounds only (``setup`` builds all of it for a new grid)
-        nb, mb, pf, _piv, nbound0 = _point_force_sums(
-            np.asarray(F, dtype=float).reshape(-1, 3).tolist(),
-            iv.group_list,
-            iv.n_groups,
-            self.tip_list,
-            self.m_tip_norm,
-            iv.len_list,
-            iv.mu_list,
-            iv.f_list,
-            self.gn,
-            iv.start_list,
-        )
+        nb, mb, pf, _piv, nbound0 = self._force_sums(iv, F)
         if not L * math.sqrt(nbound0 / self.bend) <= _KL_SINGLE:  # ``_n_segments(...) != 1``
             return None
         steps_input = zip(iv.sec_list, iv.len_list, mb, strict=True)

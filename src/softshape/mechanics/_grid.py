@@ -55,6 +55,18 @@ class _LoadSetup:
     grids: dict = field(default_factory=dict, repr=False, compare=False)
 
 
+def _snap_station(s: float, inner_breaks, known, eps: float) -> float:
+    """The arc length ``s`` [m] of a point load moved onto an inner section break or an
+    earlier load's arc length within ``eps`` [m] of it (those act at one point)."""
+    for bk in inner_breaks:
+        if abs(bk - s) <= eps:
+            s = float(bk)
+    for s_old in known:
+        if abs(s_old - s) <= eps:
+            s = s_old
+    return s
+
+
 def _load_setup(spec: RodSpec, loads: Loads) -> _LoadSetup:
     cache = loads._cache
     hit = cache.get("rod_setup")
@@ -80,13 +92,7 @@ def _load_setup(spec: RodSpec, loads: Loads) -> _LoadSetup:
             F_tip = F_tip + pl.force
             M_tip = M_tip + pl.moment
             continue
-        s = float(pl.s_m)
-        for bk in spec._breaks[1:-1]:
-            if abs(bk - s) <= eps:
-                s = float(bk)
-        for s_old in pts:
-            if abs(s_old - s) <= eps:
-                s = s_old
+        s = _snap_station(float(pl.s_m), spec._breaks[1:-1], pts, eps)
         acc = pts.setdefault(s, [np.zeros(3), np.zeros(3)])
         acc[0] = acc[0] + pl.force
         acc[1] = acc[1] + pl.moment
