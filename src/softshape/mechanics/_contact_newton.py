@@ -585,14 +585,19 @@ def _mixed_target(prob, st, G, D, g, n_now, pts):
         for r in range(U.size):
             N[3 * r : 3 * r + 3, r] = nU[r]
             Dm[3 * r : 3 * r + 3, r] = nU[r] + tU[r]
-        J = N.T @ Gs @ N
+        # N^T Gs (U, 3U) from the 3x3 blocks (N holds one normal per column): O(U^2), not
+        # the dense product's O(U^3)
+        NtG = np.einsum("ra,rasb->rsb", nU, Gs.reshape(U.size, 3, U.size, 3)).reshape(
+            U.size, rU.size
+        )
+        J = NtG @ N
         # the stick forces change by W0 - W1 dF_U; the gap moves by N^T (G_US dF_S + G_UU dF_U)
-        c = g[U] + N.T @ (G_US @ w0) - N.T @ Gs @ FU
+        c = g[U] + np.einsum("ra,ra->r", nU, (G_US @ w0).reshape(U.size, 3)) - NtG @ FU
         lam_U = lcp(0.5 * (J + J.T), c)
         if slipU.any():
             # the friction turns the LCP non-symmetric: the exact step on the loaded set that
             # the symmetric problem predicts
-            Jf = N.T @ Gs @ Dm
+            Jf = NtG @ Dm
             on = lam_U > 0.0
             try:
                 x = np.linalg.solve(Jf[np.ix_(on, on)], -c[on])
