@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from .._status import ContactStatus
-from ._contact_newton import FREE, SLIP, STICK, Problem, State, _Unstable, active_set, summary
+from ._contact_newton import Problem, State, active_set, summary
+from ._contact_step import FREE, SLIP, STICK, _Unstable
 
 _MAX_PASSES = 12  # stick/slip passes per continuation step
 _TOUCH = 1e-6  # [1/L] penetration beyond which a step is cut back to the touch-down

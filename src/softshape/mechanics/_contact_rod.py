@@ -27,13 +27,8 @@ from ._grid import (
     _step_rule,
 )
 from ._rod_kernels import NUMBA_KERNELS
-from ._solver import (
-    _newton,
-    _outcome_message,
-    _Shooter,
-    _shot_solution,
-    _station_fields,
-)
+from ._shooting import _newton, _Shooter
+from ._solver import _outcome_message, _shot_solution, _station_fields
 from ._spec import RodSpec, _section_params
 from .loads import Loads
 

@@ -3,7 +3,7 @@ linearised complementarity problem with the normals following the contact points
 predicted normals after the step.
 
 The method (Woodbury form of the follower correction on the loaded stations) is described in
-``docs/contact.md`` ("Method", step 3); ``_contact_newton.newton_target`` drives these.
+``docs/contact.md`` ("Method", step 3); ``_contact_step.newton_target`` drives these.
 """
 
 from __future__ import annotations
@@ -202,7 +202,7 @@ def lcp_nb(J, c, x):  # pragma: no cover - compiled
     """``x >= 0`` with ``c + J x >= 0`` and ``x . (c + J x) = 0`` for a symmetric positive
     definite ``J`` (M, M) [m/N], ``c`` (M,) [m] (fills ``x``): the quadratic programme
     ``min 1/2 x'Jx + c'x`` over ``x >= 0`` by the active-set method of Lawson and Hanson (the
-    non-negative least squares of ``_contact_newton.lcp`` on its normal equations), ``J``
+    non-negative least squares of ``_contact_step.lcp`` on its normal equations), ``J``
     floored by ``1e-9`` of its mean diagonal. Returns 0 when solved, 1 when ``J`` is not
     positive definite, 2 at the iteration limit."""
     n = c.shape[0]

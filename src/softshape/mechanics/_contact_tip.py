@@ -17,7 +17,8 @@ from .._status import ContactStatus, RodStatus
 from ._contact_newton import Problem, State, summary
 from ._grid import _build_grid, _load_setup, _segment_nodes
 from ._rod_kernels import NUMBA_KERNELS
-from ._solver import RodSolution, _Shooter, _shot_solution, _station_fields
+from ._shooting import _Shooter
+from ._solver import RodSolution, _shot_solution, _station_fields
 from ._spec import _section_params
 from .loads import Loads, PointLoad
 

@@ -19,7 +19,8 @@ import numpy as np
 from .._status import ContactStatus
 from .._validation import SoftshapeError, as_finite_float
 from ._contact_friction import friction_continuation
-from ._contact_newton import STICK, Problem, State, _Unstable, active_set, continuation, gaps
+from ._contact_newton import Problem, State, active_set, continuation, gaps
+from ._contact_step import STICK, _Unstable
 from ._contact_tip import tip_held_continuation
 from ._solver import RodSolution, _check_arguments, solve_statics
 from ._spec import RodSpec
