@@ -49,6 +49,16 @@ def _update_modes(prob: Problem, st: State, sol) -> bool:
     return changed
 
 
+def _solved(sub: Problem, st: State, initial):
+    """The rod with the contact forces of ``st`` (from ``initial``), or None when that solve
+    fails."""
+    try:
+        sol = sub.solve(st, initial)
+    except _Unstable:
+        return None
+    return sol if sol.success else None
+
+
 def _release(sub: Problem, trial: State, sol0, budget):
     """After a failed Newton with stuck contacts: the stuck contact farthest along the rod is
     released for the step (frictionless) to find which way it slides, then slips with the
@@ -61,11 +71,8 @@ def _release(sub: Problem, trial: State, sol0, budget):
     j = int(stick[np.argmax([trial.active[i][0] for i in stick])])
     free = trial.copy()
     free.mode[j], free.ft[j] = FREE, 0.0
-    try:
-        sol1 = sub.solve(free, sol0)
-    except _Unstable:
-        return None
-    if not sol1.success:
+    sol1 = _solved(sub, free, sol0)
+    if sol1 is None:
         return None
     dense, _n = sub.dense(sol1)
     t2, sol_t, status, _m = active_set(sub, free, sol1, dense, budget)
@@ -85,11 +92,8 @@ def _release(sub: Problem, trial: State, sol0, budget):
     t2.slip_dir[k] = -d / np.linalg.norm(d)
     t2.normals[k] = n_now[k]
     t2.ft[k] = sub.friction * t2.lam[k] * t2.slip_dir[k]
-    try:
-        sol2 = sub.solve(t2, sol_t)
-    except _Unstable:
-        return None
-    if not sol2.success:
+    sol2 = _solved(sub, t2, sol_t)
+    if sol2 is None:
         return None
     t2.nit = 0
     dense, _n = sub.dense(sol2)
