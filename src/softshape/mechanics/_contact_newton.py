@@ -18,14 +18,12 @@ from ._contact_rod import ContactRod
 from ._contact_step import FREE, STICK, _Unstable, newton_target, refresh_slip
 from ._solver import RodSolution, _solve_statics
 from .loads import Loads
-from .obstacles import Cylinder, Sphere
 
 #: modes of a candidate station
 _ANGLE_TOL = 1e-6  # [rad] the force direction has settled
 _FORCE_LIMIT = 100.0  # [EI/L^2] largest contact force tried
 _NO_CDIAG = np.zeros(0)
 _NO_FORCES = np.zeros((0, 3))  # never written
-_RADIAL = (Sphere, Cylinder)  # obstacles that fill given arrays (``_distance_into``)
 
 
 def positions(sol: RodSolution, s: np.ndarray) -> np.ndarray:
@@ -42,7 +40,7 @@ def gaps(obs, pts: np.ndarray, radius: float):
     g = np.empty((len(obs), len(pts)))
     nrm = np.empty((len(obs), len(pts), 3))
     for k, ob in enumerate(obs):
-        if type(ob) in _RADIAL and pts.ndim == 2:  # in place
+        if pts.ndim == 2:  # in place
             ob._distance_into(pts, g[k], nrm[k])
             g[k] -= radius
             continue

@@ -134,6 +134,13 @@ class Obstacle:
     def _distance(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
         raise NotImplementedError
 
+    def _distance_into(self, p: np.ndarray, d_out: np.ndarray, n_out: np.ndarray) -> None:
+        """:meth:`_distance` of points ``p`` (N, 3) written into ``d_out`` (N,) and ``n_out``
+        (N, 3); the radial obstacles fill them without new arrays."""
+        d, n = self._distance(p)
+        d_out[...] = d
+        n_out[...] = n
+
     def normal_derivative(self, points_m: np.ndarray) -> np.ndarray:
         """Derivative ``d normal / d point`` [1/m] of the outward normal at ``points_m``.
 
