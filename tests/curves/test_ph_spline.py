@@ -185,8 +185,18 @@ def test_from_quintics_and_batch():
 
 
 def test_kernel_block_is_the_sections_kept_with_the_spline(spatial):
-    s = PHSpline.g1_chain(*spatial[1:])  # a spline of its own: nothing kept yet
+    made = PHSpline.g1_chain(*spatial[1:])
+    # g1_chain writes a single spline's sections into its block: no copy on first use, the
+    # sections are read-only views of it
+    blk = made._kernel_block()
+    assert made._kernel_block() is blk
+    assert all(np.shares_memory(blk, q.control_points) for q in made.sections)
+    assert all(np.shares_memory(blk, q._arc) for q in made.sections)
+    assert not any(q.control_points.flags.writeable for q in made.sections)
+    s = PHSpline(made.sections)  # a spline of its own: nothing kept yet
+    assert s._block is None
     blk = s._kernel_block()
+    np.testing.assert_array_equal(blk, made._kernel_block())
     n = s.n_sections
     assert blk.shape == (24 * n,) and blk.dtype == np.float64 and blk.flags.c_contiguous
     np.testing.assert_array_equal(blk[: 18 * n].reshape(n, 6, 3), s.control_points)

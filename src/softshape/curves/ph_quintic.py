@@ -151,6 +151,23 @@ class PHQuintic:
             The parametric speed falls below 1e-2 of its mean (length barely above the chord
             with misaligned tangents, or a near cusp), or the curve loops.
         """
+        return cls._g1(p0, t0, p1, t1, length, angles, normal)
+
+    @classmethod
+    def _g1(
+        cls,
+        p0: object,
+        t0: object,
+        p1: object,
+        t1: object,
+        length: object,
+        angles: object,
+        normal: object,
+        out: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> PHQuintic:
+        """:meth:`g1`, with the control points and arc-length coefficients of a single curve
+        written into ``out = (cp (6, 3), arc (6,))`` when given (C-contiguous float64 views
+        of one spline's kernel block, see ``PHSpline._kernel_block``); a batch ignores it."""
         # lean single-curve path (the batch path is g1_batch)
         if isinstance(angles, str):
             mode = _MODES.get(angles, -1)
@@ -182,8 +199,7 @@ class PHQuintic:
                 raise SoftshapeError(f"length = {length!r}: expected a number [m]") from None
             nref = _ZERO3 if normal is None else kernel_input(np.asarray(normal, dtype=np.float64))
             A = np.empty((3, 4))
-            cp = np.empty((6, 3))
-            arc = np.empty(6)
+            cp, arc = (np.empty((6, 3)), np.empty(6)) if out is None else out
             info = np.empty(8)
             st = _nb_g1(p0a, t0a, p1a, t1a, L, mode, psi0, psi2, nref, A, cp, arc, info, True)
             if st:
@@ -199,7 +215,7 @@ class PHQuintic:
                 raise _g1_error(st, info, args, None)
             fl = int(info[_I_FLAGS])
             if fl & (_F_SLOW | _F_LOOP):
-                _warn_flags(np.array(fl), info, stacklevel=3)
+                _warn_flags(np.array(fl), info, stacklevel=4)
             return cls(A, cp, info[:2].copy(), "g1", arc)
         A, cp, ang, arc = g1_batch(p0, t0, p1, t1, length, angles, normal)
         return cls(A, cp, ang, "g1", arc)

@@ -194,23 +194,38 @@ class PHSpline:
         else:
             nv = as_array(normal, "normal", trailing=(3,))
             nrm = [nv] * n if nv.ndim == 1 else [nv[..., k, :] for k in range(n)]
+        # a single spline's sections are written straight into its kernel block (no copy
+        # when a compiled step reads it, see _kernel_block); a batch ignores the views
+        blk = np.empty(24 * n) if P.ndim == 2 else None
         secs = []
         for k in range(n):
+            out = (
+                None
+                if blk is None
+                else (
+                    blk[18 * k : 18 * k + 18].reshape(6, 3),
+                    blk[18 * n + 6 * k : 18 * n + 6 * k + 6],
+                )
+            )
             try:
                 secs.append(
-                    PHQuintic.g1(
+                    PHQuintic._g1(
                         P[..., k, :],
                         T[..., k, :],
                         P[..., k + 1, :],
                         T[..., k + 1, :],
                         lens[..., k],
-                        angles=ang[k],
-                        normal=nrm[k],
+                        ang[k],
+                        nrm[k],
+                        out,
                     )
                 )
             except SoftshapeError as e:
                 raise SoftshapeError(f"section {k}: {e}") from None
-        return cls(tuple(secs))
+        spline = cls(tuple(secs))
+        if blk is not None and all(q._arc.base is blk for q in secs):
+            object.__setattr__(spline, "_block", blk)
+        return spline
 
     # ---------------------------------------------------------------- properties
 

@@ -383,9 +383,10 @@ def _inverse_jobs(cbha: Any, fea2: Any, no: Loads, pay: Loads, targets: dict) ->
         )
         for rb, lab in ((fea2, "fea-2"), (cbha, "cbha"))
     ]
-    # the same targets as new spline objects: a spline keeps its kernel array once made
-    # (ph_spline._kernel_block), so a target given again skips that copy; a control loop's
-    # new target does not (the wrapper's own construction, about 0.6 us, is included)
+    # the same targets as new spline objects made from their sections: such a spline copies
+    # its sections into its kernel array on first use (ph_spline._kernel_block; one made by
+    # g1_chain, as these targets and a control plan's are, is born with it, so the cycled rows
+    # above also time new g1_chain targets); the wrapper's construction, ~0.6 us, is included
     jobs.append(
         (
             "inverse ph-eb, cbha free, a new PHSpline object each call, pressures only",
