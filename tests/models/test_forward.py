@@ -126,3 +126,26 @@ def test_unloaded_3d_sections_use_the_optimal_member_in_closed_form():
         np.testing.assert_allclose(
             ph.curve.section_bending_energies(), opt.section_bending_energies(), rtol=1e-12
         )
+
+
+@pytest.mark.parametrize(("name", "loaded"), [("cbha", True), ("cbha", False), ("fea-2", True)])
+def test_ph_eb_shape_stations_are_the_curve_evaluated(name, loaded):
+    # the compiled station builder against the spline's own (numpy) evaluation: at the global
+    # parameters k + j / 8, arc length, point, unit tangent (d3) and curvature vector R u
+    r = softshape.load_robot(name)
+    lo, hi = r.pressure_bounds_pa.T
+    P = lo + np.random.default_rng(5).uniform(0.2, 0.8, lo.shape) * (hi - lo)
+    shape = r.forward(P, loads=None if loaded else NO_G, model="ph-eb")
+    c = shape.curve
+    t = (np.arange(c.n_sections)[:, None] + np.linspace(0.0, 1.0, 9)).reshape(-1)
+    t[8::9] -= 1e-15  # a section's last station, evaluated on that section
+    np.testing.assert_allclose(shape.s_m, c.arc_length(t), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(shape.p, c.evaluate(t), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(shape.R[:, :, 2], c.tangent(t), rtol=0, atol=1e-12)
+    kb = np.einsum("nij,nj->ni", shape.R, shape.u)
+    np.testing.assert_allclose(kb, c.curvature(t), rtol=1e-9, atol=1e-9)
+    # frames stay orthonormal, start at the clamp and are continuous across the joints
+    RRt = shape.R @ shape.R.transpose(0, 2, 1)
+    np.testing.assert_allclose(RRt, np.broadcast_to(np.eye(3), RRt.shape), atol=1e-13)
+    np.testing.assert_allclose(shape.R[0], r.base_rotation, atol=1e-15)
+    np.testing.assert_allclose(shape.R[8:-1:9], shape.R[9::9], atol=1e-13)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from .._geometry_nb import smallest_rotation as _smallest_rotation
 from .._roots_nb import unit_interval_roots
 from .._sort_nb import sort_unique
 from ..curves._ph_eval import _nb_darboux
@@ -268,41 +269,6 @@ def _add_stretch(H, lo, hi, is_slow, out, v, a, b):  # pragma: no cover - compil
             out[0] += angle * w0 / nw
             out[1] += angle * w1 / nw
             out[2] += angle * w2 / nw
-
-
-@njit(cache=True)
-def _smallest_rotation(a, b, R):  # pragma: no cover - compiled
-    """``R @ a == b`` turning about ``a x b`` (``softshape._geometry.smallest_rotations``)."""
-    c = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-    if c < -1.0 + 1e-12:  # antiparallel: half turn about an axis perpendicular to a
-        k = 0
-        for d in range(1, 3):
-            if abs(a[d]) < abs(a[k]):
-                k = d
-        e = np.zeros(3)
-        e[k] = 1.0
-        x0 = a[1] * e[2] - a[2] * e[1]
-        x1 = a[2] * e[0] - a[0] * e[2]
-        x2 = a[0] * e[1] - a[1] * e[0]
-        nx = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
-        x = (x0 / nx, x1 / nx, x2 / nx)
-        for i in range(3):
-            for j in range(3):
-                R[i, j] = 2.0 * x[i] * x[j] - (1.0 if i == j else 0.0)
-        return
-    vx = a[1] * b[2] - a[2] * b[1]
-    vy = a[2] * b[0] - a[0] * b[2]
-    vz = a[0] * b[1] - a[1] * b[0]
-    f = 1.0 / (1.0 + c)
-    R[0, 0] = c + f * vx * vx
-    R[0, 1] = f * vx * vy - vz
-    R[0, 2] = f * vx * vz + vy
-    R[1, 0] = f * vx * vy + vz
-    R[1, 1] = c + f * vy * vy
-    R[1, 2] = f * vy * vz - vx
-    R[2, 0] = f * vx * vz - vy
-    R[2, 1] = f * vy * vz + vx
-    R[2, 2] = c + f * vz * vz
 
 
 @njit(cache=True)

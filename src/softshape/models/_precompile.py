@@ -86,6 +86,7 @@ def _models() -> None:
     for r in robots:  # PH-EB from the model's own spline (no fit_ph: the other group's last)
         P = 0.4 * r.pressure_bounds_pa[:, 1]
         loads = r.loads(scenario="payload-200g") if r.scenarios else r.default_loads()
+        r.forward(P, model="ph-eb", loads=r.loads(gravity=False))  # closed-form arcs
         shape = r.forward(P, model="ph-eb", loads=loads)
         targets.append((r, shape.points(200), loads))
         for method in ("ph-eb", "optimal"):

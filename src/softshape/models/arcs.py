@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 from .._geometry import skew
+from .._validation import kernel_input
+from ._shape_kernels import arc_end_poses_nb
 
 __all__ = ["arc_points", "section_end_poses"]
 
@@ -72,18 +74,19 @@ def section_end_poses(
         Base first [m].
     rotations : ndarray, shape (..., n_sections + 1, 3, 3)
     """
-    u = np.asarray(ustar, dtype=float)
+    u = np.asarray(ustar, dtype=np.float64)
     batch, n = u.shape[:-2], u.shape[-2]
-    u = u.reshape(-1, n, 3)
-    lengths = np.asarray(lengths_m, dtype=float)
-    rot, disp = _exp_and_integral(u, np.broadcast_to(lengths, u.shape[:-1]))
+    u = kernel_input(u.reshape(-1, n, 3))
     pos = np.empty((u.shape[0], n + 1, 3))
     rots = np.empty((u.shape[0], n + 1, 3, 3))
-    pos[:, 0] = base_position_m
-    rots[:, 0] = base_rotation
-    for k in range(n):
-        pos[:, k + 1] = pos[:, k] + (rots[:, k] @ disp[:, k, :, None])[:, :, 0]
-        rots[:, k + 1] = rots[:, k] @ rot[:, k]
+    arc_end_poses_nb(
+        u,
+        kernel_input(np.asarray(lengths_m, dtype=np.float64)),
+        kernel_input(np.asarray(base_position_m, dtype=np.float64)),
+        kernel_input(np.asarray(base_rotation, dtype=np.float64)),
+        pos,
+        rots,
+    )
     return pos.reshape(*batch, n + 1, 3), rots.reshape(*batch, n + 1, 3, 3)
 
 

@@ -16,14 +16,14 @@ from typing import Any
 
 import numpy as np
 
-from .._geometry import smallest_rotations
 from .._status import RodStatus
-from .._validation import SoftshapeError, as_array, as_finite_float
+from .._validation import SoftshapeError, as_array, as_finite_float, kernel_input
 from ..curves import PHSpline
 from ..mechanics._solver import DEFAULT_TOL_M, _solve_statics
 from ..mechanics.loads import Loads
 from ..mechanics.rod import RodSolution
 from ..robots.robot import RobotDescription
+from ._shape_kernels import curve_stations_nb
 from .arcs import section_end_poses
 from .checks import check_loads, check_pressure_units
 from .shape import Shape
@@ -103,33 +103,33 @@ def curve_shape(
     Shape's quintic Hermite interpolation reproduces the curve closely between stations. ``points``
     and ``at`` of the returned shape are evaluated on the curve itself.
     """
-    breaks = curve.breaks_m
-    cps = np.asarray(curve.control_points)  # (n, 6, 3)
-    d1 = 5.0 * np.diff(cps, axis=1)
-    r1 = _B4 @ d1  # hodograph at the stations (n, T, 3)
-    r2 = _B3 @ (4.0 * np.diff(d1, axis=1))
-    sig = np.linalg.norm(r1, axis=-1)
-    tan = r1 / sig[..., None]
-    # each section's frames: the frame at its start turned from its d3 (the base tangent, then
-    # the previous section's end tangent) to the local tangents
-    frame = np.asarray(base_rotation, dtype=float)
-    start = np.concatenate([frame[None, :, 2], tan[:-1, -1]])
-    turns = smallest_rotations(start[:, None, :], tan)  # (n, T, 3, 3)
-    r_all = []
-    for k in range(cps.shape[0]):
-        R = turns[k] @ frame
-        frame = R[-1]
-        r_all.append(R)
-    R = np.concatenate(r_all)
-    kb = (np.cross(r1, r2) / (sig**3)[..., None]).reshape(-1, 3)
-    arcs = np.stack([np.asarray(q._arc) for q in curve.sections])  # (n, 6)
-    s = (breaks[:-1, None] + arcs @ _B5.T).reshape(-1)
+    n = curve.n_sections
+    blk = curve._kernel_block()  # the sections' control points (n, 6, 3), then arcs (n, 6)
+    cps = blk[: 18 * n].reshape(n, 6, 3)
+    arcs = blk[18 * n :].reshape(n, 6)
+    breaks = np.zeros(n + 1)
+    np.cumsum(arcs[:, -1], out=breaks[1:])
+    m = n * _STATIONS_PER_SECTION
+    s, p, R, u = np.empty(m), np.empty((m, 3)), np.empty((m, 3, 3)), np.empty((m, 3))
+    curve_stations_nb(
+        cps,
+        arcs,
+        breaks,
+        kernel_input(np.asarray(base_rotation, dtype=np.float64)),
+        _B5,
+        _B4,
+        _B3,
+        s,
+        p,
+        R,
+        u,
+    )
     # every array is built here (float64, the documented shapes): no checks needed
     return PHShape._trusted(
         s_m=s,
-        p=(_B5 @ cps).reshape(-1, 3),
+        p=p,
         R=R,
-        u=np.einsum("nji,nj->ni", R, kb),
+        u=u,
         curve=curve,
         model=str(model),
         pressures_pa=(
