@@ -392,13 +392,14 @@ def test_an_exception_vents_logs_and_propagates(fea2, tmp_path):
         if k == 10:
             raise RuntimeError("bug in a callback")
 
+    before = signal.getsignal(signal.SIGINT)  # default, or SIG_IGN when started in background
     with pytest.raises(RuntimeError, match="bug in a callback"):
         ctl.run(target, duration_s=1.0, log=tmp_path / "e.csv", on_cycle=boom)
     assert sim.n_vents == 1
     lg = read_log(tmp_path / "e.csv")
     assert "error" in lg["flags"][-1] and "vent" in lg["flags"][-1]
     assert len(lg["cycle"]) == 12  # 11 cycles and the error row
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    assert signal.getsignal(signal.SIGINT) is before  # restored
 
 
 class _BuggyDriver(NullDriver):
