@@ -214,6 +214,19 @@ def _build_grid(
     tol_m: float,
     steps: int | None,
 ) -> _Grid:
+    return _grid_of(ls, _step_counts(spec, ls, ustar, kinv, tol_m, steps))
+
+
+def _step_counts(
+    spec: RodSpec,
+    ls: _LoadSetup,
+    ustar: np.ndarray,
+    kinv: np.ndarray,
+    tol_m: float,
+    steps: int | None,
+) -> tuple[int, ...]:
+    """Steps per interval of the grid of :func:`_build_grid` (automatic rule, or ``steps`` per
+    section); raises when the total is too large."""
     L = spec.length_m
     if steps is None:
         counts = _auto_step_counts(ls.steps_input, _step_rule(spec, ustar, kinv, tol_m), L)
@@ -227,8 +240,12 @@ def _build_grid(
             f"tol_m = {tol_m:.3g} m asks for {total} integration steps "
             f"(more than {_MAX_STEPS_TOTAL}); use a looser tolerance or give steps"
         )
-    key = tuple(counts)
-    hit = ls.grids.get(key)
+    return tuple(counts)
+
+
+def _grid_of(ls: _LoadSetup, counts: tuple[int, ...]) -> _Grid:
+    """The grid of ``ls`` with ``counts`` steps per interval (kept on ``ls``)."""
+    hit = ls.grids.get(counts)
     if hit is not None:
         return hit
     # node index of each interval start, and the interval of each node (Python lists: fewer
@@ -246,7 +263,7 @@ def _build_grid(
     grid = _Grid(ls=ls, iv_steps=iv_steps, iv_first=first, node_iv=node_iv, n_nodes=n_nodes)
     if len(ls.grids) >= _MAX_GRIDS:
         ls.grids.clear()
-    ls.grids[key] = grid
+    ls.grids[counts] = grid
     return grid
 
 

@@ -28,10 +28,6 @@ class _Shooter:
         self.spec = spec
         self.grid = grid
         self.ls = grid.ls
-        self.kinv = kinv
-        self.ustar = ustar
-        self.ch_a = ch_a
-        self.ch_b = ch_b
         self.seg_node = seg_node
         self.K = K = len(seg_node)
         self.nloc = 3 if K == 1 else 6
@@ -67,14 +63,23 @@ class _Shooter:
             self._un_s,
             self._un_y,
         ) = bufs
+        self.L = spec._length
+        self.p0 = spec._p0
+        self.q0 = spec._q0
+        self.rebind(kinv, ustar, ch_a, ch_b)
+
+    def rebind(self, kinv, ustar, ch_a, ch_b) -> None:
+        """Start a solve with these section parameters (of other pressures: the grid, the
+        loads and the work arrays stay): no evaluations yet, at load factor 1."""
+        self.kinv = kinv
+        self.ustar = ustar
+        self.ch_a = ch_a
+        self.ch_b = ch_b
         self.step.fill(0.0)
         self.nfev = 0
         ls = self.ls
         self.lam = 1.0  # set_lambda(1.0)
         self.nb, self.f, self.jump, self.mtip = ls.iv_nb, ls.iv_f, ls.iv_jump, ls.m_tip
-        self.L = spec._length
-        self.p0 = spec._p0
-        self.q0 = spec._q0
 
     def set_lambda(self, lam: float) -> None:
         if lam == self.lam:

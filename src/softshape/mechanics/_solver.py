@@ -212,7 +212,7 @@ def _warm_guess(shoot: _Shooter, loads: Loads, P: np.ndarray, initial: RodSoluti
         seg_q[0] = shoot.q0
         seg_m = initial.internal_moment(s_k)
         seg_m[0] = initial.m[0]
-    if same_rod and initial.loads != loads:
+    if same_rod and initial.loads is not loads and initial.loads != loads:
         # moment balance of the changed loads on the previous shape
         ls_old = _load_setup(spec, initial.loads)
         idx = (
@@ -495,6 +495,26 @@ def _solve_statics(
     seg_node = _kept_segment_nodes(grid, spec, int(K))
     shoot = _Shooter(spec, grid, kinv, ustar, ch_a, ch_b, nc if jacobian else 0, seg_node, kernels)
     rfloor = _residual_floor(spec, loads, ls, kinv, ustar)
+    sol = _solve_shooter(shoot, P, loads, initial, tol, rfloor, max_iter, jacobian)
+    shoot.release()
+    return sol
+
+
+def _solve_shooter(
+    shoot: _Shooter,
+    P: np.ndarray,
+    loads: Loads,
+    initial: RodSolution | None,
+    tol: float,
+    rfloor: float,
+    max_iter: int,
+    jacobian: bool,
+) -> RodSolution:
+    """The solve of :func:`_solve_statics` on its shooter (set up for ``P`` and ``loads``, no
+    evaluations yet; its buffers hold the last iterate afterwards), from the guess onwards."""
+    spec, grid = shoot.spec, shoot.grid
+    kinv, ch_a, ch_b = shoot.kinv, shoot.ch_a, shoot.ch_b
+    nc = spec.n_chambers
     # ---- initial guess: moment balance of the distal loads on a nearby shape
     unloaded = _Unloaded(shoot)
     if initial is not None:
@@ -502,7 +522,7 @@ def _solve_statics(
         m_guess = None
     else:
         # a new array; node 0 of the unloaded rod holds the clamp frame itself
-        seg_q = spec._q0_row.copy() if shoot.K == 1 else unloaded()[2][seg_node]
+        seg_q = spec._q0_row.copy() if shoot.K == 1 else unloaded()[2][shoot.seg_node]
         seg_m = unloaded.distal_moments(loads)
         m_guess = seg_m  # never written: Newton and the continuation make new arrays
     # ---- Newton, then load continuation
@@ -520,7 +540,7 @@ def _solve_statics(
             if nc
             else _no_chamber_jacobians(grid.n_nodes)
         )
-    sol = _shot_solution(
+    return _shot_solution(
         shoot,
         (Rn, nn, un),
         status=status,
@@ -531,8 +551,6 @@ def _solve_statics(
         loads=loads,
         jacobians=jac,
     )
-    shoot.release()
-    return sol
 
 
 def _shot_solution(

@@ -34,9 +34,27 @@ def _hermite(
     s_nodes: np.ndarray, f: np.ndarray, df: np.ndarray, ddf: np.ndarray | None, s: np.ndarray
 ) -> np.ndarray:
     """Cubic (``ddf`` None) or quintic Hermite interpolation of node data ``(N, ...)`` at ``s``."""
+    return _hermite_at(f, df, ddf, *_hermite_nodes(s_nodes, s))
+
+
+def _hermite_nodes(s_nodes: np.ndarray, s: np.ndarray):
+    """The node intervals ``i`` of :func:`_hermite` at ``s``, their lengths ``h`` and the
+    local coordinates ``t`` in ``[0, 1]``."""
     i = _interval_index(s_nodes, s)
     h = s_nodes[i + 1] - s_nodes[i]
-    t = (s - s_nodes[i]) / h
+    return i, h, (s - s_nodes[i]) / h
+
+
+def _hermite_at(
+    f: np.ndarray,
+    df: np.ndarray,
+    ddf: np.ndarray | None,
+    i: np.ndarray,
+    h: np.ndarray,
+    t: np.ndarray,
+) -> np.ndarray:
+    """:func:`_hermite` on the node intervals ``i`` (``i + 1`` the next node of ``f``), lengths
+    ``h`` and local coordinates ``t`` of :func:`_hermite_nodes`."""
     extra = (1,) * (f.ndim - 1)
     t = t.reshape(-1, *extra)
     h = h.reshape(-1, *extra)
@@ -59,6 +77,52 @@ def _hermite(
     H4 = -4 * t3 + 7 * t4 - 3 * t5
     H5 = 0.5 * t3 - t4 + 0.5 * t5
     return H0 * f0 + H1 * d0 + H2 * e0 + H3 * f1 + H4 * d1 + H5 * e1
+
+
+def _tangent_rate(u: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """``p'' = u2 d1 - u1 d2`` from curvatures ``u`` (..., 3) and frames ``R`` (..., 3, 3)."""
+    return u[..., 1, None] * R[..., :, 0] - u[..., 0, None] * R[..., :, 1]
+
+
+def _uniform_points(
+    s_nodes: np.ndarray, p: np.ndarray, d3: np.ndarray, d2p: np.ndarray | None, n: int
+) -> np.ndarray:
+    """``n`` points uniform in arc length of a centreline at stations ``s_nodes`` (N,), from its
+    positions ``p``, tangents ``d3`` and (quintic; cubic when None) ``d2p``, (N, 3) each (or
+    (N, ..., 3): centrelines on the same stations) -> (n, ..., 3); the end points exactly."""
+    s = np.linspace(s_nodes[0], s_nodes[-1], n)
+    out = _hermite(s_nodes, p, d3, d2p, s)
+    out[0] = p[0]
+    out[-1] = p[-1]
+    return out
+
+
+def _uniform_points_flat(
+    s_nodes: np.ndarray,
+    p: np.ndarray,
+    d3: np.ndarray,
+    d2p: np.ndarray,
+    offsets: np.ndarray,
+    groups: list[list[int]],
+    n: int,
+) -> np.ndarray:
+    """:func:`_uniform_points` of many centrelines at once (the same points, computed as one
+    interpolation): centreline ``j`` has the stations ``s_nodes[offsets[j]:offsets[j + 1]]``
+    (and the rows of ``p``, ``d3``, ``d2p`` (sum N, 3) there); ``groups`` lists the
+    centrelines with the same stations. Returns (m, n, 3)."""
+    m = len(offsets) - 1
+    node = np.empty((m, n), dtype=np.int64)
+    h = np.empty((m, n))
+    t = np.empty((m, n))
+    for members in groups:
+        a, b = offsets[members[0]], offsets[members[0] + 1]
+        own = s_nodes[a:b]
+        i, h[members], t[members] = _hermite_nodes(own, np.linspace(own[0], own[-1], n))
+        node[members] = offsets[members, None] + i
+    out = _hermite_at(p, d3, d2p, node.ravel(), h.ravel(), t.ravel()).reshape(m, n, 3)
+    out[:, 0] = p[offsets[:-1]]
+    out[:, -1] = p[offsets[1:] - 1]
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,8 +210,7 @@ class StationCurveMixin:
         if self.u is None:
             return None
         if "d2p" not in self._cache:
-            u = self.u
-            self._cache["d2p"] = u[:, 1, None] * self.R[:, :, 0] - u[:, 0, None] * self.R[:, :, 1]
+            self._cache["d2p"] = _tangent_rate(self.u, self.R)
         return self._cache["d2p"]
 
     def _quat(self) -> np.ndarray:
@@ -171,11 +234,7 @@ class StationCurveMixin:
         """``n`` points uniform in arc length, base first and tip last -> ``(n, 3)`` [m]."""
         if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 2:
             raise SoftshapeError(f"n = {n!r}: expected an integer number of points >= 2")
-        s = np.linspace(self.s_m[0], self.s_m[-1], int(n))
-        out = _hermite(self.s_m, self.p, self.R[:, :, 2], self._d2p(), s)
-        out[0] = self.p[0]
-        out[-1] = self.p[-1]
-        return out
+        return _uniform_points(self.s_m, self.p, self.R[:, :, 2], self._d2p(), int(n))
 
     def tangents(self, s: object) -> np.ndarray:
         """Unit tangents ``d3`` at arc lengths ``s`` -> ``(*s.shape, 3)``."""

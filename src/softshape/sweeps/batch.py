@@ -27,7 +27,8 @@ import numpy as np
 from .._geometry import smallest_rotations
 from ..curves import PHSpline
 from ..curves.ph_spline import _nb_spline_points_batch
-from ..mechanics.rod import intrinsic_curvature, solve_statics
+from ..mechanics._rod_batch import RodBatch, RodStack
+from ..mechanics.rod import intrinsic_curvature
 from ..models.arcs import section_end_poses
 from ..models.forward import _is_unloaded, arc_plane_normals
 from ..models.robot import Robot, load_robot
@@ -120,27 +121,36 @@ class BatchEvaluator:
         rod_msg = [""] * m
         rod_dt = np.zeros(m)
         if need_rod:
-            rec = records.get("rod")
+            # one batch of rod solves per load set: its set-up and grids kept for the chunk
+            solvers: dict[float, RodBatch] = {}
+            sols = []
             prev = None
             for i in range(m):
+                x = float(payload[i])
+                solver = solvers.get(x)
+                if solver is None:
+                    solver = solvers[x] = RodBatch(spec, loads_of[x])
                 t0 = time.perf_counter()
-                sol = solve_statics(spec, P[i], loads_of[float(payload[i])], initial=prev)
-                dt = time.perf_counter() - t0
-                rod_dt[i] = dt
+                sol = solver.solve(P[i], prev)
+                rod_dt[i] = time.perf_counter() - t0
                 if sol.success:
                     prev = sol
                 rod_ok[i] = sol.success
                 rod_msg[i] = "" if sol.success else sol.message
-                # the section ends are stations of the solution: taken exactly, as in forward
-                idx = np.minimum(np.searchsorted(sol.s_m, br, side="left"), len(sol.s_m) - 1)
-                if np.abs(sol.s_m[idx] - br).max() <= 1e-12:
-                    end_pos[i] = sol.p[idx]
-                    end_tan[i] = sol.R[idx, :, 2]
-                else:  # pragma: no cover - the solver always places stations there
-                    end_pos[i] = sol.at(br)
-                    end_tan[i] = sol.tangents(br)
-                if rec is not None:
-                    rec.record(i, sol, n_points, dt)
+                sols.append(sol)
+            stack = RodStack(sols)
+            # the section ends are stations of the solutions: taken exactly, as in forward
+            end_pos[:], end_tan[:] = stack.at_stations(br)
+            rec = records.get("rod")
+            if rec is not None:  # as ``rec.record(i, sol, n_points, dt)`` for every sample
+                rec.time_s[:] = rod_dt
+                rec.success[:] = rod_ok
+                rec.nit[:] = [sol.nit for sol in sols]
+                for i in np.flatnonzero(~rod_ok):
+                    rec.message[i] = str(rod_msg[i] or "not successful")
+                rec.tip[:] = stack.tip_positions
+                rec.rot[:] = stack.tip_rotations
+                rec.points[:] = stack.points(n_points)
         if "ph-eb" in models:
             rec = records["ph-eb"]
             t0 = time.perf_counter()

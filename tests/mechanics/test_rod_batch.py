@@ -1,0 +1,144 @@
+"""The sweeps' batched rod solves: the same solutions as ``solve_statics``, array for array.
+
+:class:`RodBatch` keeps the load set-up and one shooter per grid for many pressure vectors;
+:class:`RodStack` queries the stations of many solutions at once.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from softshape import SoftshapeError, load_robot
+from softshape.mechanics import Loads, PointLoad, solve_statics
+from softshape.mechanics._rod_batch import RodBatch, RodStack
+
+_FIELDS = ("s_m", "p", "R", "n", "m", "u", "pressures_pa")
+_SCALARS = (
+    "success",
+    "status",
+    "message",
+    "residual",
+    "nit",
+    "nfev",
+    "error_estimate_m",
+    "segments",
+)
+
+
+def _assert_same(a, b) -> None:
+    for k in _FIELDS:
+        np.testing.assert_array_equal(getattr(a, k), getattr(b, k), err_msg=k)
+    np.testing.assert_array_equal(a._cache["quat"], b._cache["quat"])
+    for k in _SCALARS:
+        assert getattr(a, k) == getattr(b, k), k
+    assert a.loads is b.loads and a.spec is b.spec and a.jacobians is None
+
+
+def _pressures(robot, n: int, top_pa: float, seed: int) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(0.0, top_pa, (n, robot.n_chambers))
+
+
+def _cases():
+    cbha, fea2 = load_robot("cbha"), load_robot("fea-2")
+    g_c, g_f = np.asarray(cbha.gravity_m_s2), np.asarray(fea2.gravity_m_s2)
+    return {
+        # one segment; a payload and a point load; the two load sets alternate
+        "cbha": (
+            cbha,
+            [
+                Loads(gravity=g_c),
+                Loads(
+                    gravity=g_c,
+                    tip_force=(0.0, 0.0, -0.2 * 9.81),
+                    point_loads=[PointLoad(0.12, force=(0.3, 0.0, 0.0))],
+                ),
+            ],
+            120e3,
+        ),
+        # multiple shooting, and load continuation (the tension of the second load set)
+        "fea-2": (
+            fea2,
+            [
+                Loads(gravity=g_f, tip_force=(2.0, 0.0, 0.0)),
+                Loads(gravity=g_f, tip_force=(10.0, 0, 0)),
+            ],
+            50e3,
+        ),
+    }
+
+
+@pytest.mark.parametrize("name", ["cbha", "fea-2"])
+def test_batched_solves_equal_solve_statics_array_for_array(name):
+    robot, load_sets, top = _cases()[name]
+    spec = robot.rod_spec()
+    P = _pressures(robot, 40, top, seed=3)
+    P[7] = P[6]  # the same grid twice in a row
+    batches = [RodBatch(spec, ld) for ld in load_sets]
+    prev_ref = prev_bat = None
+    seen = []
+    for i, p in enumerate(P):
+        k = (i // 3) % len(load_sets)  # runs of samples per load set: warm starts across both
+        cold = i % 5 == 0  # and some cold starts
+        ref = solve_statics(spec, p, load_sets[k], initial=None if cold else prev_ref)
+        got = batches[k].solve(p, None if cold else prev_bat)
+        _assert_same(got, ref)
+        seen.append((got, {f: getattr(got, f).copy() for f in _FIELDS}))
+        if ref.success:
+            prev_ref = ref
+        if got.success:
+            prev_bat = got
+    assert any("continuation" in s.message for s, _ in seen) == (name == "fea-2")
+    assert any(s.segments > 1 for s, _ in seen) == (name == "fea-2")
+    # later solves on a kept shooter never show in an earlier solution
+    for sol, kept in seen:
+        for f in _FIELDS:
+            np.testing.assert_array_equal(getattr(sol, f), kept[f], err_msg=f)
+    # the batch kept a shooter per grid and segment count: fewer than solves
+    assert sum(len(b._shooters) for b in batches) < len(P)
+
+
+def test_batch_checks_its_arguments():
+    robot = load_robot("cbha")
+    spec = robot.rod_spec()
+    with pytest.raises(SoftshapeError, match="explicit gravity"):
+        RodBatch(spec, Loads())
+    with pytest.raises(SoftshapeError, match="RodSpec"):
+        RodBatch("cbha", Loads(gravity=(0, 0, 0)))
+    batch = RodBatch(spec, Loads(gravity=(0, 0, 0)))
+    with pytest.raises(SoftshapeError, match="pressures_pa"):
+        batch.solve(np.zeros(robot.n_chambers + 1))
+    with pytest.raises(SoftshapeError, match="RodSolution"):
+        batch.solve(np.zeros(robot.n_chambers), initial="warm")
+
+
+@pytest.mark.parametrize("name", ["cbha", "fea-2"])
+def test_stack_queries_equal_those_of_each_solution(name):
+    robot, load_sets, top = _cases()[name]
+    spec = robot.rod_spec()
+    sols = []
+    for k, ld in enumerate(load_sets):
+        batch = RodBatch(spec, ld)
+        for p in _pressures(robot, 12, top, seed=5 + k):
+            sols.append(batch.solve(p, sols[-1] if sols else None))
+    sols.append(sols[0])  # the same stations as an earlier one
+    stack = RodStack(sols)
+    assert len(stack.groups) < len(sols)
+    for n in (2, 21):
+        pts = stack.points(n)
+        for j, sol in enumerate(sols):
+            np.testing.assert_array_equal(pts[j], sol.points(n))
+    np.testing.assert_array_equal(stack.tip_positions, [s.tip_position for s in sols])
+    np.testing.assert_array_equal(stack.tip_rotations, [s.tip_rotation for s in sols])
+    # stations (the section ends): their values; elsewhere the interpolated ones
+    br = robot.section_breaks_m
+    pos, tan = stack.at_stations(br)
+    for j, sol in enumerate(sols):
+        idx = np.searchsorted(sol.s_m, br, side="left")
+        np.testing.assert_array_equal(pos[j], sol.p[idx])
+        np.testing.assert_array_equal(tan[j], sol.R[idx, :, 2])
+    s = np.array([0.0, 0.37 * robot.length_m, robot.length_m])
+    pos, tan = stack.at_stations(s)
+    for j, sol in enumerate(sols):
+        np.testing.assert_array_equal(pos[j], sol.at(s))
+        np.testing.assert_array_equal(tan[j], sol.tangents(s))
