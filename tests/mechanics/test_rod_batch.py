@@ -142,3 +142,11 @@ def test_stack_queries_equal_those_of_each_solution(name):
     for j, sol in enumerate(sols):
         np.testing.assert_array_equal(pos[j], sol.at(s))
         np.testing.assert_array_equal(tan[j], sol.tangents(s))
+
+
+def test_stack_of_no_solutions():
+    stack = RodStack([])
+    pos, tan = stack.at_stations(np.array([0.0, 0.1]))
+    assert pos.shape == tan.shape == (0, 2, 3)
+    assert stack.points(5).shape == (0, 5, 3)
+    assert stack.tip_positions.shape == (0, 3) and stack.tip_rotations.shape == (0, 3, 3)

@@ -51,3 +51,33 @@ def test_batch_matches_per_sample(name, grid, gravity):
     np.testing.assert_allclose(
         a["ph_eb_vs_rod_mean_err_m"], b["ph_eb_vs_rod_mean_err_m"], atol=1e-6 * L
     )
+
+
+def test_batch_rod_columns_equal_per_sample_solves_bit_for_bit():
+    """The batched rod solves and station queries give the columns of one ``solve_statics`` per
+    sample (warm-started from the previous successful one) recorded sample by sample."""
+    from softshape.mechanics import solve_statics
+    from softshape.sweeps.evaluate import ModelColumns, shape_columns
+
+    name = "cbha"
+    robot = softshape.load_robot(name)
+    spec = grid_spec(name, "p1=0:150kPa:3,p5=0:150kPa:3", payloads_kg="0,0.1", n_points=21)
+    chunk = spec.chunk(0)
+    got = BatchEvaluator(gravity=True)(robot, chunk, models=("rod",), n_points=21).to_pydict()
+    m = chunk.n_samples
+    P = np.asarray(chunk.pressures_pa, dtype=np.float64).reshape(m, robot.n_chambers)
+    rec = ModelColumns.empty(m, 21)
+    rod = robot.rod_spec()
+    g = np.asarray(robot.gravity_m_s2)
+    prev = None
+    for i in range(m):
+        ld = robot.loads(payload_kg=float(chunk.payload_kg[i]), gravity=True).resolved(g)
+        sol = solve_statics(rod, P[i], ld, initial=prev)
+        if sol.success:
+            prev = sol
+        rec.record(i, sol, 21, 0.0)
+    want = shape_columns({"rod": rec}, models=("rod",), n_points=21).to_pydict()
+    assert got.keys() == want.keys()
+    for k in want:
+        if "time" not in k:
+            assert got[k] == want[k], k

@@ -1,17 +1,18 @@
 """Rod solves of one rod under one load set at many pressure sets (the sweeps' rod solves).
 
 :class:`RodBatch` gives for each pressure vector the :class:`RodSolution` of
-``_solve_statics(spec, P, loads, initial=...)`` with the default options (the same solution,
+``solve_statics(spec, P, loads, initial=...)`` with the default options (the same solution,
 array for array): the load set-up is made once, and every grid of the batch keeps its
-shooter, which a new pressure vector only rebinds to its section parameters. The design is in
-``docs/speed.md`` ("Batched rod solves").
+shooter, which a new pressure vector only rebinds to its section parameters.
+:class:`RodStack` queries the stations of many solutions at once (points, tips, values at
+given stations). The design is in ``docs/speed.md`` ("Batched rod solves").
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .._validation import SoftshapeError
+from .._validation import SoftshapeError, as_finite_float
 from ._grid import _grid_of, _kept_segment_nodes, _load_setup, _n_segments, _step_counts
 from ._rod_kernels import NUMBA_KERNELS
 from ._shooting import _Shooter
@@ -26,8 +27,8 @@ _MAX_ITER = 100  # ``solve_statics``'s default budget
 
 
 class RodBatch:
-    """Solves of ``spec`` under ``loads`` (resolved: an explicit gravity) at the default
-    tolerance, one pressure vector at a time (:meth:`solve`).
+    """Solves of ``spec`` under ``loads`` (resolved: an explicit gravity) to ``tol_m`` (default
+    that of ``solve_statics``), one pressure vector at a time (:meth:`solve`).
 
     The shooters of all grids met are kept for the life of the object (a chunk of a sweep:
     a few hundred grids of a few hundred nodes at most).
@@ -42,7 +43,7 @@ class RodBatch:
             )
         self.spec = spec
         self.loads = loads
-        self.tol = float(tol_m)
+        self.tol = as_finite_float(tol_m, "tol_m", unit="m", positive=True)
         self.ls = _load_setup(spec, loads)
         self._shooters: dict[tuple, _Shooter] = {}  # by (step counts, segment count)
 
@@ -88,9 +89,9 @@ class RodStack:
         for j, s in enumerate(self.sols):
             by_nodes.setdefault(s.s_m.tobytes(), []).append(j)
         self.groups = list(by_nodes.values())
-        self.s_m = np.concatenate([s.s_m for s in self.sols])
-        self.p = np.concatenate([s.p for s in self.sols])
-        self.R = np.concatenate([s.R for s in self.sols])
+        self.s_m = _rows([s.s_m for s in self.sols], ())
+        self.p = _rows([s.p for s in self.sols], (3,))
+        self.R = _rows([s.R for s in self.sols], (3, 3))
 
     @property
     def tip_positions(self) -> np.ndarray:
@@ -124,7 +125,7 @@ class RodStack:
 
     def points(self, n: int) -> np.ndarray:
         """``points(n)`` of every solution, (m, n, 3) [m]."""
-        u = np.concatenate([s.u for s in self.sols])
+        u = _rows([s.u for s in self.sols], (3,))
         return _uniform_points_flat(
             self.s_m,
             self.p,
@@ -134,3 +135,8 @@ class RodStack:
             self.groups,
             int(n),
         )
+
+
+def _rows(arrays: list[np.ndarray], shape: tuple) -> np.ndarray:
+    """The arrays concatenated along their first axis (rows of ``shape``; none: no rows)."""
+    return np.concatenate(arrays) if arrays else np.empty((0, *shape))

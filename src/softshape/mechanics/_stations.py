@@ -88,8 +88,8 @@ def _uniform_points(
     s_nodes: np.ndarray, p: np.ndarray, d3: np.ndarray, d2p: np.ndarray | None, n: int
 ) -> np.ndarray:
     """``n`` points uniform in arc length of a centreline at stations ``s_nodes`` (N,), from its
-    positions ``p``, tangents ``d3`` and (quintic; cubic when None) ``d2p``, (N, 3) each (or
-    (N, ..., 3): centrelines on the same stations) -> (n, ..., 3); the end points exactly."""
+    positions ``p``, tangents ``d3`` and (quintic; cubic when None) ``d2p``, (N, 3) each ->
+    (n, 3); the end points exactly."""
     s = np.linspace(s_nodes[0], s_nodes[-1], n)
     out = _hermite(s_nodes, p, d3, d2p, s)
     out[0] = p[0]
