@@ -16,7 +16,8 @@ from scipy.optimize import fsolve
 
 from softshape import SoftshapeError
 from softshape._status import ContactStatus
-from softshape.mechanics import Loads, solve_statics
+from softshape.mechanics import Loads, _contact_newton, contact, solve_statics
+from softshape.mechanics._contact_newton import positions, stick_compliance
 from softshape.mechanics.contact import solve_contact_statics
 from softshape.mechanics.obstacles import Cylinder, Sphere
 
@@ -54,7 +55,11 @@ def test_large_friction_sticks_where_the_tip_touched(setup):
     assert np.max(np.abs(held(f))) < 1e-12
     F = np.array([f[0], f[1], 0.0])
     np.testing.assert_allclose(c.force_n, F, rtol=0, atol=2e-5 * np.linalg.norm(F))
-    np.testing.assert_allclose(cs.rod.p[-1], anchor, atol=1e-8)
+    # the elastic stick: the tip holds where its friction puts it, ``anchor - c_t f_t``
+    c_t = stick_compliance(spec)
+    slide = cs.rod.p[-1] - anchor
+    assert np.linalg.norm(slide) > 1e-8  # (c_t |f_t| = 31 nm: the rule is seen)
+    np.testing.assert_allclose(slide, -c_t * c.tangential_force_n, rtol=0, atol=1e-8)
     # the oracle's own friction demand is inside the cone, the contact's too
     fn = c.force_n @ c.normal
     assert fn > 0 and np.linalg.norm(c.tangential_force_n) <= mu * fn
@@ -147,20 +152,6 @@ def test_bad_friction_is_refused(setup):
             solve_contact_statics(spec, [P], NO_G, [cyl], friction=bad)
 
 
-@pytest.mark.slow  # the continuation halves its step down to its limit
-def test_friction_on_a_wrapped_stretch_is_reported_not_hidden(fea1):
-    """Many stuck stations close together (a known limit, docs/contact.md): success=False."""
-    spec = fea1.rod_spec()
-    cs = solve_contact_statics(
-        spec, [55e3], NO_G, [Cylinder((0.0, -0.03, 0.0), 0.03)], friction=0.3
-    )
-    assert not cs.success
-    assert "continuation with friction stopped" in cs.message
-    for c in cs.contacts:  # what it reports still obeys Coulomb's law
-        fn = c.force_n @ c.normal
-        assert np.linalg.norm(c.tangential_force_n) <= 0.3 * fn * (1 + 1e-9) + 1e-12
-
-
 # the C-clip: fea-1 at 40 kPa clamped tangent to a 45 mm post; at 80 % of the pressure its
 # natural curvature equals the post's and the whole finger lies on it at once
 P_CLIP, R_CLIP = 40e3, 0.045
@@ -203,7 +194,6 @@ def test_c_clip_with_vanishing_friction_is_the_frictionless_answer(fea1):
     np.testing.assert_allclose(tiny.rod.p[-1], free.rod.p[-1], atol=1e-8)
 
 
-@pytest.mark.slow  # about 1900 rod solves along the continuation (one to two minutes)
 def test_c_clip_with_friction_slips_at_the_tip_and_holds_a_stretch_at_the_clamp(fea1):
     spec = fea1.rod_spec()
     L, mu = spec.length_m, 0.8
@@ -238,7 +228,7 @@ def test_c_clip_with_friction_slips_at_the_tip_and_holds_a_stretch_at_the_clamp(
 
 def test_a_friction_continuation_stops_at_its_path_budget(fea1):
     """Five per-step budgets along the whole path: a continuation that needs more stops with
-    ITERATION_LIMIT and says so (the C-clip with mu = 0.8 needs 800 iterations)."""
+    ITERATION_LIMIT and says so (the C-clip with mu = 0.8 needs about 80 iterations)."""
     cs = solve_contact_statics(
         fea1.rod_spec(),
         [40e3],
@@ -251,3 +241,113 @@ def test_a_friction_continuation_stops_at_its_path_budget(fea1):
     assert cs.status == ContactStatus.ITERATION_LIMIT
     assert cs.nit >= 15
     assert "Newton iterations along the path (at most 5 x max_iter = 15)" in cs.message
+
+
+# the degenerate touch-downs: at 80 % of the pressure (the C-clip) or 90.9 % (fea-1 at 55 kPa on a
+# 30 mm post, the wrapped stretch) the whole finger lies on its post at once
+WRAP_P, WRAP_R = 55e3, 0.03
+WRAP = Cylinder((0.0, -WRAP_R, 0.0), WRAP_R)
+
+
+def _solve_kept(monkeypatch, spec, P, post, mu):
+    """``solve_contact_statics`` with friction, and the continuation's last state (its anchors)
+    and problem."""
+    kept = {}
+    run = contact.friction_continuation
+
+    def keep(prob, initial, max_iter):
+        out = run(prob, initial, max_iter)
+        kept["st"], kept["prob"] = out[0], prob
+        return out
+
+    monkeypatch.setattr(contact, "friction_continuation", keep)
+    cs = solve_contact_statics(spec, [P], NO_G, [post], friction=mu)
+    return cs, kept["st"], kept["prob"]
+
+
+def _assert_coulomb(cs, st, prob, mu):
+    """Equilibrium, no penetration, Coulomb's law at every contact and the elastic stick rule."""
+    L = prob.spec.length_m
+    assert cs.success, cs.message
+    assert cs.max_penetration_m <= 1e-6 * L
+    F = np.array([c.force_n for c in cs.contacts])
+    # force and moment balance of the whole rod: the clamp carries the contact forces
+    np.testing.assert_allclose(cs.rod.n[0], F.sum(axis=0), rtol=0, atol=1e-9)
+    arm = cs.rod.at(np.array([c.s_m for c in cs.contacts])) - cs.rod.p[0]
+    np.testing.assert_allclose(cs.rod.m[0], np.cross(arm, F).sum(axis=0), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(cs.obstacle_forces_n[0], -F.sum(axis=0), rtol=0, atol=1e-12)
+    for c in cs.contacts:
+        fn = c.force_n @ c.normal
+        assert fn > 0
+        np.testing.assert_allclose(c.tangential_force_n @ c.normal, 0.0, atol=1e-12)
+        assert np.linalg.norm(c.tangential_force_n) <= mu * fn * (1 + 1e-9)
+    # the state the contacts were reported from: each stuck point sits where its tangential
+    # force holds it (``P_t (p - anchor) = -c_t f_t``), each slipping one slides against its
+    # friction from where it was held
+    assert [a[0] for a in st.active] == [c.s_m for c in cs.contacts]
+    pts = positions(cs.rod, np.array([a[0] for a in st.active]))
+    slips = 0
+    for j, c in enumerate(cs.contacts):
+        n = st.normals[j]
+        d = pts[j] - st.anchor[j]
+        d -= (d @ n) * n
+        if c.state == "stick":
+            np.testing.assert_allclose(d, -prob.stick_c * st.ft[j], rtol=0, atol=prob.tol)
+        else:
+            assert c.state == "slip"
+            ft = c.tangential_force_n
+            assert np.linalg.norm(ft) == pytest.approx(mu * (c.force_n @ c.normal), rel=1e-9)
+            if np.linalg.norm(d) > prob.tol:
+                assert ft @ d < -0.99 * np.linalg.norm(ft) * np.linalg.norm(d)
+                slips += 1
+    return slips
+
+
+@pytest.mark.slow  # 1-4 s each
+@pytest.mark.parametrize(
+    ("case", "mu"), [("clip", 0.3), ("clip", 5.0), ("wrap", 0.3), ("wrap", 0.8)]
+)
+def test_friction_on_a_degenerate_touch_down(fea1, monkeypatch, case, mu):
+    """The whole finger lies on its post at once: with the elastic stick the continuation goes
+    through, the tip slides back along the post against its friction and a stretch at the clamp
+    stays stuck."""
+    spec = fea1.rod_spec()
+    P, post, R = (P_CLIP, POST, R_CLIP) if case == "clip" else (WRAP_P, WRAP, WRAP_R)
+    cs, st, prob = _solve_kept(monkeypatch, spec, P, post, mu)
+    _assert_coulomb(cs, st, prob, mu)
+    L = spec.length_m
+    tip = cs.contacts[-1]
+    assert tip.s_m == pytest.approx(L) and tip.state == "slip"
+    touched = np.array([R * np.sin(L / R), R * (np.cos(L / R) - 1.0), 0.0])
+    slid = cs.rod.p[-1] - touched  # from where the tip touched down (mu = 5: 1.5 um)
+    assert np.linalg.norm(slid) > 10 * prob.tol
+    assert tip.tangential_force_n @ slid < -0.99 * np.linalg.norm(slid) * mu * (
+        tip.force_n @ tip.normal
+    )
+    assert cs.contacts[0].stick and cs.contacts[0].s_m < 0.05 * L
+    np.testing.assert_allclose(cs.rod.p[:, 2], 0.0, atol=1e-12)  # planar
+
+
+@pytest.mark.slow  # three C-clip solves, 3-5 s
+def test_c_clip_friction_converges_in_the_stick_compliance(fea1, monkeypatch):
+    """Halving or doubling the stick compliance moves the determinate answer (the slipping
+    tip: its force and where it slid to) only within the solver's tolerance; how the stuck
+    stretch shares its forces it does not decide (docs/contact.md, "Friction")."""
+    spec = fea1.rod_spec()
+    L = spec.length_m
+    out = {}
+    for k in (2.0, 1.0, 0.5):
+        monkeypatch.setattr(
+            _contact_newton, "STICK_COMPLIANCE", k * _contact_newton.STICK_COMPLIANCE
+        )
+        cs, st, prob = _solve_kept(monkeypatch, spec, P_CLIP, POST, 0.8)
+        monkeypatch.undo()
+        _assert_coulomb(cs, st, prob, 0.8)
+        tip = cs.contacts[-1]
+        assert tip.state == "slip"
+        out[k] = (tip.force_n @ tip.normal, cs.rod.p[-1])
+    fn0, p0 = out[1.0]
+    assert fn0 == pytest.approx(1.86666, rel=5e-5)  # rigid stick (before): 1.86666
+    for k in (2.0, 0.5):
+        assert out[k][0] == pytest.approx(fn0, rel=5e-5)
+        np.testing.assert_allclose(out[k][1], p0, rtol=0, atol=2e-6 * L)

@@ -1,7 +1,8 @@
 """Coulomb friction along the load continuation of the contact statics.
 
-A contact that sticks holds its material point where it touched down (its force a bilateral
-unknown); when the tangential force would exceed ``mu`` times the normal force it slips, with
+A contact that sticks holds its material point, in the tangent plane, where it touched down
+moved by its tangential force times a small stick compliance (an elastic stick; unilateral along
+the normal); when the tangential force would exceed ``mu`` times the normal force it slips, with
 the friction ``mu f_n`` opposing the sliding. The stick/slip set of each continuation step is
 iterated until it is consistent. The method is described in ``docs/contact.md``
 ("Friction").
@@ -19,15 +20,17 @@ _MAX_PASSES = 12  # stick/slip passes per continuation step
 _TOUCH = 1e-6  # [1/L] penetration beyond which a step is cut back to the touch-down
 
 
-def _update_modes(prob: Problem, st: State, sol) -> bool:
+def _update_modes(prob: Problem, st: State, sol, lifted: dict | None = None) -> bool:
     """Coulomb's law on the converged forces: a stick contact that pulls lifts off, one whose
     tangential force leaves the friction cone slips, with the friction along that trial force
-    (a return mapping; a slipping contact is tried as stuck again at the next step).
+    (a return mapping; a slipping contact is tried as stuck again at the next step). A contact
+    that lifted off within the step (``lifted``: its anchor by ``(s, obstacle)``, filled here)
+    and bears on the surface again slides there: it slips, against its slide from that anchor.
 
     Returns whether any contact changed its mode (the forces of ``st`` are updated).
     """
     mu = prob.friction
-    _g, n_now, _p = prob.query(sol, st)
+    _g, n_now, pts = prob.query(sol, st)
     F = st.forces()
     scale = max(float(np.abs(F).max(initial=0.0)), 1e-300)
     changed = False
@@ -37,7 +40,9 @@ def _update_modes(prob: Problem, st: State, sol) -> bool:
             fn = float(F[j] @ n)
             ftv = F[j] - fn * n
             ftn = float(np.linalg.norm(ftv))
-            if fn < -1e-12 * scale:  # pulls: lift off
+            if fn < -1e-12 * scale or not st.lam[j] > 0.0:  # pulls or bears nothing: lifts off
+                if lifted is not None:
+                    lifted[st.active[j]] = st.anchor[j].copy()
                 st.mode[j], st.lam[j], st.ft[j] = FREE, 0.0, 0.0
                 changed = True
             elif ftn > mu * fn * (1.0 + 1e-9) + 1e-12 * scale:
@@ -45,6 +50,17 @@ def _update_modes(prob: Problem, st: State, sol) -> bool:
                 st.slip_dir[j] = ftv / ftn
                 st.lam[j], st.normals[j] = fn, n
                 st.ft[j] = mu * fn * st.slip_dir[j]
+                changed = True
+        elif st.mode[j] == FREE and st.lam[j] > 0.0 and lifted and st.active[j] in lifted:
+            d = pts[j] - lifted[st.active[j]]
+            d -= (d @ n) * n
+            dn = float(np.linalg.norm(d))
+            if dn > prob.tol:  # (a shorter slide is within the contact tolerance)
+                st.anchor[j] = lifted[st.active[j]]
+                st.mode[j] = SLIP
+                st.slip_dir[j] = -d / dn
+                st.normals[j] = n
+                st.ft[j] = mu * st.lam[j] * st.slip_dir[j]
                 changed = True
     return changed
 
@@ -145,10 +161,11 @@ def _passes(sub: Problem, st: State, trial: State, sol0, dense, budget, sol):
     failure the state ``st`` and the rod ``sol`` the step started from."""
     nit = 0
     released = 0
+    lifted: dict = {}  # the anchors of the stick contacts that lifted off in this step
     for _ in range(_MAX_PASSES):
         t2, sol_t, status, message = active_set(sub, trial, sol0, dense, budget - nit)
         nit += t2.nit
-        changed = _update_modes(sub, t2, sol_t)
+        changed = _update_modes(sub, t2, sol_t, lifted)
         if status != ContactStatus.CONVERGED and not changed:
             rel = None
             if released < 2:
@@ -211,7 +228,10 @@ def friction_continuation(prob: Problem, initial, max_iter: int):
             trial.mode[touched] = STICK
             moved = touched | (trial.mode == SLIP)
             # on the surface exactly (the point touched within the tolerance)
-            trial.anchor[moved] = pts[moved] - g_t[moved, None] * n_t[moved]
+            # (a slipping one where its friction holds it: ``anchor = p + c_t f_t``)
+            trial.anchor[moved] = (
+                pts[moved] - g_t[moved, None] * n_t[moved] + sub.stick_c * trial.ft[moved]
+            )
             alpha, sol, st = a_try, sol_t, trial
             dense_prev, _n = sub.dense(sol)
             step = min(2.0 * step, 0.25)

@@ -338,8 +338,9 @@ def violation_nb(g, n_now, pts, pen, lam, mode, anchor, normals, cdiag):  # prag
     force directions scaled by their compliance ``cdiag`` (M,), when it has M entries) and that
     turn [rad], of candidates with gaps ``g`` (M,) [m], current normals ``n_now`` (M, 3) and
     positions ``pts`` (M, 3) [m]; ``pen`` the largest penetration of the check stations [m];
-    ``mode`` (M,) 0 free, 1 stick (held at ``anchor`` (M, 3)), 2 slip; ``normals`` (M, 3) the
-    force directions used."""
+    ``mode`` (M,) 0 free, 1 stick (held in the tangent plane of its normal ``normals[i]`` at
+    ``anchor`` (M, 3), unilateral along it), 2 slip; ``normals`` (M, 3) the force directions
+    used."""
     M = g.shape[0]
     viol = pen
     angle = 0.0
@@ -350,7 +351,13 @@ def violation_nb(g, n_now, pts, pen, lam, mode, anchor, normals, cdiag):  # prag
             dx = pts[i, 0] - anchor[i, 0]
             dy = pts[i, 1] - anchor[i, 1]
             dz = pts[i, 2] - anchor[i, 2]
-            viol = max(viol, np.sqrt(dx * dx + dy * dy + dz * dz))
+            dn = dx * normals[i, 0] + dy * normals[i, 1] + dz * normals[i, 2]
+            dx -= dn * normals[i, 0]
+            dy -= dn * normals[i, 1]
+            dz -= dn * normals[i, 2]
+            viol = max(viol, np.sqrt(dx * dx + dy * dy + dz * dz), -g[i])
+            if lam[i] > 0.0:
+                viol = max(viol, abs(g[i]))
             continue
         viol = max(viol, -g[i])
         if lam[i] > 0.0:

@@ -22,6 +22,9 @@ from .loads import Loads
 #: modes of a candidate station
 _ANGLE_TOL = 1e-6  # [rad] the force direction has settled
 _FORCE_LIMIT = 100.0  # [EI/L^2] largest contact force tried
+#: [L^3/EI] the tangential compliance of a stuck contact (``docs/contact.md``, "Friction"):
+#: its elastic slide stays within the contact tolerance 1e-6 L up to forces of 10 EI/L^2
+STICK_COMPLIANCE = 1e-7
 _NO_CDIAG = np.zeros(0)
 _NO_FORCES = np.zeros((0, 3))  # never written
 
@@ -164,14 +167,27 @@ def _stations(spec, loads: Loads, n_check: int):
     return hit
 
 
+def stick_compliance(spec) -> float:
+    """The tangential compliance [m/N] of a stuck contact on the rod ``spec``:
+    ``STICK_COMPLIANCE L^3 / EI``, EI the smallest bending stiffness of its sections."""
+    ei = min(s.youngs_modulus_pa * float(np.min(s.second_moment_m4)) for s in spec.sections)
+    return STICK_COMPLIANCE * spec.length_m**3 / ei
+
+
 class Problem:
     """The fixed data of one contact solve and its rod solves (counted)."""
 
-    def __init__(self, spec, P, loads, obs, radius, tol, rod_tol, n_check, friction=0.0):
+    def __init__(
+        self, spec, P, loads, obs, radius, tol, rod_tol, n_check, friction=0.0, stick_c=None
+    ):
         self.spec, self.P, self.loads, self.obs = spec, P, loads, obs
         self.radius, self.tol, self.rod_tol = radius, tol, rod_tol
         self.friction = friction
         self.s_check, self.coarse, self.force_limit = _stations(spec, loads, n_check)
+        # [m/N] the tangential compliance of a stuck contact
+        if stick_c is None:
+            stick_c = stick_compliance(spec) if friction > 0.0 else 0.0
+        self.stick_c = stick_c
         self.n_check = n_check
         self.nfev = 0
         self._kinv = None
@@ -192,6 +208,7 @@ class Problem:
             self.rod_tol,
             self.n_check,
             self.friction,
+            self.stick_c,
         )
 
     def release(self) -> None:
@@ -386,11 +403,19 @@ def violation(prob: Problem, st: State, sol: RodSolution, cdiag=None, dense=None
         pen,
         st.lam,
         st.mode,
-        st.anchor,
+        held_at(prob, st),
         st.normals,
         _NO_CDIAG if cdiag is None else cdiag,
     )
     return viol, merit, angle, g, n_now, pts, dense
+
+
+def held_at(prob: Problem, st: State) -> np.ndarray:
+    """Where the stuck contacts' material points belong (M, 3) [m]: the anchor moved by the
+    stick's tangential compliance, ``anchor - c_t f_t`` (the anchor itself when rigid)."""
+    if prob.stick_c == 0.0 or not (st.mode == STICK).any():
+        return st.anchor
+    return st.anchor - prob.stick_c * st.ft
 
 
 def active_set(prob: Problem, st: State, sol: RodSolution, dense: np.ndarray, max_iter: int):

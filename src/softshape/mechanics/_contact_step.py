@@ -1,7 +1,7 @@
 """One Newton step of the contact statics on the contact forces: the linear complementarity
 problem of the linearised rod (:func:`lcp`), the compliance of the candidate stations with
-normals that follow the contact points, and the mixed step with stuck (bilateral) and
-slipping contacts (Coulomb friction).
+normals that follow the contact points, and the mixed step with stuck (held in the tangent
+plane by an elastic stick) and slipping contacts (Coulomb friction; :func:`lemke`).
 
 Used by ``_contact_newton`` (its active-set iterations); the method is described in
 ``docs/contact.md`` ("Method", "Friction").
@@ -22,7 +22,6 @@ if TYPE_CHECKING:  # annotations only: the iterations import this module
     from ._solver import RodSolution
 
 FREE, STICK, SLIP = 0, 1, 2  # a contact's mode: frictionless or free, stuck, slipping
-_STICK_RCOND = 1e-6  # relative eigenvalue below which a stick compliance mode is dropped
 
 
 class _Unstable(Exception):
@@ -191,101 +190,139 @@ def _follower_reduced(st, G, D, n_now, use) -> _FollowerCorrection | None:
     return _FollowerCorrection(G_L, 0.5 * (YB + YB.T), n_now)
 
 
+def _tangent_bases(n: np.ndarray) -> np.ndarray:
+    """Two orthonormal tangents (K, 3, 2) perpendicular to each unit normal of ``n`` (K, 3)."""
+    a = np.zeros_like(n)
+    along_z = np.abs(n[:, 2]) < 0.9
+    a[along_z, 2] = 1.0
+    a[~along_z, 0] = 1.0
+    t1 = a - np.einsum("ia,ia->i", a, n)[:, None] * n
+    t1 /= np.linalg.norm(t1, axis=1)[:, None]
+    return np.stack([t1, np.cross(n, t1)], axis=2)
+
+
 def _mixed_target(prob, st, G, D, g, n_now, pts):
-    """Newton step with friction: stick contacts are bilateral (their material point held at
-    its anchor, force vector unknown), the others unilateral along the normal (a slipping
-    contact's friction ``mu lam t`` follows its normal force, lagged in the linearisation).
-    The stick forces are eliminated (a Schur complement) and the rest is an LCP."""
+    """Newton step with friction. Every contact is unilateral along its normal; a stuck one
+    also holds its material point in the tangent plane where its tangential force puts it
+    (``P_t (p - anchor) = -c_t f_t``, ``c_t`` the stick compliance), a slipping one carries
+    the friction ``mu lam t`` (lagged direction ``t``). The stuck tangential forces are
+    eliminated (a Schur complement, positive definite with ``c_t > 0``) and the normal forces
+    solve an LCP (non-symmetric with slipping contacts: Lemke)."""
     M = len(st.active)
-    S = np.flatnonzero(st.mode == STICK)
-    U = np.flatnonzero(st.mode != STICK)
+    stick = st.mode == STICK
+    S = np.flatnonzero(stick)
+    slip = st.mode == SLIP
     F_used = st.forces()
     G2 = G.reshape(3 * M, 3 * M)
-    rows = lambda idx: (3 * idx[:, None] + np.arange(3)).ravel()  # noqa: E731
-    rS, rU = rows(S), rows(U)
-    G_SS = G2[np.ix_(rS, rS)]
-    G_SU = G2[np.ix_(rS, rU)]
-    G_US = G2[np.ix_(rU, rS)]
-    G_UU = G2[np.ix_(rU, rU)]
-    resid = (st.anchor[S] - pts[S]).ravel()  # the stick points' distance from their anchors
-    try:
-        W = _stick_solve(G_SS, np.c_[resid, G_SU]) if S.size else np.zeros((0, 1 + rU.size))
-    except np.linalg.LinAlgError:
-        raise _Unstable("the stick contacts' compliance is singular") from None
-    w0, W1 = W[:, 0], W[:, 1:]
-    target = st.copy()
-    nU = n_now[U]
-    FU = F_used[U].ravel()
-    lam_U = np.zeros(0)
-    cdiag = np.zeros(M)
-    if U.size:
-        Gs = G_UU - G_US @ W1  # the unilateral compliance with the stick points held
-        N = np.zeros((rU.size, U.size))
-        Dm = np.zeros((rU.size, U.size))  # force directions: the normal, plus friction
-        tU = np.zeros((U.size, 3))
-        slipU = st.mode[U] == SLIP
-        if slipU.any():
-            tmp = st.copy()
-            tmp.normals[U] = nU
-            tmp.lam[:] = 1.0
-            refresh_slip(tmp, prob.friction)
-            tU = tmp.ft[U] * slipU[:, None]
-        for r in range(U.size):
-            N[3 * r : 3 * r + 3, r] = nU[r]
-            Dm[3 * r : 3 * r + 3, r] = nU[r] + tU[r]
-        # N^T Gs (U, 3U) from the 3x3 blocks (N holds one normal per column): O(U^2), not
-        # the dense product's O(U^3)
-        NtG = np.einsum("ra,rasb->rsb", nU, Gs.reshape(U.size, 3, U.size, 3)).reshape(
-            U.size, rU.size
-        )
-        J = NtG @ N
-        # the stick forces change by W0 - W1 dF_U; the gap moves by N^T (G_US dF_S + G_UU dF_U)
-        c = g[U] + np.einsum("ra,ra->r", nU, (G_US @ w0).reshape(U.size, 3)) - NtG @ FU
-        lam_U = lcp(0.5 * (J + J.T), c)
-        if slipU.any():
-            # the friction turns the LCP non-symmetric: the exact step on the loaded set that
-            # the symmetric problem predicts
-            Jf = NtG @ Dm
-            on = lam_U > 0.0
+    nrm = n_now.copy()
+    nrm[S] = st.normals[S]  # a stuck contact keeps its anchor's normal
+    dirs = nrm.copy()  # the force per unit normal force: the normal, plus friction
+    if slip.any():
+        tmp = st.copy()
+        tmp.normals = nrm.copy()
+        tmp.lam[:] = 1.0
+        refresh_slip(tmp, prob.friction)
+        dirs[slip] += tmp.ft[slip]
+    G4 = G.reshape(M, 3, M, 3)
+    NtG = np.einsum("ia,iajb->ijb", nrm, G4)  # (M, M, 3): n_i^T G_ij
+    Jn = np.einsum("ijb,jb->ij", NtG, nrm)  # N^T G N
+    Jd = Jn if not slip.any() else np.einsum("ijb,jb->ij", NtG, dirs)
+    c = g - np.einsum("ijb,jb->i", NtG, F_used)
+    if S.size:
+        c_t = prob.stick_c
+        T = _tangent_bases(nrm[S])  # (S, 3, 2)
+        TtG = np.einsum("rak,rajb->rkjb", T, G4[S]).reshape(2 * S.size, M, 3)
+        K = np.einsum("psb,sbk->psk", TtG[:, S, :], T).reshape(2 * S.size, 2 * S.size)
+        K = 0.5 * (K + K.T) + c_t * np.eye(2 * S.size)
+        r_t = np.einsum("rak,ra->rk", T, st.anchor[S] - pts[S]).ravel()
+        rhs = np.c_[r_t + np.einsum("pjb,jb->p", TtG, F_used), np.einsum("pjb,jb->pj", TtG, dirs)]
+        try:
+            chol = np.linalg.cholesky(K)
+            X = np.linalg.solve(chol.T, np.linalg.solve(chol, rhs))
+        except np.linalg.LinAlgError:
+            raise _Unstable("the stick contacts' tangential compliance is singular") from None
+        x0, X1 = X[:, 0], X[:, 1:]
+        NtGT = np.einsum("isb,sbk->isk", NtG[:, S, :], T).reshape(M, 2 * S.size)
+        c = c + NtGT @ x0
+        Jd = Jd - NtGT @ X1
+    if slip.any():
+        lam = lemke(Jd, c)
+        if lam is None:  # (ray termination) the exact step on the symmetric problem's set
+            lam = lcp(0.5 * (Jd + Jd.T), c)
+            on = lam > 0.0
             try:
-                x = np.linalg.solve(Jf[np.ix_(on, on)], -c[on])
+                x = np.linalg.solve(Jd[np.ix_(on, on)], -c[on])
             except np.linalg.LinAlgError:
                 x = None
             if x is not None and np.all(x >= 0.0):
-                lam_U = np.zeros(U.size)
-                lam_U[on] = x
-        cdiag[U] = np.diag(J)
-        dF_U = Dm @ lam_U - FU
+                lam = np.zeros(M)
+                lam[on] = x
     else:
-        dF_U = np.zeros(0)
-    dF_S = w0 - W1 @ dF_U
+        lam = lcp(0.5 * (Jd + Jd.T), c)
+    F_new = lam[:, None] * dirs
     if S.size:
-        F_S = F_used[S] + dF_S.reshape(-1, 3)
-        target.lam[S] = np.einsum("ia,ia->i", F_S, st.normals[S])
-        target.ft[S] = F_S - target.lam[S, None] * st.normals[S]
-        cdiag[S] = np.einsum("ia,iab,ib->i", st.normals[S], G[S, :, S, :], st.normals[S])
-    target.lam[U] = lam_U
-    dF = np.zeros(3 * M)
-    dF[rS], dF[rU] = dF_S, dF_U
-    dp = (G2 @ dF).reshape(M, 3)
-    n_t = nU + np.einsum("iab,ib->ia", D[U], dp[U])
+        ft_S = np.einsum("rak,rk->ra", T, (x0 - X1 @ lam).reshape(-1, 2))
+        F_new[S] += ft_S
+    dp = (G2 @ (F_new - F_used).ravel()).reshape(M, 3)
+    target = st.copy()
+    target.lam = lam
+    U = np.flatnonzero(~stick)
+    n_t = n_now[U] + np.einsum("iab,ib->ia", D[U], dp[U])
     target.normals[U] = n_t / np.linalg.norm(n_t, axis=1)[:, None]
+    if S.size:
+        target.ft[S] = ft_S
     refresh_slip(target, prob.friction)
-    return target, cdiag
+    return target, Jn.diagonal().copy()
 
 
-def _stick_solve(G_SS: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """``G_SS^+ rhs``: the stick forces' increments on the well-determined modes only.
+def lemke(A: np.ndarray, q: np.ndarray) -> np.ndarray | None:
+    """``z >= 0`` with ``w = q + A z >= 0`` and ``z . w = 0`` for a square, not necessarily
+    symmetric ``A`` (Lemke's complementary pivoting, covering vector of ones; ``A`` floored by
+    ``1e-9`` of its mean diagonal as in :func:`lcp`); None on ray termination or at the pivot
+    limit."""
+    n = q.size
+    if not (q < 0.0).any():
+        return np.zeros(n)
+    scale = float(np.abs(np.diag(A)).mean())
+    # tableau of w - A z - e z0 = q: columns w (n), z (n), z0, right-hand side
+    T = np.zeros((n, 2 * n + 2))
+    T[:, :n] = np.eye(n)
+    T[:, n : 2 * n] = -(A + 1e-9 * scale * np.eye(n))
+    T[:, 2 * n] = -1.0
+    T[:, -1] = q
+    basis = np.arange(n)
+    z0 = 2 * n
 
-    Stuck stations close together on an inextensible rod make the stick compliance nearly
-    singular (a tension along a stretch that lies on the surface moves no stick point); its
-    modes below ``_STICK_RCOND`` of the largest carry no increment.
-    """
-    w, v = np.linalg.eigh(0.5 * (G_SS + G_SS.T))
-    if not w[-1] > 0.0:
-        raise _Unstable("the stick contacts' compliance is not positive")
-    keep = w > _STICK_RCOND * w[-1]
-    return v[:, keep] @ ((v[:, keep].T @ rhs) / w[keep, None])
+    def pivot(r, e):
+        T[r] /= T[r, e]
+        col = T[:, e].copy()
+        col[r] = 0.0
+        T[:] -= np.outer(col, T[r])
+
+    r = int(np.argmin(q))
+    pivot(r, z0)
+    leaving, basis[r] = int(basis[r]), z0
+    for _ in range(10 * n + 10):
+        entering = leaving + n if leaving < n else leaving - n
+        col = T[:, entering]
+        big = float(np.abs(col).max())
+        pos = col > 1e-12 * big
+        if not pos.any():
+            return None
+        ratios = np.full(n, np.inf)
+        ratios[pos] = T[pos, -1] / col[pos]
+        best = ratios.min()
+        ties = np.flatnonzero(ratios <= best + 1e-12 * max(abs(best), 1e-300))
+        z0_row = ties[basis[ties] == z0]
+        r = int(z0_row[0]) if z0_row.size else int(ties[0])
+        pivot(r, entering)
+        leaving, basis[r] = int(basis[r]), entering
+        if leaving == z0:
+            z = np.zeros(n)
+            isz = (basis >= n) & (basis < 2 * n)
+            z[basis[isz] - n] = np.maximum(T[isz, -1], 0.0)
+            return z
+    return None
 
 
 def refresh_slip(st: State, mu: float) -> None:
