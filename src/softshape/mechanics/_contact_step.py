@@ -218,11 +218,7 @@ def _mixed_target(prob, st, G, D, g, n_now, pts):
     nrm[S] = st.normals[S]  # a stuck contact keeps its anchor's normal
     dirs = nrm.copy()  # the force per unit normal force: the normal, plus friction
     if slip.any():
-        tmp = st.copy()
-        tmp.normals = nrm.copy()
-        tmp.lam[:] = 1.0
-        refresh_slip(tmp, prob.friction)
-        dirs[slip] += tmp.ft[slip]
+        dirs[slip] += prob.friction * _slip_tangents(st.slip_dir[slip], nrm[slip])
     G4 = G.reshape(M, 3, M, 3)
     NtG = np.einsum("ia,iajb->ijb", nrm, G4)  # (M, M, 3): n_i^T G_ij
     Jn = np.einsum("ijb,jb->ij", NtG, nrm)  # N^T G N
@@ -246,17 +242,7 @@ def _mixed_target(prob, st, G, D, g, n_now, pts):
         c = c + NtGT @ x0
         Jd = Jd - NtGT @ X1
     if slip.any():
-        lam = lemke(Jd, c)
-        if lam is None:  # (ray termination) the exact step on the symmetric problem's set
-            lam = lcp(0.5 * (Jd + Jd.T), c)
-            on = lam > 0.0
-            try:
-                x = np.linalg.solve(Jd[np.ix_(on, on)], -c[on])
-            except np.linalg.LinAlgError:
-                x = None
-            if x is not None and np.all(x >= 0.0):
-                lam = np.zeros(M)
-                lam[on] = x
+        lam = _nonsymmetric_lcp(Jd, c)
     else:
         lam = lcp(0.5 * (Jd + Jd.T), c)
     F_new = lam[:, None] * dirs
@@ -273,6 +259,33 @@ def _mixed_target(prob, st, G, D, g, n_now, pts):
         target.ft[S] = ft_S
     refresh_slip(target, prob.friction)
     return target, Jn.diagonal().copy()
+
+
+def _slip_tangents(slip_dir: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """The unit slip directions ``slip_dir`` (K, 3) projected on the tangent planes of ``n``."""
+    t = slip_dir - np.einsum("ia,ia->i", slip_dir, n)[:, None] * n
+    return t / np.maximum(np.linalg.norm(t, axis=1), 1e-300)[:, None]
+
+
+def _nonsymmetric_lcp(J: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``x >= 0`` with ``c + J x >= 0`` and ``x . (c + J x) = 0``, ``J`` not symmetric (the
+    friction of slipping contacts): the loaded set of the symmetric part's problem, solved
+    exactly on it, when that is complementary; else Lemke's method; else (ray termination)
+    the symmetric part's answer, for the line search to judge."""
+    x = lcp(0.5 * (J + J.T), c)
+    on = x > 0.0
+    try:
+        y = np.linalg.solve(J[np.ix_(on, on)], -c[on])
+    except np.linalg.LinAlgError:
+        y = None
+    if y is not None and np.all(y >= 0.0):
+        x = np.zeros(c.size)
+        x[on] = y
+        w = c + J @ x
+        if np.all(w[~on] >= -1e-12 * max(float(np.abs(c).max()), 1e-300)):
+            return x
+    z = lemke(J, c)
+    return x if z is None else z
 
 
 def lemke(A: np.ndarray, q: np.ndarray) -> np.ndarray | None:
@@ -332,7 +345,4 @@ def refresh_slip(st: State, mu: float) -> None:
     st.ft[st.mode == FREE] = 0.0
     if not slip.any():
         return
-    n = st.normals[slip]
-    t = st.slip_dir[slip] - np.einsum("ia,ia->i", st.slip_dir[slip], n)[:, None] * n
-    t /= np.maximum(np.linalg.norm(t, axis=1), 1e-300)[:, None]
-    st.ft[slip] = mu * st.lam[slip, None] * t
+    st.ft[slip] = mu * st.lam[slip, None] * _slip_tangents(st.slip_dir[slip], st.normals[slip])
