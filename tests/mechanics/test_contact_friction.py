@@ -19,7 +19,7 @@ from softshape._status import ContactStatus
 from softshape.mechanics import Loads, _contact_newton, contact, solve_statics
 from softshape.mechanics._contact_newton import positions, stick_compliance
 from softshape.mechanics.contact import solve_contact_statics
-from softshape.mechanics.obstacles import Cylinder, Sphere
+from softshape.mechanics.obstacles import Cylinder, Plane, Sphere
 
 NO_G = Loads(gravity=(0, 0, 0))
 P_TOUCH, P, R = 20e3, 30e3, 0.03
@@ -143,6 +143,20 @@ def test_coulomb_cone_and_balance_in_3d(cbha):
             assert c.state in ("stick", "slip")
         total = sum(c.force_n for c in cs.contacts)
         np.testing.assert_allclose(cs.rod.n[0], total, atol=1e-9)
+
+
+def test_a_planar_finger_slipping_on_a_table_stays_planar(fea1):
+    """The tip unloads and bears again within the steps (it slips then along its stuck trial
+    force): nothing drives the finger out of its plane."""
+    spec = fea1.rod_spec()
+    table = Plane((0.0, -0.03, 0.0), (0.0, 1.0, 0.0))
+    cs = solve_contact_statics(spec, [30e3], NO_G, [table], friction=1.0)
+    assert cs.success, cs.message
+    (c,) = cs.contacts
+    assert c.state == "slip"
+    np.testing.assert_allclose(cs.rod.p[:, 2], 0.0, atol=1e-12)
+    np.testing.assert_allclose(c.tangential_force_n[2], 0.0, atol=1e-12)
+    assert np.linalg.norm(c.tangential_force_n) == pytest.approx(c.force_n @ c.normal, rel=1e-9)
 
 
 def test_bad_friction_is_refused(setup):

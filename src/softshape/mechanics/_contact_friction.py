@@ -24,8 +24,9 @@ def _update_modes(prob: Problem, st: State, sol, lifted: dict | None = None) -> 
     """Coulomb's law on the converged forces: a stick contact that pulls lifts off, one whose
     tangential force leaves the friction cone slips, with the friction along that trial force
     (a return mapping; a slipping contact is tried as stuck again at the next step). A contact
-    that lifted off within the step (``lifted``: its anchor by ``(s, obstacle)``, filled here)
-    and bears on the surface again slides there: it slips, against its slide from that anchor.
+    that lifted off within the step (``lifted``: where it was held and its anchor, by
+    ``(s, obstacle)``, filled here) and bears on the surface again slides there: it slips,
+    against its slide from where it was held.
 
     Returns whether any contact changed its mode (the forces of ``st`` are updated).
     """
@@ -41,8 +42,12 @@ def _update_modes(prob: Problem, st: State, sol, lifted: dict | None = None) -> 
             ftv = F[j] - fn * n
             ftn = float(np.linalg.norm(ftv))
             if fn < -1e-12 * scale or not st.lam[j] > 0.0:  # pulls or bears nothing: lifts off
-                if lifted is not None:
-                    lifted[st.active[j]] = st.anchor[j].copy()
+                if lifted is not None:  # (where it was held, its anchor, its trial force)
+                    lifted[st.active[j]] = (
+                        st.anchor[j] - prob.stick_c * st.ft[j],
+                        st.anchor[j],
+                        ftv,
+                    )
                 st.mode[j], st.lam[j], st.ft[j] = FREE, 0.0, 0.0
                 changed = True
             elif ftn > mu * fn * (1.0 + 1e-9) + 1e-12 * scale:
@@ -52,13 +57,18 @@ def _update_modes(prob: Problem, st: State, sol, lifted: dict | None = None) -> 
                 st.ft[j] = mu * fn * st.slip_dir[j]
                 changed = True
         elif st.mode[j] == FREE and st.lam[j] > 0.0 and lifted and st.active[j] in lifted:
-            d = pts[j] - lifted[st.active[j]]
+            held, anchor, trial = lifted[st.active[j]]
+            d = pts[j] - held
             d -= (d @ n) * n
             dn = float(np.linalg.norm(d))
             if dn > prob.tol:  # (a shorter slide is within the contact tolerance)
-                st.anchor[j] = lifted[st.active[j]]
+                # the friction along the stuck trial force (the return mapping's direction; the
+                # frictionless slide would weight the rod's compliant directions)
+                trial = trial - (trial @ n) * n
+                tn = float(np.linalg.norm(trial))
+                st.anchor[j] = anchor
                 st.mode[j] = SLIP
-                st.slip_dir[j] = -d / dn
+                st.slip_dir[j] = trial / tn if tn > 0.0 else -d / dn
                 st.normals[j] = n
                 st.ft[j] = mu * st.lam[j] * st.slip_dir[j]
                 changed = True
