@@ -317,6 +317,18 @@ def _assert_coulomb(cs, st, prob, mu):
     return slips
 
 
+def test_wrapped_stretch_with_vanishing_friction_is_the_frictionless_answer(fea1):
+    spec = fea1.rod_spec()
+    free = solve_contact_statics(spec, [WRAP_P], NO_G, [WRAP], tol_m=1e-9)
+    tiny = solve_contact_statics(spec, [WRAP_P], NO_G, [WRAP], friction=1e-9, tol_m=1e-9)
+    assert free.success and tiny.success, tiny.message
+    np.testing.assert_allclose(
+        tiny.contacts[-1].force_n, free.contacts[-1].force_n, rtol=0, atol=1e-6
+    )
+    s = np.linspace(0.0, spec.length_m, 101)
+    np.testing.assert_allclose(tiny.rod.at(s), free.rod.at(s), rtol=0, atol=1e-8)
+
+
 @pytest.mark.slow  # 1-4 s each
 @pytest.mark.parametrize(
     ("case", "mu"), [("clip", 0.3), ("clip", 5.0), ("wrap", 0.3), ("wrap", 0.8)]
