@@ -40,7 +40,7 @@ def _tip_force(spec, f):
     return solve_statics(spec, [P], Loads(gravity=(0, 0, 0), tip_force=f), tol_m=1e-11)
 
 
-def test_large_friction_sticks_where_the_tip_touched(setup):
+def test_large_friction_sticks_where_the_tip_touched(setup, monkeypatch):
     spec, anchor, _c, cyl = setup
     mu = 5.0
     cs = solve_contact_statics(spec, [P], NO_G, [cyl], friction=mu, tol_m=1e-9)
@@ -60,6 +60,14 @@ def test_large_friction_sticks_where_the_tip_touched(setup):
     slide = cs.rod.p[-1] - anchor
     assert np.linalg.norm(slide) > 1e-8  # (c_t |f_t| = 31 nm: the rule is seen)
     np.testing.assert_allclose(slide, -c_t * c.tangential_force_n, rtol=0, atol=1e-8)
+    # and it tends to the rigid stick as the stick compliance shrinks: half of it, half the
+    # difference from the rigid oracle (measured 1.96e-5 -> 1.05e-5 relative)
+    err = np.abs(c.force_n - F).max()
+    monkeypatch.setattr(_contact_newton, "STICK_COMPLIANCE", 0.5 * _contact_newton.STICK_COMPLIANCE)
+    half = solve_contact_statics(spec, [P], NO_G, [cyl], friction=mu, tol_m=1e-9)
+    assert half.success and half.contacts[0].stick, half.message
+    err_half = np.abs(half.contacts[0].force_n - F).max()
+    assert 0.4 * err < err_half < 0.6 * err
     # the oracle's own friction demand is inside the cone, the contact's too
     fn = c.force_n @ c.normal
     assert fn > 0 and np.linalg.norm(c.tangential_force_n) <= mu * fn
