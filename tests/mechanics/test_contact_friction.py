@@ -19,7 +19,7 @@ from softshape._status import ContactStatus
 from softshape.mechanics import Loads, _contact_newton, contact, solve_statics
 from softshape.mechanics._contact_newton import positions, stick_compliance
 from softshape.mechanics.contact import solve_contact_statics
-from softshape.mechanics.obstacles import Cylinder, Plane, Sphere
+from softshape.mechanics.obstacles import Cylinder, Plane, Prism, Sphere
 
 NO_G = Loads(gravity=(0, 0, 0))
 P_TOUCH, P, R = 20e3, 30e3, 0.03
@@ -385,3 +385,45 @@ def test_c_clip_friction_converges_in_the_stick_compliance(fea1, monkeypatch):
     for k in (2.0, 0.5):
         assert out[k][0] == pytest.approx(fn0, rel=5e-5)
         np.testing.assert_allclose(out[k][1], p0, rtol=0, atol=2e-6 * L)
+
+
+@pytest.mark.parametrize("mu", [0.02, 0.05, 0.1, 0.2])
+def test_fea2_tip_slipping_on_a_grasp_contour(fea2, mu):
+    """fea-2 (30/30 kPa, its weight) against a 180-vertex elliptic contour 20 mm beyond its
+    free tip (the contact benchmark). With little friction the tip touches down near x = 50 mm
+    and slips back along the contour; below mu ~ 0.15 its slip equilibria end in a fold
+    (lam G_tt kappa -> 1) near 97-99 % of the load and it snaps to the far side (x ~ 18 mm,
+    where the frictionless tip lies), short of the frictionless tip by its friction
+    (docs/contact.md, "Friction")."""
+    spec, P = fea2.rod_spec(), [30e3, 30e3]
+    g = tuple(fea2.gravity_m_s2)
+    ld = Loads(gravity=g)
+    tip = solve_statics(spec, P, ld).p[-1]
+    bend = (tip - spec.base_position_m) * np.array([1.0, 1.0, 0.0])
+    c = tip + 0.02 * bend / np.linalg.norm(bend)
+    t = np.linspace(0.0, 2 * np.pi, 181)[:-1]
+    contour = Prism(c[:2] + 0.03 * np.c_[np.cos(t), 0.8 * np.sin(t)])
+    L = spec.length_m
+    free = solve_contact_statics(spec, P, ld, [contour])
+    cs = solve_contact_statics(spec, P, ld, [contour], friction=mu)
+    assert free.success and cs.success, cs.message
+    assert cs.max_penetration_m <= 1e-6 * L
+    (ct,) = cs.contacts
+    assert ct.s_m == pytest.approx(L)
+    fn = ct.force_n @ ct.normal
+    assert fn > 0
+    np.testing.assert_allclose(ct.tangential_force_n @ ct.normal, 0.0, atol=1e-12)
+    assert np.linalg.norm(ct.tangential_force_n) <= mu * fn * (1 + 1e-9)
+    # balance: the plain rod with the contact force at its tip is the contact solution's rod
+    rod = solve_statics(spec, P, Loads(gravity=g, tip_force=ct.force_n), tol_m=1e-11)
+    np.testing.assert_allclose(rod.p[-1], cs.rod.p[-1], rtol=0, atol=1e-7 * L)
+    np.testing.assert_allclose(cs.obstacle_forces_n[0], -ct.force_n, rtol=0, atol=1e-12)
+    assert ct.state == "slip"
+    assert np.linalg.norm(ct.tangential_force_n) == pytest.approx(mu * fn, rel=1e-9)
+    d_free = free.rod.p[-1] - cs.rod.p[-1]  # the rest of the slide to the frictionless tip
+    if mu < 0.15:  # snapped to the far side: slid from x ~ 45 mm towards x ~ 18 mm
+        assert np.linalg.norm(d_free) < 0.01 * L  # (0.1 mm to 0.5 mm)
+        assert ct.tangential_force_n[0] > 0.0  # against the slide (towards -x)
+    else:  # still slipping back on the near side (x ~ 45 mm)
+        assert cs.rod.p[-1][0] - free.rod.p[-1][0] > 0.02
+    assert ct.tangential_force_n @ d_free < 0  # the friction opposes the slide

@@ -85,24 +85,32 @@ def _solved(sub: Problem, st: State, initial):
     return sol if sol.success else None
 
 
-def _release(sub: Problem, trial: State, sol0, budget):
-    """After a failed Newton with stuck contacts: the stuck contact farthest along the rod is
+def _release(sub: Problem, trial: State, sol0, budget, snap: bool = False):
+    """After a failed Newton with stuck or slipping contacts: the one farthest along the rod is
     released for the step (frictionless) to find which way it slides, then slips with the
     friction ``mu f_n`` against that slide (the end of a stretch that lies on the surface
-    cannot hold an inextensible rod that must slide there). ``(state, rod, dense, nit)`` to
-    go on from, or None."""
-    stick = np.flatnonzero(trial.mode == STICK)
-    if not stick.size:
+    cannot hold an inextensible rod that must slide there). When it is the only contact that
+    holds and no frictionless equilibrium lies near (or ``snap``: at the second release), its
+    slip equilibria have ended in a fold and it snaps: the frictionless equilibrium of the load
+    found afresh is where it slides to. ``(state, rod, dense, nit)`` to go on from, or
+    None."""
+    held = np.flatnonzero((trial.mode == STICK) | ((trial.mode == SLIP) & (trial.lam > 0.0)))
+    if not held.size:
         return None
-    j = int(stick[np.argmax([trial.active[i][0] for i in stick])])
+    j = int(held[np.argmax([trial.active[i][0] for i in held])])
     free = trial.copy()
     free.mode[j], free.ft[j] = FREE, 0.0
-    sol1 = _solved(sub, free, sol0)
-    if sol1 is None:
-        return None
-    dense, _n = sub.dense(sol1)
-    t2, sol_t, status, _m = active_set(sub, free, sol1, dense, budget)
-    nit = t2.nit
+    sol1 = None if snap and held.size == 1 else _solved(sub, free, sol0)
+    status, nit = ContactStatus.NOT_CONVERGED, 0
+    if sol1 is not None:
+        dense, _n = sub.dense(sol1)
+        t2, sol_t, status, _m = active_set(sub, free, sol1, dense, budget)
+        nit = t2.nit
+    if status != ContactStatus.CONVERGED and held.size == 1:
+        # the only contact that holds slides away from a fold of its slip equilibria (a
+        # snap): the frictionless equilibrium of this load, from the rod without contact
+        t2, sol_t, status, nit2 = _snapped(sub, trial, sol0, budget - nit)
+        nit += nit2
     if status != ContactStatus.CONVERGED:
         return None
     k = [i for i, a in enumerate(t2.active) if a == trial.active[j]]
@@ -115,6 +123,7 @@ def _release(sub: Problem, trial: State, sol0, budget):
     if not np.linalg.norm(d) > 0.0:
         return None
     t2.mode[k] = SLIP
+    t2.anchor[k] = trial.anchor[j]
     t2.slip_dir[k] = -d / np.linalg.norm(d)
     t2.normals[k] = n_now[k]
     t2.ft[k] = sub.friction * t2.lam[k] * t2.slip_dir[k]
@@ -124,6 +133,19 @@ def _release(sub: Problem, trial: State, sol0, budget):
     t2.nit = 0
     dense, _n = sub.dense(sol2)
     return t2, sol2, dense, nit
+
+
+def _snapped(sub: Problem, trial: State, sol0, budget):
+    """The frictionless contact equilibrium of the loads of ``sub`` found afresh from the rod
+    without contact forces (the contacts of ``trial`` forgotten): ``(state, rod, status,
+    nit)``."""
+    bare = State()
+    sol_free = _solved(sub, bare, sol0)
+    if sol_free is None:
+        return bare, sol0, ContactStatus.ROD_FAILED, 0
+    dense, _n = sub.dense(sol_free)
+    t2, sol_t, status, _m = active_set(sub, bare, sol_free, dense, budget)
+    return t2, sol_t, status, t2.nit
 
 
 def _touch_down(prob, st, dense_prev, dense_new):
@@ -179,7 +201,7 @@ def _passes(sub: Problem, st: State, trial: State, sol0, dense, budget, sol):
         if status != ContactStatus.CONVERGED and not changed:
             rel = None
             if released < 2:
-                rel = _release(sub, trial, sol0, budget - nit)
+                rel = _release(sub, trial, sol0, budget - nit, snap=released > 0)
             if rel is None:
                 return "fail", st, sol, status, message, nit
             released += 1
