@@ -391,10 +391,10 @@ def test_c_clip_friction_converges_in_the_stick_compliance(fea1, monkeypatch):
 def test_fea2_tip_slipping_on_a_grasp_contour(fea2, mu):
     """fea-2 (30/30 kPa, its weight) against a 180-vertex elliptic contour 20 mm beyond its
     free tip (the contact benchmark). With little friction the tip touches down near x = 50 mm
-    and slips back along the contour; below mu ~ 0.15 its slip equilibria end in a fold
-    (lam G_tt kappa -> 1) near 97-99 % of the load and it snaps to the far side (x ~ 18 mm,
-    where the frictionless tip lies), short of the frictionless tip by its friction
-    (docs/contact.md, "Friction")."""
+    and slips back along the contour; with mu <= 0.15 its slip equilibria end in a fold near
+    97-99 % of the load and it snaps to the far side (x ~ 18 mm, where the frictionless tip
+    lies), stopping short of the frictionless tip by its friction; with mu = 0.2 it stays on
+    the near side (docs/contact.md, "Friction", "A snap")."""
     spec, P = fea2.rod_spec(), [30e3, 30e3]
     g = tuple(fea2.gravity_m_s2)
     ld = Loads(gravity=g)
@@ -421,7 +421,7 @@ def test_fea2_tip_slipping_on_a_grasp_contour(fea2, mu):
     assert ct.state == "slip"
     assert np.linalg.norm(ct.tangential_force_n) == pytest.approx(mu * fn, rel=1e-9)
     d_free = free.rod.p[-1] - cs.rod.p[-1]  # the rest of the slide to the frictionless tip
-    if mu < 0.15:  # snapped to the far side: slid from x ~ 45 mm towards x ~ 18 mm
+    if mu < 0.2:  # snapped to the far side: slid from x ~ 45 mm towards x ~ 18 mm
         assert np.linalg.norm(d_free) < 0.01 * L  # (0.1 mm to 0.5 mm)
         assert ct.tangential_force_n[0] > 0.0  # against the slide (towards -x)
     else:  # still slipping back on the near side (x ~ 45 mm)
