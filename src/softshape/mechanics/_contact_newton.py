@@ -434,6 +434,8 @@ def active_set(prob: Problem, st: State, sol: RodSolution, dense: np.ndarray, ma
             return st, sol, ContactStatus.CONVERGED, summary(st)
         if known is None:
             known = violation(prob, st, sol, cdiag, dense)
+            # without a compliance of this set the merit lacks the turn of the force directions
+            unscaled = cdiag is None or cdiag.shape[0] != len(st.active)
         viol, merit, angle, g, n_now, pts, _d = known
         if viol <= prob.tol and angle <= _ANGLE_TOL:
             prune(st)
@@ -443,6 +445,8 @@ def active_set(prob: Problem, st: State, sol: RodSolution, dense: np.ndarray, ma
         st.nit += 1
         try:
             target, cdiag = newton_target(prob, st, sol, g, n_now, pts)
+            if unscaled:  # judged on the same scale as the trials (their merit has the turn)
+                merit = _scaled_merit(st, viol, angle, n_now, cdiag)
             trial, sol_t, known = _line_search(prob, st, sol, target, merit, cdiag)
         except _Unstable as exc:
             return (
@@ -463,6 +467,7 @@ def active_set(prob: Problem, st: State, sol: RodSolution, dense: np.ndarray, ma
             )
         trial.nit, trial.sets = st.nit, st.sets
         st, sol = trial, sol_t
+        unscaled = False
         dense = known[6]
         n_before = len(st.active)
         dropped = _drop_far(st, known[3], margin)
@@ -475,6 +480,19 @@ def active_set(prob: Problem, st: State, sol: RodSolution, dense: np.ndarray, ma
         ContactStatus.ITERATION_LIMIT,
         f"no contact equilibrium within the budget of {max_iter} Newton iterations",
     )
+
+
+def _scaled_merit(st: State, viol: float, angle: float, n_now, cdiag: np.ndarray) -> float:
+    """The merit of :func:`violation` of a state with violation ``viol`` [m], largest turn of
+    a loaded force direction ``angle`` [rad] and current normals ``n_now`` (M, 3): ``viol`` or
+    the largest turn of a loaded, not stuck force direction times its force and its
+    compliance ``cdiag`` (M,) [m/N], if larger."""
+    if not angle * float((st.lam * cdiag).max()) > viol:  # (a bound: nothing to add)
+        return viol
+    use = (st.lam > 0.0) & (st.mode != STICK)
+    d = n_now[use] - st.normals[use]
+    turn = np.sqrt(np.einsum("ia,ia->i", d, d))
+    return max(viol, float(np.max(turn * st.lam[use] * cdiag[use], initial=0.0)))
 
 
 def _line_search(prob, st, sol, target, merit, cdiag):
