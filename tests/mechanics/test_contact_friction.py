@@ -424,6 +424,8 @@ def test_fea2_tip_slipping_on_a_grasp_contour(fea2, mu):
     if mu < 0.2:  # snapped to the far side: slid from x ~ 45 mm towards x ~ 18 mm
         assert np.linalg.norm(d_free) < 0.01 * L  # (0.1 mm to 0.5 mm)
         assert ct.tangential_force_n[0] > 0.0  # against the slide (towards -x)
+        assert "a contact snapped in the step to 100.0 %" in cs.message
     else:  # still slipping back on the near side (x ~ 45 mm)
         assert cs.rod.p[-1][0] - free.rod.p[-1][0] > 0.02
+        assert "snapped" not in cs.message
     assert ct.tangential_force_n @ d_free < 0  # the friction opposes the slide

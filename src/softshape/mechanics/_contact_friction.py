@@ -101,7 +101,7 @@ def _release(sub: Problem, trial: State, sol0, budget, snap: bool = False):
     free = trial.copy()
     free.mode[j], free.ft[j] = FREE, 0.0
     sol1 = None if snap and held.size == 1 else _solved(sub, free, sol0)
-    status, nit = ContactStatus.NOT_CONVERGED, 0
+    status, nit, snapped = ContactStatus.NOT_CONVERGED, 0, False
     if sol1 is not None:
         dense, _n = sub.dense(sol1)
         t2, sol_t, status, _m = active_set(sub, free, sol1, dense, budget)
@@ -111,6 +111,7 @@ def _release(sub: Problem, trial: State, sol0, budget, snap: bool = False):
         # snap): the frictionless equilibrium of this load, from the rod without contact
         t2, sol_t, status, nit2 = _snapped(sub, trial, sol0, budget - nit)
         nit += nit2
+        snapped = True
     if status != ContactStatus.CONVERGED:
         return None
     k = [i for i, a in enumerate(t2.active) if a == trial.active[j]]
@@ -132,6 +133,7 @@ def _release(sub: Problem, trial: State, sol0, budget, snap: bool = False):
         return None
     t2.nit = 0
     dense, _n = sub.dense(sol2)
+    sub.snapped = sub.snapped or snapped
     return t2, sol2, dense, nit
 
 
@@ -238,6 +240,7 @@ def friction_continuation(prob: Problem, initial, max_iter: int):
     st = State()
     alpha, step, total, sets = 0.0, 0.25, 0, 0
     message = ""
+    snaps = []  # the load factors of the accepted steps in which a contact snapped
     while alpha < 1.0:
         a_try = min(1.0, alpha + step)
         sub = prob.scaled(a_try)
@@ -265,6 +268,8 @@ def friction_continuation(prob: Problem, initial, max_iter: int):
                 pts[moved] - g_t[moved, None] * n_t[moved] + sub.stick_c * trial.ft[moved]
             )
             alpha, sol, st = a_try, sol_t, trial
+            if sub.snapped:
+                snaps.append(alpha)
             dense_prev, _n = sub.dense(sol)
             step = min(2.0 * step, 0.25)
         else:
@@ -287,4 +292,11 @@ def friction_continuation(prob: Problem, initial, max_iter: int):
                     f"{100 * alpha:.1f} % of the pressures and loads)",
                 )
     st.nit, st.sets = total, sets
-    return st, sol, ContactStatus.CONVERGED, summary(st)
+    message = summary(st)
+    if snaps:  # not hidden: where a contact slid away from the end of its slip equilibria
+        at = ", ".join(f"{100 * a:.1f} %" for a in snaps)
+        message += (
+            f" (a contact snapped in the step to {at} of the pressures and loads: its slip "
+            "equilibria ended in a fold, it slid to the frictionless equilibrium there)"
+        )
+    return st, sol, ContactStatus.CONVERGED, message

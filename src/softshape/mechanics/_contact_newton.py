@@ -190,6 +190,7 @@ class Problem:
         self.stick_c = stick_c
         self.n_check = n_check
         self.nfev = 0
+        self.snapped = False  # a slipping contact snapped in a step of these loads (friction)
         self._kinv = None
         # the linear response of the base moment about the last linearised rod: (solution,
         # station arc lengths (a list of M), forces (M, 3) [N], d m(0) / d F (M, 3, 3) [m],
