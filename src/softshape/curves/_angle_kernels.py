@@ -36,9 +36,18 @@ _ROLL_TOL = 1e-12  # |e1 x t| below which a tangent is "along the chord" for the
 _AGREE = 1e-10  # 24- and 32-point energies must agree to this for the 32-point value to be used
 _ADAPT_RTOL = 1e-14  # per-interval tolerance of the adaptive energy
 _FD_H = 1e-4  # finite-difference step of the Newton polishing [rad]
-_SHORT = 1e-5  # Newton steps shorter than this [rad] ...
+_SHORT = 1e-5  # a step shorter than this [rad] that passed only after shrinking ends the polish
+_SLACK_STEP = 1e-3  # Newton steps (positive-definite Hessian) shorter than this [rad] ...
 _SLACK = 1e-13  # ... are accepted if the objective grows by less than this (relative)
 _REFREEZE = 1e-3  # after an accepted step longer than this [rad] the quadrature is re-chosen
+_XTOL = 1e-7  # a positive-definite Newton step shorter than this [rad] ends the polish
+#: Tie-break of the optimal angles: the polished objective is ``E (1 + TIE d)`` with ``d`` the
+#: periodic squared distance ``sum(2 - 2 cos(psi - psi_anchor))`` to the best planar member
+#: (docs/curves.md, "Choosing the free angles").
+TIE = 1e-5
+#: Coarse grid of the warm-started search's check.
+WARM_GRID = 8
+_WARM_MARGIN = 1e-12  # a coarse grid point lower than the warm result by more than this rejects it
 
 
 # --------------------------------------------------------------------------------------------
@@ -495,6 +504,22 @@ def _nb_frozen(kind, td, x, y, edges, ne, A, P):  # pragma: no cover - compiled
     return _nb_bv(td, x, y, A)
 
 
+@njit(cache=True, inline="always")
+def _nb_tie(x, y, ax, ay, tie):  # pragma: no cover - compiled
+    """The tie-break factor ``1 + tie d``."""
+    return 1.0 + tie * (4.0 - 2.0 * math.cos(x - ax) - 2.0 * math.cos(y - ay))
+
+
+@njit(cache=True)
+def _nb_tied(kind, td, x, y, edges, ne, ax, ay, tie, A, P):  # pragma: no cover - compiled
+    """The polishing objective with the tie-break: ``f (1 + tie d)``, ``d`` the periodic
+    squared distance of (x, y) to the anchor (ax, ay)."""
+    f = _nb_frozen(kind, td, x, y, edges, ne, A, P)
+    if tie > 0.0:
+        f *= _nb_tie(x, y, ax, ay, tie)
+    return f
+
+
 @njit(cache=True)
 def _nb_freeze(kind, td, x, y, edges, A, P):  # pragma: no cover - compiled
     """Choose the quadrature of the polish from the member at (x, y): the 32-point rule if it
@@ -545,26 +570,33 @@ def _nb_modified_newton(gx, gy, hxx, hyy, hxy):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _nb_polish(kind, td, x, y, delta, A, P):  # pragma: no cover - compiled
-    """Finite-difference Newton with a trust radius from (x, y); returns (x, y, f, nfev).
+def _nb_polish(kind, td, x, y, delta, ax, ay, tie, A, P):  # pragma: no cover - compiled
+    """Finite-difference Newton with a trust radius from (x, y) on the objective times the
+    tie-break factor ``1 + tie d`` (anchor (ax, ay)); returns (x, y, f, F, nfev), f the accurate
+    objective at the result and F = f (1 + tie d).
 
-    The objective uses a quadrature frozen at the start point (smooth in the angles); f is the
-    accurate objective at the result."""
+    The objective uses a quadrature frozen at the start point (smooth in the angles). The
+    gradient is a fourth-order central difference, the Hessian a second-order one; the polish
+    ends when a Newton step of a positive-definite Hessian is shorter than ``_XTOL``."""
     h = _FD_H
     edges = np.empty(260)
     ne = _nb_freeze(kind, td, x, y, edges, A, P)
-    e = _nb_frozen(kind, td, x, y, edges, ne, A, P)
+    e = _nb_tied(kind, td, x, y, edges, ne, ax, ay, tie, A, P)
     nfev = 1
     for _ in range(60):
-        exp_ = _nb_frozen(kind, td, x + h, y, edges, ne, A, P)
-        exm = _nb_frozen(kind, td, x - h, y, edges, ne, A, P)
-        eyp = _nb_frozen(kind, td, x, y + h, edges, ne, A, P)
-        eym = _nb_frozen(kind, td, x, y - h, edges, ne, A, P)
-        exy = _nb_frozen(kind, td, x + h, y + h, edges, ne, A, P)
-        emm = _nb_frozen(kind, td, x - h, y - h, edges, ne, A, P)
-        nfev += 6
-        gx = (exp_ - exm) / (2.0 * h)
-        gy = (eyp - eym) / (2.0 * h)
+        exp_ = _nb_tied(kind, td, x + h, y, edges, ne, ax, ay, tie, A, P)
+        exm = _nb_tied(kind, td, x - h, y, edges, ne, ax, ay, tie, A, P)
+        eyp = _nb_tied(kind, td, x, y + h, edges, ne, ax, ay, tie, A, P)
+        eym = _nb_tied(kind, td, x, y - h, edges, ne, ax, ay, tie, A, P)
+        exy = _nb_tied(kind, td, x + h, y + h, edges, ne, ax, ay, tie, A, P)
+        emm = _nb_tied(kind, td, x - h, y - h, edges, ne, ax, ay, tie, A, P)
+        ex2 = _nb_tied(kind, td, x + 2.0 * h, y, edges, ne, ax, ay, tie, A, P)
+        exm2 = _nb_tied(kind, td, x - 2.0 * h, y, edges, ne, ax, ay, tie, A, P)
+        ey2 = _nb_tied(kind, td, x, y + 2.0 * h, edges, ne, ax, ay, tie, A, P)
+        eym2 = _nb_tied(kind, td, x, y - 2.0 * h, edges, ne, ax, ay, tie, A, P)
+        nfev += 10
+        gx = (8.0 * (exp_ - exm) - (ex2 - exm2)) / (12.0 * h)
+        gy = (8.0 * (eyp - eym) - (ey2 - eym2)) / (12.0 * h)
         hxx = (exp_ - 2.0 * e + exm) / (h * h)
         hyy = (eyp - 2.0 * e + eym) / (h * h)
         hxy = (exy + emm - exp_ - exm - eyp - eym + 2.0 * e) / (2.0 * h * h)
@@ -578,17 +610,22 @@ def _nb_polish(kind, td, x, y, delta, A, P):  # pragma: no cover - compiled
             if sx == 0.0 and sy == 0.0:
                 break
         sn = math.sqrt(sx * sx + sy * sy)
+        if newton and sn < _XTOL:
+            # converged: the minimiser is this step away (to the Hessian's accuracy)
+            x += sx
+            y += sy
+            break
         if sn > delta:
             sx *= delta / sn
             sy *= delta / sn
             sn = delta
-        # a short Newton step changes the objective by less than its rounding noise: accept it
-        # within that noise so that the minimiser is located to ~1e-10 rad, not ~1e-7
-        slack = _SLACK * abs(e) if (newton and sn < _SHORT) else 0.0
+        # a short Newton step may change the objective by less than its rounding noise (in a
+        # flat valley): accept it within that noise
+        slack = _SLACK * abs(e) if (newton and sn < _SLACK_STEP) else 0.0
         accepted = False
         shrunk = 0
         while sn >= 1e-11:
-            et = _nb_frozen(kind, td, x + sx, y + sy, edges, ne, A, P)
+            et = _nb_tied(kind, td, x + sx, y + sy, edges, ne, ax, ay, tie, A, P)
             nfev += 1
             if et <= e + slack:
                 accepted = True
@@ -602,7 +639,7 @@ def _nb_polish(kind, td, x, y, delta, A, P):  # pragma: no cover - compiled
             for _ in range(8):
                 if 2.0 * sn > delta:
                     break
-                e2 = _nb_frozen(kind, td, x + 2.0 * sx, y + 2.0 * sy, edges, ne, A, P)
+                e2 = _nb_tied(kind, td, x + 2.0 * sx, y + 2.0 * sy, edges, ne, ax, ay, tie, A, P)
                 nfev += 1
                 if not e2 < et:
                     break
@@ -619,19 +656,60 @@ def _nb_polish(kind, td, x, y, delta, A, P):  # pragma: no cover - compiled
             if sn > _REFREEZE:
                 # far from where the quadrature was chosen: choose it again here
                 ne = _nb_freeze(kind, td, x, y, edges, A, P)
-                e = _nb_frozen(kind, td, x, y, edges, ne, A, P)
+                e = _nb_tied(kind, td, x, y, edges, ne, ax, ay, tie, A, P)
                 nfev += 1
-        # converged: a tiny step, or a short step that only passed after shrinking (the
-        # quadratic model is then limited by the finite-difference error, ~1e-6 rad)
+        # stuck: a tiny step, or a short step that only passed after shrinking (the quadratic
+        # model is then limited by the finite-difference error)
         if sn < 1e-9 or (shrunk >= 2 and sn < _SHORT):
             break
-    e = _nb_objective(kind, td, x, y, np.bool_(True), 1e300, A, P)
-    return x, y, e, nfev + 1
+    f = _nb_objective(kind, td, x, y, np.bool_(True), 1e300, A, P)
+    F = f * _nb_tie(x, y, ax, ay, tie) if tie > 0.0 else f
+    return x, y, f, F, nfev + 1
+
+
+@njit(cache=True)
+def _nb_anchor(kind, td, A, P):  # pragma: no cover - compiled
+    """The tie-break's anchor and weight: for the energy (kind 0) the planar member of the
+    lowest fast (grid) energy, none for the C1 family. Returns (ax, ay, tie)."""
+    if kind != 0:
+        return 0.0, 0.0, 0.0
+    h = 0.5 * math.pi
+    c1 = math.cos(h)
+    s1 = math.sin(h)
+    c3 = math.cos(3.0 * h)
+    s3 = math.sin(3.0 * h)
+    best = np.inf
+    ib = 0
+    for k in range(4):
+        e = _nb_grid_energy(
+            td,
+            c1 if k < 2 else c3,
+            s1 if k < 2 else s3,
+            c1 if k % 2 == 0 else c3,
+            s1 if k % 2 == 0 else s3,
+            A,
+            P,
+        )
+        if e < best:
+            best = e
+            ib = k
+    return (h if ib < 2 else 3.0 * h), (h if ib % 2 == 0 else 3.0 * h), TIE
 
 
 @njit(cache=True)
 def _nb_minimise(kind, td, G, K, A, P):  # pragma: no cover - compiled
-    """Global minimum on the torus: G x G grid, Newton polishing of the K best grid minima."""
+    """Global minimum on the torus: G x G grid, Newton polishing of the K best grid minima.
+
+    For the energy (kind 0) the polished objective carries the tie-break (``_nb_polish``), the
+    tie-break's anchor is polished too, and the polished minima are compared by the tie-broken
+    objective; returns (x, y, objective, nfev)."""
+    ax, ay, tie = _nb_anchor(kind, td, A, P)
+    return _nb_search(kind, td, G, K, ax, ay, tie, A, P)
+
+
+@njit(cache=True)
+def _nb_search(kind, td, G, K, ax, ay, tie, A, P):  # pragma: no cover - compiled
+    """The grid search of :func:`_nb_minimise` with a given tie-break anchor and weight."""
     E = np.empty((G, G))
     step = _TWO_PI / G
     cs = np.empty(G)
@@ -672,17 +750,73 @@ def _nb_minimise(kind, td, G, K, A, P):  # pragma: no cover - compiled
     bx = 0.0
     by = 0.0
     be = np.inf
+    bF = np.inf
     nfev = G * G
-    for k in range(K):
-        if not best_v[k] < np.inf:
+    # the anchor is a start too (unless it is one of the grid minima)
+    anchor = tie > 0.0
+    for k in range(K + 1):
+        if k < K:
+            if not best_v[k] < np.inf:
+                continue
+            x0 = best_i[k] * step
+            y0 = best_j[k] * step
+            if abs(x0 - ax) < 1e-12 and abs(y0 - ay) < 1e-12:
+                anchor = False
+        elif anchor:
+            x0 = ax
+            y0 = ay
+        else:
             break
-        x, y, e, nf = _nb_polish(kind, td, best_i[k] * step, best_j[k] * step, step, A, P)
+        x, y, e, F, nf = _nb_polish(kind, td, x0, y0, step, ax, ay, tie, A, P)
         nfev += nf
-        if e < be:
+        if F < bF:
+            bF = F
             be = e
             bx = x
             by = y
     return bx % _TWO_PI, by % _TWO_PI, be, nfev
+
+
+@njit(cache=True)
+def _nb_minimise_warm(td, x0, y0, A, P):  # pragma: no cover - compiled
+    """The energy's optimal angles (as :func:`_nb_minimise`, kind 0) from a warm start.
+
+    Newton polishing from the better (by the tie-broken objective) of the warm start (x0, y0;
+    skipped if not finite) and the anchor; the result is accepted when no point of a coarse
+    ``WARM_GRID`` x ``WARM_GRID`` grid has a lower tie-broken fast energy, else the full
+    search runs. Returns (x, y, energy, nfev, accepted)."""
+    ax, ay, tie = _nb_anchor(0, td, A, P)
+    sx, sy = ax, ay
+    nfev = 4
+    if math.isfinite(x0) and math.isfinite(y0):
+        e0 = _nb_family_energy(td, x0, y0, np.bool_(False), 1e300, A, P)
+        ea = _nb_family_energy(td, ax, ay, np.bool_(False), 1e300, A, P)
+        nfev += 2
+        if e0 * _nb_tie(x0, y0, ax, ay, tie) < ea:
+            sx, sy = x0, y0
+    G = WARM_GRID
+    step = _TWO_PI / G
+    x, y, e, F, nf = _nb_polish(0, td, sx, sy, 0.5 * step, ax, ay, tie, A, P)
+    nfev += nf
+    cs = np.empty(G)
+    sn = np.empty(G)
+    for i in range(G):
+        cs[i] = math.cos(i * step)
+        sn[i] = math.sin(i * step)
+    ok = True
+    for i in range(G):
+        for j in range(G):
+            v = _nb_grid_energy(td, cs[i], sn[i], cs[j], sn[j], A, P)
+            if v * _nb_tie(i * step, j * step, ax, ay, tie) < F * (1.0 - _WARM_MARGIN):
+                ok = False
+                break
+        if not ok:
+            break
+    nfev += G * G
+    if ok:
+        return x % _TWO_PI, y % _TWO_PI, e, nfev, True
+    x, y, e, nf = _nb_search(0, td, np.int64(GRID), np.int64(STARTS), ax, ay, tie, A, P)
+    return x, y, e, nfev + nf, False
 
 
 @njit(cache=True)

@@ -170,8 +170,8 @@ def _parts(batch, A, cp, arc, info) -> Parts:
     )
 
 
-def g1_batch(p0, t0, p1, t1, length, angles, normal) -> Parts:
-    """G1 curves of broadcast batch inputs."""
+def g1_batch(p0, t0, p1, t1, length, angles, normal, start=None) -> Parts:
+    """G1 curves of broadcast batch inputs (``start``: see :meth:`PHQuintic.g1`)."""
     p0 = _vec(p0, "p0")
     t0 = _vec(t0, "t0")
     p1 = _vec(p1, "p1")
@@ -193,6 +193,16 @@ def g1_batch(p0, t0, p1, t1, length, angles, normal) -> Parts:
             "batch shapes do not broadcast"
         ) from None
     mode, psi = _parse_angles(angles, batch)
+    if start is not None:
+        if mode != _MODES["optimal"]:
+            raise SoftshapeError(f"start = {start!r}: only for angles='optimal'")
+        mode = 3
+        if isinstance(start, str):
+            if start != "planar":
+                raise SoftshapeError(f"start = {start!r}: expected 'planar' or (psi0, psi2) [rad]")
+            psi = np.full((*batch, 2), np.nan)
+        else:
+            psi = _angle_pairs(start, "start", batch)
     P0, T0, P1, T1 = (_flat(a, batch, (3,)) for a in (p0, t0, p1, t1))
     Lf = _flat(L, batch, ())
     Nf = _flat(nref, batch, (3,))

@@ -25,6 +25,7 @@ from ._angle_kernels import (
     _nb_hopf_cross,
     _nb_hopf_power,
     _nb_minimise,
+    _nb_minimise_warm,
     _nb_planar_best,
     _nb_prep,
 )
@@ -175,7 +176,9 @@ def _nb_g1(p0, t0, p1, t1, L, mode, psi0, psi2, nref, A, cp, arc, info, checks):
             and math.isfinite(nref[k])
         ):
             return _E_NONFINITE
-    if not (math.isfinite(L) and math.isfinite(psi0) and math.isfinite(psi2)):
+    if not math.isfinite(L):
+        return _E_NONFINITE
+    if mode == 0 and not (math.isfinite(psi0) and math.isfinite(psi2)):
         return _E_NONFINITE
     if not L > 0.0:
         return _E_LENGTH
@@ -239,6 +242,10 @@ def _nb_g1(p0, t0, p1, t1, L, mode, psi0, psi2, nref, A, cp, arc, info, checks):
         info[_I_ENERGY] = e / D
     elif mode == 2:
         psi0, psi2, e, _ = _nb_minimise(np.int64(0), td, np.int64(GRID), np.int64(STARTS), Ac, P)
+        info[_I_ENERGY] = e / D
+    elif mode == 3:
+        # the same optimum from a warm start (psi0, psi2; nan: the anchor only)
+        psi0, psi2, e, _, _ = _nb_minimise_warm(td, psi0, psi2, Ac, P)
         info[_I_ENERGY] = e / D
     rho = _nb_coeffs(td, math.cos(psi0), math.sin(psi0), math.cos(psi2), math.sin(psi2), Ac)
     if not rho > 0.0:

@@ -109,6 +109,7 @@ class PHQuintic:
         *,
         angles: object = "optimal",
         normal: object = None,
+        start: object = None,
     ) -> PHQuintic:
         """PH quintic with G1 Hermite data and prescribed arc length.
 
@@ -132,6 +133,12 @@ class PHQuintic:
             even for straight data). Default: ``e3 = unit(e1 x t0)`` (``t1`` if ``t0`` is along
             the chord, else a fixed coordinate axis). Matters only for given angles, and for
             ``"planar"`` when the data define no plane.
+        start : {"planar"} or array_like, shape (2,) or (..., 2), optional
+            With ``angles="optimal"``: a warm start of the search, ``"planar"`` (the best planar
+            member) or angles [rad] (e.g. of a neighbouring curve; the better of them and the
+            planar member is used). Newton's method from there is kept when a coarse grid finds
+            no lower energy, else the full search runs: the same optimum (to ~1e-6 rad),
+            cheaper (``docs/curves.md``).
 
         Returns
         -------
@@ -152,7 +159,9 @@ class PHQuintic:
             with misaligned tangents, or a near cusp), or the curve loops.
         """
         # lean single-curve path (the batch path is g1_batch)
-        if isinstance(angles, str):
+        if start is not None:
+            mode = -3
+        elif isinstance(angles, str):
             mode = _MODES.get(angles, -1)
             psi0 = psi2 = 0.0
         else:
@@ -201,7 +210,7 @@ class PHQuintic:
             if fl & (_F_SLOW | _F_LOOP):
                 _warn_flags(np.array(fl), info, stacklevel=3)
             return cls(A, cp, info[:2].copy(), "g1", arc)
-        A, cp, ang, arc = g1_batch(p0, t0, p1, t1, length, angles, normal)
+        A, cp, ang, arc = g1_batch(p0, t0, p1, t1, length, angles, normal, start)
         return cls(A, cp, ang, "g1", arc)
 
     @classmethod

@@ -142,6 +142,7 @@ class PHSpline:
         *,
         angles: object = "optimal",
         normal: object = None,
+        start: object = None,
     ) -> PHSpline:
         """Spline through given section end poses with prescribed section lengths.
 
@@ -161,6 +162,9 @@ class PHSpline:
         normal : array_like, shape (3,) or (..., n, 3), optional
             Roll reference(s) of the sections' canonical frames (the plane normal of a planar
             robot), see :meth:`PHQuintic.g1`.
+        start : {"planar"} or array_like, shape (..., n, 2), optional
+            Warm start of the ``"optimal"`` angle search of every section (see
+            :meth:`PHQuintic.g1`): the same optimum, cheaper.
 
         Returns
         -------
@@ -189,6 +193,15 @@ class PHSpline:
                     f"angles has shape {a.shape}: expected (..., {n}, 2) for {n} sections"
                 )
             ang = [a[..., k, :] for k in range(n)]
+        if start is None or isinstance(start, str):
+            st = [start] * n
+        else:
+            sa = as_array(start, "start", min_ndim=2, trailing=(2,), unit="rad")
+            if sa.shape[-2] != n:
+                raise SoftshapeError(
+                    f"start has shape {sa.shape}: expected (..., {n}, 2) for {n} sections"
+                )
+            st = [sa[..., k, :] for k in range(n)]
         if normal is None:
             nrm = [None] * n
         else:
@@ -206,6 +219,7 @@ class PHSpline:
                         lens[..., k],
                         angles=ang[k],
                         normal=nrm[k],
+                        start=st[k],
                     )
                 )
             except SoftshapeError as e:

@@ -165,12 +165,15 @@ class BatchEvaluator:
             for idx, rule, nrm in groups:
                 if idx.size == 0:
                     continue
+                start = None
                 if planar:
                     rule, nrm = "planar", robot.bending_plane_normal
                 elif rule is None:
-                    rule = "optimal"
+                    # the optimum warm-started at the best planar member: the same angles as
+                    # the full search of robot.forward (to ~1e-6 rad), independent of the order
+                    rule, start = "optimal", "planar"
                 sub = PHSpline.g1_chain(
-                    end_pos[idx], end_tan[idx], lengths[idx], angles=rule, normal=nrm
+                    end_pos[idx], end_tan[idx], lengths[idx], angles=rule, normal=nrm, start=start
                 )
                 cp_all[idx] = np.asarray(sub.control_points)
                 arc_all[idx] = np.stack([np.asarray(q._arc) for q in sub.sections], axis=-2)
