@@ -20,6 +20,7 @@ from softshape.curves._angle_kernels import (
     _REFREEZE,
     _SHORT,
     _SLACK,
+    _SLACK_STEP,
     _W10,
     _W16,
     _W24,
@@ -28,8 +29,10 @@ from softshape.curves._angle_kernels import (
     _X16,
     _X24,
     _X32,
+    _XTOL,
     GRID,
     STARTS,
+    TIE,
 )
 from softshape.curves.angles import _np_family_coefficients, _pose
 
@@ -127,7 +130,7 @@ def energy_adaptive(A: np.ndarray, *, return_edges: bool = False):
 def minimise_energy(
     tc: np.ndarray, tf: np.ndarray, lam: float, G: int, K: int
 ) -> tuple[float, float, float]:
-    """Same algorithm as ``_nb_minimise`` for the energy, in numpy."""
+    """Same algorithm as ``_nb_minimise`` for the energy (with its tie-break), in numpy."""
     step = 2.0 * np.pi / G
     g = np.arange(G) * step
     A, _ = _np_family_coefficients(tc, tf, lam, g[:, None], g[None, :])
@@ -137,15 +140,26 @@ def minimise_energy(
     idx = np.argwhere(is_min)
     vals = E[is_min]
     order = np.argsort(vals, kind="stable")[:K]
+    # the tie-break's anchor: the planar member of the lowest fast energy
+    hp = 0.5 * np.pi
+    pc = np.array([[hp, hp], [hp, 3 * hp], [3 * hp, hp], [3 * hp, 3 * hp]])
+    Ap, _ = _np_family_coefficients(tc, tf, lam, pc[:, 0], pc[:, 1])
+    ax, ay = pc[int(np.argmin(energy_fast(Ap)))]
+
+    def tie(x: float, y: float) -> float:
+        return 1.0 + TIE * (4.0 - 2.0 * math.cos(x - ax) - 2.0 * math.cos(y - ay))
+
+    starts = [tuple(idx[o] * step) for o in order]
+    if not any(abs(x0 - ax) < 1e-12 and abs(y0 - ay) < 1e-12 for x0, y0 in starts):
+        starts.append((ax, ay))
 
     def f_accurate(x: float, y: float) -> float:
         A1, _ = _np_family_coefficients(tc, tf, lam, np.array(x), np.array(y))
         return float(energy_accurate(A1[None])[0])
 
-    best = (np.inf, 0.0, 0.0)
+    best = (np.inf, 0.0, 0.0, np.inf)
     h = _FD_H
-    for o in order:
-        x, y = idx[o] * step
+    for x, y in starts:
         delta = step
         # quadrature frozen where the polish starts, and again after long steps (_nb_polish)
         frozen: dict = {"edges": None}
@@ -164,10 +178,10 @@ def minimise_energy(
             A1, _ = _np_family_coefficients(tc, tf, lam, np.array(x), np.array(y))
             edges = frozen["edges"]
             if edges is None:
-                return float(energy_integrand(A1, _X32) @ _W32)
+                return float(energy_integrand(A1, _X32) @ _W32) * tie(x, y)
             a, b = edges[:-1], edges[1:]
             t = a[:, None] + (b - a)[:, None] * _X10
-            return float(np.sum((energy_integrand(A1, t) @ _W10) * (b - a)))
+            return float(np.sum((energy_integrand(A1, t) @ _W10) * (b - a))) * tie(x, y)
 
         freeze(x, y)
         e = f(x, y)
@@ -180,7 +194,14 @@ def minimise_energy(
                 f(x + h, y + h),
                 f(x - h, y - h),
             )
-            gx, gy = (exp_ - exm) / (2 * h), (eyp - eym) / (2 * h)
+            ex2, exm2, ey2, eym2 = (
+                f(x + 2 * h, y),
+                f(x - 2 * h, y),
+                f(x, y + 2 * h),
+                f(x, y - 2 * h),
+            )
+            gx = (8 * (exp_ - exm) - (ex2 - exm2)) / (12 * h)
+            gy = (8 * (eyp - eym) - (ey2 - eym2)) / (12 * h)
             hxx, hyy = (exp_ - 2 * e + exm) / h**2, (eyp - 2 * e + eym) / h**2
             hxy = (exy + emm - exp_ - exm - eyp - eym + 2 * e) / (2 * h**2)
             det = hxx * hyy - hxy * hxy
@@ -197,9 +218,12 @@ def minimise_energy(
                 if sx == 0 and sy == 0:
                     break
             sn = math.hypot(sx, sy)
+            if newton and sn < _XTOL:
+                x, y = x + sx, y + sy
+                break
             if sn > delta:
                 sx, sy, sn = sx * delta / sn, sy * delta / sn, delta
-            slack = _SLACK * abs(e) if (newton and sn < _SHORT) else 0.0
+            slack = _SLACK * abs(e) if (newton and sn < _SLACK_STEP) else 0.0
             accepted = False
             shrunk = 0
             while sn >= 1e-11:
@@ -227,9 +251,9 @@ def minimise_energy(
             if sn < 1e-9 or (shrunk >= 2 and sn < _SHORT):
                 break
         e = f_accurate(x, y)
-        if e < best[0]:
-            best = (e, x, y)
-    return best[1] % (2 * np.pi), best[2] % (2 * np.pi), best[0]
+        if e * tie(x, y) < best[0]:
+            best = (e * tie(x, y), x, y, e)
+    return best[1] % (2 * np.pi), best[2] % (2 * np.pi), best[3]
 
 
 def g1_reference(p0, t0, p1, t1, length, psi0, psi2, normal=None) -> tuple[np.ndarray, ...]:
