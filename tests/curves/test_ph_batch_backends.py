@@ -9,6 +9,7 @@ import pytest
 
 from _support import curves_reference as ref
 from _support.curves_testlib import random_g1, unit
+from softshape import SoftshapeError
 from softshape.curves import (
     CurveWarning,
     PHQuintic,
@@ -188,3 +189,23 @@ def test_numpy_family_coefficients_length():
     ) / 5
     np.testing.assert_allclose(L, 1.7, rtol=1e-13)
     assert np.all(ref.energy_accurate(A) > 0)
+
+
+def test_warm_started_optimum_matches_full_search():
+    # nearly planar data (the loaded sections of a sweep: a flat valley of the energy through
+    # the planar member): the warm-started search, from the planar member or from given
+    # angles near the optimum (a neighbouring curve's), returns the full search's optimum
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        phi = rng.uniform(0.2, 1.5)
+        R = 0.057 / phi
+        p1 = np.array([0.0, R * (1 - np.cos(phi)), R * np.sin(phi)]) + rng.normal(0, 2e-4, 3)
+        t1 = np.array([0.0, np.sin(phi), np.cos(phi)]) + rng.normal(0, 3e-3, 3)
+        args = ([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], p1, t1, 0.06)
+        full = PHQuintic.g1(*args)
+        for start in ("planar", full.angles + rng.normal(0, 0.05, 2)):
+            warm = PHQuintic.g1(*args, start=start)
+            np.testing.assert_allclose(np.cos(warm.angles - full.angles), 1, atol=1e-11)
+            np.testing.assert_allclose(warm.control_points, full.control_points, atol=1e-8 * 0.06)
+    with pytest.raises(SoftshapeError):
+        PHQuintic.g1(*args, angles="planar", start="planar")

@@ -572,8 +572,9 @@ def _nb_modified_newton(gx, gy, hxx, hyy, hxy):  # pragma: no cover - compiled
 @njit(cache=True)
 def _nb_polish(kind, td, x, y, delta, ax, ay, tie, A, P):  # pragma: no cover - compiled
     """Finite-difference Newton with a trust radius from (x, y) on the objective times the
-    tie-break factor ``1 + tie d`` (anchor (ax, ay)); returns (x, y, f, F, nfev), f the accurate
-    objective at the result and F = f (1 + tie d).
+    tie-break factor ``1 + tie d`` (anchor (ax, ay)); returns (x, y, f, F, nfev, convex), f the
+    accurate objective at the result, F = f (1 + tie d), convex whether every iteration had a
+    positive-definite Hessian.
 
     The objective uses a quadrature frozen at the start point (smooth in the angles). The
     gradient is a fourth-order central difference, the Hessian a second-order one; the polish
@@ -583,6 +584,7 @@ def _nb_polish(kind, td, x, y, delta, ax, ay, tie, A, P):  # pragma: no cover - 
     ne = _nb_freeze(kind, td, x, y, edges, A, P)
     e = _nb_tied(kind, td, x, y, edges, ne, ax, ay, tie, A, P)
     nfev = 1
+    convex = True
     for _ in range(60):
         exp_ = _nb_tied(kind, td, x + h, y, edges, ne, ax, ay, tie, A, P)
         exm = _nb_tied(kind, td, x - h, y, edges, ne, ax, ay, tie, A, P)
@@ -602,6 +604,7 @@ def _nb_polish(kind, td, x, y, delta, ax, ay, tie, A, P):  # pragma: no cover - 
         hxy = (exy + emm - exp_ - exm - eyp - eym + 2.0 * e) / (2.0 * h * h)
         det = hxx * hyy - hxy * hxy
         newton = hxx > 0.0 and det > 0.0
+        convex = convex and newton
         if newton:
             sx = -(hyy * gx - hxy * gy) / det
             sy = -(hxx * gy - hxy * gx) / det
@@ -664,7 +667,7 @@ def _nb_polish(kind, td, x, y, delta, ax, ay, tie, A, P):  # pragma: no cover - 
             break
     f = _nb_objective(kind, td, x, y, np.bool_(True), 1e300, A, P)
     F = f * _nb_tie(x, y, ax, ay, tie) if tie > 0.0 else f
-    return x, y, f, F, nfev + 1
+    return x, y, f, F, nfev + 1, convex
 
 
 @njit(cache=True)
@@ -767,7 +770,7 @@ def _nb_search(kind, td, G, K, ax, ay, tie, A, P):  # pragma: no cover - compile
             y0 = ay
         else:
             break
-        x, y, e, F, nf = _nb_polish(kind, td, x0, y0, step, ax, ay, tie, A, P)
+        x, y, e, F, nf, _cv = _nb_polish(kind, td, x0, y0, step, ax, ay, tie, A, P)
         nfev += nf
         if F < bF:
             bF = F
@@ -782,9 +785,11 @@ def _nb_minimise_warm(td, x0, y0, A, P):  # pragma: no cover - compiled
     """The energy's optimal angles (as :func:`_nb_minimise`, kind 0) from a warm start.
 
     Newton polishing from the better (by the tie-broken objective) of the warm start (x0, y0;
-    skipped if not finite) and the anchor; the result is accepted when no point of a coarse
-    ``WARM_GRID`` x ``WARM_GRID`` grid has a lower tie-broken fast energy, else the full
-    search runs. Returns (x, y, energy, nfev, accepted)."""
+    skipped if not finite) and the anchor; the result is accepted when every Newton iteration
+    had a positive-definite Hessian (no saddle on the way, such as a planar member between two
+    mirror minima) and no point of a coarse ``WARM_GRID`` x ``WARM_GRID`` grid has a lower
+    tie-broken fast energy, else the full search runs. Returns (x, y, energy, nfev,
+    accepted)."""
     ax, ay, tie = _nb_anchor(0, td, A, P)
     sx, sy = ax, ay
     nfev = 4
@@ -796,15 +801,16 @@ def _nb_minimise_warm(td, x0, y0, A, P):  # pragma: no cover - compiled
             sx, sy = x0, y0
     G = WARM_GRID
     step = _TWO_PI / G
-    x, y, e, F, nf = _nb_polish(0, td, sx, sy, 0.5 * step, ax, ay, tie, A, P)
+    x, y, e, F, nf, ok = _nb_polish(0, td, sx, sy, 0.5 * step, ax, ay, tie, A, P)
     nfev += nf
     cs = np.empty(G)
     sn = np.empty(G)
     for i in range(G):
         cs[i] = math.cos(i * step)
         sn[i] = math.sin(i * step)
-    ok = True
     for i in range(G):
+        if not ok:
+            break
         for j in range(G):
             v = _nb_grid_energy(td, cs[i], sn[i], cs[j], sn[j], A, P)
             if v * _nb_tie(i * step, j * step, ax, ay, tie) < F * (1.0 - _WARM_MARGIN):
