@@ -300,7 +300,8 @@ def _nb_energy_poly(P, X, W):  # pragma: no cover - compiled
     :func:`_nb_energy_rule` on [0, 1], with ``|w|^2`` and ``sigma`` expanded into real quartics
     (the sum may be reordered, so that the loop vectorises). Equal to the complex form to ~1e-15
     relative for smooth members; the expansion loses up to ~1e-11 relative for near-cuspidal
-    ones, so the accurate and adaptive energies keep the complex form."""
+    ones, so the accurate and adaptive energies keep the complex form (the polish uses it for
+    its frozen 32-point rule, chosen only where the member is smooth)."""
     a0, a1, a2, b0, b1, b2 = P[0], P[1], P[2], P[3], P[4], P[5]
     w0, w1, w2 = _nb_hopf_cross(P)
     s0 = a0.real * a0.real + a0.imag * a0.imag + b0.real * b0.real + b0.imag * b0.imag
@@ -397,9 +398,9 @@ def _nb_energy_mesh(P, edges):  # pragma: no cover - compiled
 @njit(cache=True)
 def _nb_energy_on_mesh(P, edges, ne):  # pragma: no cover - compiled
     """Energy with the 10-point rule on the intervals of a frozen mesh (ne edges); the
-    32-point rule on [0, 1] if ne == 0."""
+    32-point rule on [0, 1] (real-quartic form) if ne == 0."""
     if ne == 0:
-        return _nb_energy_rule(P, 0.0, 1.0, _X32, _W32)
+        return _nb_energy_poly(P, _X32, _W32)
     e = 0.0
     for k in range(ne - 1):
         e += _nb_energy_rule(P, edges[k], edges[k + 1], _X10, _W10)
@@ -785,11 +786,11 @@ def _nb_minimise_warm(td, x0, y0, A, P):  # pragma: no cover - compiled
     """The energy's optimal angles (as :func:`_nb_minimise`, kind 0) from a warm start.
 
     Newton polishing from the better (by the tie-broken objective) of the warm start (x0, y0;
-    skipped if not finite) and the anchor; the result is accepted when every Newton iteration
-    had a positive-definite Hessian (no saddle on the way, such as a planar member between two
-    mirror minima) and no point of a coarse ``WARM_GRID`` x ``WARM_GRID`` grid has a lower
-    tie-broken fast energy, else the full search runs. Returns (x, y, energy, nfev,
-    accepted)."""
+    skipped if not finite) and the anchor; if an iteration met a Hessian that is not positive
+    definite (a saddle on the way, such as a planar member between two mirror minima), also
+    from the result's mirror image through the start, the better kept. The result is accepted
+    when no point of a coarse ``WARM_GRID`` x ``WARM_GRID`` grid has a lower tie-broken fast
+    energy, else the full search runs. Returns (x, y, energy, nfev, accepted)."""
     ax, ay, tie = _nb_anchor(0, td, A, P)
     sx, sy = ax, ay
     nfev = 4
@@ -801,8 +802,18 @@ def _nb_minimise_warm(td, x0, y0, A, P):  # pragma: no cover - compiled
             sx, sy = x0, y0
     G = WARM_GRID
     step = _TWO_PI / G
-    x, y, e, F, nf, ok = _nb_polish(0, td, sx, sy, 0.5 * step, ax, ay, tie, A, P)
+    x, y, e, F, nf, convex = _nb_polish(0, td, sx, sy, 0.5 * step, ax, ay, tie, A, P)
     nfev += nf
+    if not convex:
+        # a saddle on the way (e.g. a planar member between two mirror minima): polish from the
+        # result's mirror image through the start too and keep the better
+        x2, y2, e2, F2, nf, _cv = _nb_polish(
+            0, td, 2.0 * sx - x, 2.0 * sy - y, 0.5 * step, ax, ay, tie, A, P
+        )
+        nfev += nf
+        if F2 < F:
+            x, y, e, F = x2, y2, e2, F2
+    ok = True
     cs = np.empty(G)
     sn = np.empty(G)
     for i in range(G):
