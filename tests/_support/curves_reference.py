@@ -16,7 +16,9 @@ from softshape.curves import i_product, multiply, quaternion_from_matrix
 from softshape.curves._angle_kernels import (
     _ADAPT_RTOL,
     _AGREE,
+    _ANCHOR_START,
     _FD_H,
+    _FINE,
     _REFREEZE,
     _SHORT,
     _SLACK,
@@ -144,13 +146,17 @@ def minimise_energy(
     hp = 0.5 * np.pi
     pc = np.array([[hp, hp], [hp, 3 * hp], [3 * hp, hp], [3 * hp, 3 * hp]])
     Ap, _ = _np_family_coefficients(tc, tf, lam, pc[:, 0], pc[:, 1])
-    ax, ay = pc[int(np.argmin(energy_fast(Ap)))]
+    ep = energy_fast(Ap)
+    ax, ay = pc[int(np.argmin(ep))]
 
     def tie(x: float, y: float) -> float:
         return 1.0 + TIE * (4.0 - 2.0 * math.cos(x - ax) - 2.0 * math.cos(y - ay))
 
     starts = [tuple(idx[o] * step) for o in order]
-    if not any(abs(x0 - ax) < 1e-12 and abs(y0 - ay) < 1e-12 for x0, y0 in starts):
+    if (
+        not any(abs(x0 - ax) < 1e-12 and abs(y0 - ay) < 1e-12 for x0, y0 in starts)
+        and ep.min() <= _ANCHOR_START * vals[order[0]]
+    ):
         starts.append((ax, ay))
 
     def f_accurate(x: float, y: float) -> float:
@@ -185,6 +191,7 @@ def minimise_energy(
 
         freeze(x, y)
         e = f(x, y)
+        fine = False
         for _ in range(60):
             exp_, exm, eyp, eym, exy, emm = (
                 f(x + h, y),
@@ -194,14 +201,13 @@ def minimise_energy(
                 f(x + h, y + h),
                 f(x - h, y - h),
             )
-            ex2, exm2, ey2, eym2 = (
-                f(x + 2 * h, y),
-                f(x - 2 * h, y),
-                f(x, y + 2 * h),
-                f(x, y - 2 * h),
-            )
-            gx = (8 * (exp_ - exm) - (ex2 - exm2)) / (12 * h)
-            gy = (8 * (eyp - eym) - (ey2 - eym2)) / (12 * h)
+            if fine:
+                ex2, exm2 = f(x + 2 * h, y), f(x - 2 * h, y)
+                ey2, eym2 = f(x, y + 2 * h), f(x, y - 2 * h)
+                gx = (8 * (exp_ - exm) - (ex2 - exm2)) / (12 * h)
+                gy = (8 * (eyp - eym) - (ey2 - eym2)) / (12 * h)
+            else:
+                gx, gy = (exp_ - exm) / (2 * h), (eyp - eym) / (2 * h)
             hxx, hyy = (exp_ - 2 * e + exm) / h**2, (eyp - 2 * e + eym) / h**2
             hxy = (exy + emm - exp_ - exm - eyp - eym + 2 * e) / (2 * h**2)
             det = hxx * hyy - hxy * hxy
@@ -218,9 +224,10 @@ def minimise_energy(
                 if sx == 0 and sy == 0:
                     break
             sn = math.hypot(sx, sy)
-            if newton and sn < _XTOL:
+            if newton and sn < _XTOL and fine:
                 x, y = x + sx, y + sy
                 break
+            fine = fine or sn < _FINE
             if sn > delta:
                 sx, sy, sn = sx * delta / sn, sy * delta / sn, delta
             slack = _SLACK * abs(e) if (newton and sn < _SLACK_STEP) else 0.0

@@ -41,12 +41,14 @@ _SLACK_STEP = 1e-3  # Newton steps (positive-definite Hessian) shorter than this
 _SLACK = 1e-13  # ... are accepted if the objective grows by less than this (relative)
 _REFREEZE = 1e-3  # after an accepted step longer than this [rad] the quadrature is re-chosen
 _XTOL = 1e-7  # a positive-definite Newton step shorter than this [rad] ends the polish
+_FINE = 1e-2  # after a step shorter than this [rad] the polish's gradient is fourth order
 #: Tie-break of the optimal angles: the polished objective is ``E (1 + TIE d)`` with ``d`` the
 #: periodic squared distance ``sum(2 - 2 cos(psi - psi_anchor))`` to the best planar member
 #: (docs/curves.md, "Choosing the free angles").
 TIE = 1e-5
 #: Coarse grid of the warm-started search's check.
 WARM_GRID = 8
+_ANCHOR_START = 2.0  # the full search polishes the anchor if its energy is within this factor
 _WARM_MARGIN = 1e-12  # a coarse grid point lower than the warm result by more than this rejects it
 
 
@@ -578,14 +580,16 @@ def _nb_polish(kind, td, x, y, delta, ax, ay, tie, A, P):  # pragma: no cover - 
     positive-definite Hessian.
 
     The objective uses a quadrature frozen at the start point (smooth in the angles). The
-    gradient is a fourth-order central difference, the Hessian a second-order one; the polish
-    ends when a Newton step of a positive-definite Hessian is shorter than ``_XTOL``."""
+    Hessian is a second-order central difference, the gradient too until a step is shorter
+    than ``_FINE``, then a fourth-order one; the polish ends when a Newton step of a
+    positive-definite Hessian (with the fourth-order gradient) is shorter than ``_XTOL``."""
     h = _FD_H
     edges = np.empty(260)
     ne = _nb_freeze(kind, td, x, y, edges, A, P)
     e = _nb_tied(kind, td, x, y, edges, ne, ax, ay, tie, A, P)
     nfev = 1
     convex = True
+    fine = False
     for _ in range(60):
         exp_ = _nb_tied(kind, td, x + h, y, edges, ne, ax, ay, tie, A, P)
         exm = _nb_tied(kind, td, x - h, y, edges, ne, ax, ay, tie, A, P)
@@ -593,13 +597,18 @@ def _nb_polish(kind, td, x, y, delta, ax, ay, tie, A, P):  # pragma: no cover - 
         eym = _nb_tied(kind, td, x, y - h, edges, ne, ax, ay, tie, A, P)
         exy = _nb_tied(kind, td, x + h, y + h, edges, ne, ax, ay, tie, A, P)
         emm = _nb_tied(kind, td, x - h, y - h, edges, ne, ax, ay, tie, A, P)
-        ex2 = _nb_tied(kind, td, x + 2.0 * h, y, edges, ne, ax, ay, tie, A, P)
-        exm2 = _nb_tied(kind, td, x - 2.0 * h, y, edges, ne, ax, ay, tie, A, P)
-        ey2 = _nb_tied(kind, td, x, y + 2.0 * h, edges, ne, ax, ay, tie, A, P)
-        eym2 = _nb_tied(kind, td, x, y - 2.0 * h, edges, ne, ax, ay, tie, A, P)
-        nfev += 10
-        gx = (8.0 * (exp_ - exm) - (ex2 - exm2)) / (12.0 * h)
-        gy = (8.0 * (eyp - eym) - (ey2 - eym2)) / (12.0 * h)
+        nfev += 6
+        if fine:
+            ex2 = _nb_tied(kind, td, x + 2.0 * h, y, edges, ne, ax, ay, tie, A, P)
+            exm2 = _nb_tied(kind, td, x - 2.0 * h, y, edges, ne, ax, ay, tie, A, P)
+            ey2 = _nb_tied(kind, td, x, y + 2.0 * h, edges, ne, ax, ay, tie, A, P)
+            eym2 = _nb_tied(kind, td, x, y - 2.0 * h, edges, ne, ax, ay, tie, A, P)
+            nfev += 4
+            gx = (8.0 * (exp_ - exm) - (ex2 - exm2)) / (12.0 * h)
+            gy = (8.0 * (eyp - eym) - (ey2 - eym2)) / (12.0 * h)
+        else:
+            gx = (exp_ - exm) / (2.0 * h)
+            gy = (eyp - eym) / (2.0 * h)
         hxx = (exp_ - 2.0 * e + exm) / (h * h)
         hyy = (eyp - 2.0 * e + eym) / (h * h)
         hxy = (exy + emm - exp_ - exm - eyp - eym + 2.0 * e) / (2.0 * h * h)
@@ -614,11 +623,13 @@ def _nb_polish(kind, td, x, y, delta, ax, ay, tie, A, P):  # pragma: no cover - 
             if sx == 0.0 and sy == 0.0:
                 break
         sn = math.sqrt(sx * sx + sy * sy)
-        if newton and sn < _XTOL:
+        if newton and sn < _XTOL and fine:
             # converged: the minimiser is this step away (to the Hessian's accuracy)
             x += sx
             y += sy
             break
+        # near the minimiser (a step below _FINE) the gradient is taken to fourth order
+        fine = fine or sn < _FINE
         if sn > delta:
             sx *= delta / sn
             sy *= delta / sn
@@ -756,8 +767,12 @@ def _nb_search(kind, td, G, K, ax, ay, tie, A, P):  # pragma: no cover - compile
     be = np.inf
     bF = np.inf
     nfev = G * G
-    # the anchor is a start too (unless it is one of the grid minima)
+    # the anchor is a start too (unless it is one of the grid minima, or its energy is far
+    # above the grid's lowest)
     anchor = tie > 0.0
+    if anchor:
+        ea = _nb_grid_energy(td, math.cos(ax), math.sin(ax), math.cos(ay), math.sin(ay), A, P)
+        anchor = ea <= _ANCHOR_START * best_v[0]
     for k in range(K + 1):
         if k < K:
             if not best_v[k] < np.inf:
