@@ -31,6 +31,10 @@ _X24, _W24 = _gauss(24)
 _X32, _W32 = _gauss(32)
 
 _TWO_PI = 2.0 * math.pi
+# finite-difference stencil of the polish (offsets in steps): +-x, +-y, (+1, +1), (-1, -1),
+# then +-2x, +-2y for the fourth-order gradient
+_STX = np.array([1.0, -1.0, 0.0, 0.0, 1.0, -1.0, 2.0, -2.0, 0.0, 0.0])
+_STY = np.array([0.0, 0.0, 1.0, -1.0, 1.0, -1.0, 0.0, 0.0, 2.0, -2.0])
 # Tolerances (dimensionless)
 _ROLL_TOL = 1e-12  # |e1 x t| below which a tangent is "along the chord" for the roll choice
 _AGREE = 1e-10  # 24- and 32-point energies must agree to this for the 32-point value to be used
@@ -494,19 +498,6 @@ def _nb_objective(kind, td, x, y, accurate, cutoff, A, P):  # pragma: no cover -
     return _nb_bv(td, x, y, A)
 
 
-@njit(cache=True)
-def _nb_frozen(kind, td, x, y, edges, ne, A, P):  # pragma: no cover - compiled
-    """The polishing objective: for the energy, a fixed quadrature (frozen mesh), so that the
-    objective is a smooth function of the angles for the finite differences."""
-    if kind == 0:
-        rho = _nb_coeffs(td, math.cos(x), math.sin(x), math.cos(y), math.sin(y), A)
-        if rho <= 0.0:
-            return 1e300
-        _nb_hopf_power(A, P)
-        return _nb_energy_on_mesh(P, edges, ne)
-    return _nb_bv(td, x, y, A)
-
-
 @njit(cache=True, inline="always")
 def _nb_tie(x, y, ax, ay, tie):  # pragma: no cover - compiled
     """The tie-break factor ``1 + tie d``."""
@@ -514,13 +505,21 @@ def _nb_tie(x, y, ax, ay, tie):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _nb_tied(kind, td, x, y, edges, ne, ax, ay, tie, A, P):  # pragma: no cover - compiled
-    """The polishing objective with the tie-break: ``f (1 + tie d)``, ``d`` the periodic
-    squared distance of (x, y) to the anchor (ax, ay)."""
-    f = _nb_frozen(kind, td, x, y, edges, ne, A, P)
-    if tie > 0.0:
-        f *= _nb_tie(x, y, ax, ay, tie)
-    return f
+def _nb_frozen(kind, td, x, y, edges, ne, ax, ay, tie, A, P):  # pragma: no cover - compiled
+    """The polishing objective: for the energy, a fixed quadrature (frozen mesh), so that the
+    objective is a smooth function of the angles for the finite differences, times the
+    tie-break factor ``1 + tie d`` (``d`` the periodic squared distance of (x, y) to the
+    anchor (ax, ay))."""
+    if kind == 0:
+        rho = _nb_coeffs(td, math.cos(x), math.sin(x), math.cos(y), math.sin(y), A)
+        if rho <= 0.0:
+            return 1e300
+        _nb_hopf_power(A, P)
+        f = _nb_energy_on_mesh(P, edges, ne)
+        if tie > 0.0:
+            f *= _nb_tie(x, y, ax, ay, tie)
+        return f
+    return _nb_bv(td, x, y, A)
 
 
 @njit(cache=True)
@@ -586,26 +585,28 @@ def _nb_polish(kind, td, x, y, delta, ax, ay, tie, A, P):  # pragma: no cover - 
     h = _FD_H
     edges = np.empty(260)
     ne = _nb_freeze(kind, td, x, y, edges, A, P)
-    e = _nb_tied(kind, td, x, y, edges, ne, ax, ay, tie, A, P)
+    e = _nb_frozen(kind, td, x, y, edges, ne, ax, ay, tie, A, P)
     nfev = 1
     convex = True
     fine = False
+    fs = np.empty(10)
     for _ in range(60):
-        exp_ = _nb_tied(kind, td, x + h, y, edges, ne, ax, ay, tie, A, P)
-        exm = _nb_tied(kind, td, x - h, y, edges, ne, ax, ay, tie, A, P)
-        eyp = _nb_tied(kind, td, x, y + h, edges, ne, ax, ay, tie, A, P)
-        eym = _nb_tied(kind, td, x, y - h, edges, ne, ax, ay, tie, A, P)
-        exy = _nb_tied(kind, td, x + h, y + h, edges, ne, ax, ay, tie, A, P)
-        emm = _nb_tied(kind, td, x - h, y - h, edges, ne, ax, ay, tie, A, P)
-        nfev += 6
+        # the stencil (one call site: the objective is compiled into the loop once)
+        nst = 10 if fine else 6
+        for k in range(nst):
+            fs[k] = _nb_frozen(
+                kind, td, x + _STX[k] * h, y + _STY[k] * h, edges, ne, ax, ay, tie, A, P
+            )
+        nfev += nst
+        exp_ = fs[0]
+        exm = fs[1]
+        eyp = fs[2]
+        eym = fs[3]
+        exy = fs[4]
+        emm = fs[5]
         if fine:
-            ex2 = _nb_tied(kind, td, x + 2.0 * h, y, edges, ne, ax, ay, tie, A, P)
-            exm2 = _nb_tied(kind, td, x - 2.0 * h, y, edges, ne, ax, ay, tie, A, P)
-            ey2 = _nb_tied(kind, td, x, y + 2.0 * h, edges, ne, ax, ay, tie, A, P)
-            eym2 = _nb_tied(kind, td, x, y - 2.0 * h, edges, ne, ax, ay, tie, A, P)
-            nfev += 4
-            gx = (8.0 * (exp_ - exm) - (ex2 - exm2)) / (12.0 * h)
-            gy = (8.0 * (eyp - eym) - (ey2 - eym2)) / (12.0 * h)
+            gx = (8.0 * (exp_ - exm) - (fs[6] - fs[7])) / (12.0 * h)
+            gy = (8.0 * (eyp - eym) - (fs[8] - fs[9])) / (12.0 * h)
         else:
             gx = (exp_ - exm) / (2.0 * h)
             gy = (eyp - eym) / (2.0 * h)
@@ -640,7 +641,7 @@ def _nb_polish(kind, td, x, y, delta, ax, ay, tie, A, P):  # pragma: no cover - 
         accepted = False
         shrunk = 0
         while sn >= 1e-11:
-            et = _nb_tied(kind, td, x + sx, y + sy, edges, ne, ax, ay, tie, A, P)
+            et = _nb_frozen(kind, td, x + sx, y + sy, edges, ne, ax, ay, tie, A, P)
             nfev += 1
             if et <= e + slack:
                 accepted = True
@@ -654,7 +655,7 @@ def _nb_polish(kind, td, x, y, delta, ax, ay, tie, A, P):  # pragma: no cover - 
             for _ in range(8):
                 if 2.0 * sn > delta:
                     break
-                e2 = _nb_tied(kind, td, x + 2.0 * sx, y + 2.0 * sy, edges, ne, ax, ay, tie, A, P)
+                e2 = _nb_frozen(kind, td, x + 2.0 * sx, y + 2.0 * sy, edges, ne, ax, ay, tie, A, P)
                 nfev += 1
                 if not e2 < et:
                     break
@@ -671,7 +672,7 @@ def _nb_polish(kind, td, x, y, delta, ax, ay, tie, A, P):  # pragma: no cover - 
             if sn > _REFREEZE:
                 # far from where the quadrature was chosen: choose it again here
                 ne = _nb_freeze(kind, td, x, y, edges, A, P)
-                e = _nb_tied(kind, td, x, y, edges, ne, ax, ay, tie, A, P)
+                e = _nb_frozen(kind, td, x, y, edges, ne, ax, ay, tie, A, P)
                 nfev += 1
         # stuck: a tiny step, or a short step that only passed after shrinking (the quadratic
         # model is then limited by the finite-difference error)
@@ -712,19 +713,103 @@ def _nb_anchor(kind, td, A, P):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _nb_minimise(kind, td, G, K, A, P):  # pragma: no cover - compiled
+def _nb_minimise(kind, td, G, K, A, P, x0, y0, warm):  # pragma: no cover - compiled
     """Global minimum on the torus: G x G grid, Newton polishing of the K best grid minima.
 
     For the energy (kind 0) the polished objective carries the tie-break (``_nb_polish``), the
-    tie-break's anchor is polished too, and the polished minima are compared by the tie-broken
-    objective; returns (x, y, objective, nfev)."""
+    tie-break's anchor is polished too (if its energy is within ``_ANCHOR_START`` of the
+    grid's lowest), and the polished minima are compared by the tie-broken objective. Returns
+    (x, y, objective, nfev).
+
+    ``warm`` (kind 0): first the warm-started search. Newton polishing from the better (by the
+    tie-broken objective) of (x0, y0) (skipped if not finite) and the anchor; if an iteration
+    met a Hessian that is not positive definite (a saddle on the way, such as a planar member
+    between two mirror minima), also from the result's mirror image through the start, the
+    better kept. The result is returned when no point of a coarse ``WARM_GRID`` x
+    ``WARM_GRID`` grid has a lower tie-broken fast energy, else the full search runs. (One
+    loop over the starts of both phases: a single call site of the polish keeps the compile
+    time down.)"""
     ax, ay, tie = _nb_anchor(kind, td, A, P)
-    return _nb_search(kind, td, G, K, ax, ay, tie, A, P)
+    nfev = 4 if kind == 0 else 0
+    xs = np.empty(K + 1)
+    ys = np.empty(K + 1)
+    bx = 0.0
+    by = 0.0
+    be = np.inf
+    bF = np.inf
+    ns = 0
+    phase = 1  # 0: warm polishes, 1: the full search's grid is next, 2: full polishes
+    delta = 0.5 * _TWO_PI / WARM_GRID
+    sx = ax
+    sy = ay
+    if warm and kind == 0:
+        phase = 0
+        if math.isfinite(x0) and math.isfinite(y0):
+            e0 = _nb_grid_energy(td, math.cos(x0), math.sin(x0), math.cos(y0), math.sin(y0), A, P)
+            ea = _nb_grid_energy(td, math.cos(ax), math.sin(ax), math.cos(ay), math.sin(ay), A, P)
+            nfev += 2
+            if e0 * _nb_tie(x0, y0, ax, ay, tie) < ea:
+                sx, sy = x0, y0
+        xs[0] = sx
+        ys[0] = sy
+        ns = 1
+    k = 0
+    while True:
+        if k == ns:
+            if phase == 2:
+                break
+            if phase == 0:
+                # the warm result stands unless a coarse grid point is lower
+                Gw = WARM_GRID
+                stw = _TWO_PI / Gw
+                cw = np.empty(Gw)
+                sw = np.empty(Gw)
+                for i in range(Gw):
+                    cw[i] = math.cos(i * stw)
+                    sw[i] = math.sin(i * stw)
+                ok = True
+                for i in range(Gw):
+                    for j in range(Gw):
+                        v = _nb_grid_energy(td, cw[i], sw[i], cw[j], sw[j], A, P)
+                        nfev += 1
+                        if v * _nb_tie(i * stw, j * stw, ax, ay, tie) < bF * (1.0 - _WARM_MARGIN):
+                            ok = False
+                            break
+                    if not ok:
+                        break
+                if ok:
+                    return bx % _TWO_PI, by % _TWO_PI, be, nfev
+                bx = 0.0
+                by = 0.0
+                be = np.inf
+                bF = np.inf
+            phase = 2
+            ns = _nb_grid_starts(kind, td, G, K, ax, ay, tie, xs, ys, A, P)
+            nfev += G * G
+            delta = _TWO_PI / G
+            k = 0
+            continue
+        x, y, e, F, nf, convex = _nb_polish(kind, td, xs[k], ys[k], delta, ax, ay, tie, A, P)
+        nfev += nf
+        if F < bF:
+            bF = F
+            be = e
+            bx = x
+            by = y
+        if phase == 0 and k == 0 and not convex:
+            # a saddle on the way: also from the result's mirror image through the start
+            xs[1] = 2.0 * sx - x
+            ys[1] = 2.0 * sy - y
+            ns = 2
+        k += 1
+    return bx % _TWO_PI, by % _TWO_PI, be, nfev
 
 
 @njit(cache=True)
-def _nb_search(kind, td, G, K, ax, ay, tie, A, P):  # pragma: no cover - compiled
-    """The grid search of :func:`_nb_minimise` with a given tie-break anchor and weight."""
+def _nb_grid_starts(kind, td, G, K, ax, ay, tie, xs, ys, A, P):  # pragma: no cover - compiled
+    """The full search's starts into xs, ys (>= K + 1): the K lowest local minima of the
+    G x G grid, then the anchor (kind 0; unless it is one of them, or its energy is more than
+    ``_ANCHOR_START`` times the grid's lowest). Returns their number."""
     E = np.empty((G, G))
     step = _TWO_PI / G
     cs = np.empty(G)
@@ -762,93 +847,24 @@ def _nb_search(kind, td, G, K, ax, ay, tie, A, P):  # pragma: no cover - compile
             best_v[k] = v
             best_i[k] = i
             best_j[k] = j
-    bx = 0.0
-    by = 0.0
-    be = np.inf
-    bF = np.inf
-    nfev = G * G
-    # the anchor is a start too (unless it is one of the grid minima, or its energy is far
-    # above the grid's lowest)
     anchor = tie > 0.0
     if anchor:
         ea = _nb_grid_energy(td, math.cos(ax), math.sin(ax), math.cos(ay), math.sin(ay), A, P)
         anchor = ea <= _ANCHOR_START * best_v[0]
-    for k in range(K + 1):
-        if k < K:
-            if not best_v[k] < np.inf:
-                continue
-            x0 = best_i[k] * step
-            y0 = best_j[k] * step
-            if abs(x0 - ax) < 1e-12 and abs(y0 - ay) < 1e-12:
-                anchor = False
-        elif anchor:
-            x0 = ax
-            y0 = ay
-        else:
+    n = 0
+    for k in range(K):
+        if not best_v[k] < np.inf:
             break
-        x, y, e, F, nf, _cv = _nb_polish(kind, td, x0, y0, step, ax, ay, tie, A, P)
-        nfev += nf
-        if F < bF:
-            bF = F
-            be = e
-            bx = x
-            by = y
-    return bx % _TWO_PI, by % _TWO_PI, be, nfev
-
-
-@njit(cache=True)
-def _nb_minimise_warm(td, x0, y0, A, P):  # pragma: no cover - compiled
-    """The energy's optimal angles (as :func:`_nb_minimise`, kind 0) from a warm start.
-
-    Newton polishing from the better (by the tie-broken objective) of the warm start (x0, y0;
-    skipped if not finite) and the anchor; if an iteration met a Hessian that is not positive
-    definite (a saddle on the way, such as a planar member between two mirror minima), also
-    from the result's mirror image through the start, the better kept. The result is accepted
-    when no point of a coarse ``WARM_GRID`` x ``WARM_GRID`` grid has a lower tie-broken fast
-    energy, else the full search runs. Returns (x, y, energy, nfev, accepted)."""
-    ax, ay, tie = _nb_anchor(0, td, A, P)
-    sx, sy = ax, ay
-    nfev = 4
-    if math.isfinite(x0) and math.isfinite(y0):
-        e0 = _nb_family_energy(td, x0, y0, np.bool_(False), 1e300, A, P)
-        ea = _nb_family_energy(td, ax, ay, np.bool_(False), 1e300, A, P)
-        nfev += 2
-        if e0 * _nb_tie(x0, y0, ax, ay, tie) < ea:
-            sx, sy = x0, y0
-    G = WARM_GRID
-    step = _TWO_PI / G
-    x, y, e, F, nf, convex = _nb_polish(0, td, sx, sy, 0.5 * step, ax, ay, tie, A, P)
-    nfev += nf
-    if not convex:
-        # a saddle on the way (e.g. a planar member between two mirror minima): polish from the
-        # result's mirror image through the start too and keep the better
-        x2, y2, e2, F2, nf, _cv = _nb_polish(
-            0, td, 2.0 * sx - x, 2.0 * sy - y, 0.5 * step, ax, ay, tie, A, P
-        )
-        nfev += nf
-        if F2 < F:
-            x, y, e, F = x2, y2, e2, F2
-    ok = True
-    cs = np.empty(G)
-    sn = np.empty(G)
-    for i in range(G):
-        cs[i] = math.cos(i * step)
-        sn[i] = math.sin(i * step)
-    for i in range(G):
-        if not ok:
-            break
-        for j in range(G):
-            v = _nb_grid_energy(td, cs[i], sn[i], cs[j], sn[j], A, P)
-            if v * _nb_tie(i * step, j * step, ax, ay, tie) < F * (1.0 - _WARM_MARGIN):
-                ok = False
-                break
-        if not ok:
-            break
-    nfev += G * G
-    if ok:
-        return x % _TWO_PI, y % _TWO_PI, e, nfev, True
-    x, y, e, nf = _nb_search(0, td, np.int64(GRID), np.int64(STARTS), ax, ay, tie, A, P)
-    return x, y, e, nfev + nf, False
+        xs[n] = best_i[k] * step
+        ys[n] = best_j[k] * step
+        if abs(xs[n] - ax) < 1e-12 and abs(ys[n] - ay) < 1e-12:
+            anchor = False
+        n += 1
+    if anchor:
+        xs[n] = ax
+        ys[n] = ay
+        n += 1
+    return n
 
 
 @njit(cache=True)

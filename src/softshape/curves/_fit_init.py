@@ -256,7 +256,9 @@ def _searched_angles(
     D = float(np.linalg.norm(pnext - pprev))
     td = np.empty(16)
     _nb_prep(R @ tprev, R @ t1, lens[k] / D, td)
-    po0, po2, _, _ = _nb_minimise(0, td, 16, 4, np.empty((3, 4)), np.empty(6, np.complex128))
+    po0, po2, _, _ = _nb_minimise(
+        0, td, 16, 4, np.empty((3, 4)), np.empty(6, np.complex128), np.nan, np.nan, False
+    )
     m = np.flatnonzero((sd >= breaks[k]) & (sd <= breaks[k + 1]))
     if not (m.size and lens[k] / D > _SEARCH_LAM):
         return po0, po2

@@ -25,7 +25,6 @@ from ._angle_kernels import (
     _nb_hopf_cross,
     _nb_hopf_power,
     _nb_minimise,
-    _nb_minimise_warm,
     _nb_planar_best,
     _nb_prep,
 )
@@ -240,12 +239,11 @@ def _nb_g1(p0, t0, p1, t1, L, mode, psi0, psi2, nref, A, cp, arc, info, checks):
         psi0 = h if ib < 2 else 3.0 * h
         psi2 = h if ib % 2 == 0 else 3.0 * h
         info[_I_ENERGY] = e / D
-    elif mode == 2:
-        psi0, psi2, e, _ = _nb_minimise(np.int64(0), td, np.int64(GRID), np.int64(STARTS), Ac, P)
-        info[_I_ENERGY] = e / D
-    elif mode == 3:
-        # the same optimum from a warm start (psi0, psi2; nan: the anchor only)
-        psi0, psi2, e, _, _ = _nb_minimise_warm(td, psi0, psi2, Ac, P)
+    elif mode == 2 or mode == 3:
+        # mode 3: the same optimum from a warm start (psi0, psi2; nan: the anchor only)
+        psi0, psi2, e, _ = _nb_minimise(
+            np.int64(0), td, np.int64(GRID), np.int64(STARTS), Ac, P, psi0, psi2, mode == 3
+        )
         info[_I_ENERGY] = e / D
     rho = _nb_coeffs(td, math.cos(psi0), math.sin(psi0), math.cos(psi2), math.sin(psi2), Ac)
     if not rho > 0.0:
@@ -320,7 +318,9 @@ def _nb_c1(p0, d0, p1, d1, mode, phi0, phi2, A, cp, arc, info):  # pragma: no co
         td[8 + k] = 120.0 * (p1[k] - p0[k]) - 15.0 * (d0[k] + d1[k])
     P = np.empty(6, np.complex128)
     if mode == 1:
-        phi0, phi2, _, _ = _nb_minimise(np.int64(1), td, np.int64(24), np.int64(STARTS), A, P)
+        phi0, phi2, _, _ = _nb_minimise(
+            np.int64(1), td, np.int64(24), np.int64(STARTS), A, P, 0.0, 0.0, False
+        )
     _nb_c1_coeffs(td, math.cos(phi0), math.sin(phi0), math.cos(phi2), math.sin(phi2), A)
     _nb_control_points(p0, A, cp)
     _nb_arc_bezier(A, arc)

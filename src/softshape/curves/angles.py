@@ -308,5 +308,7 @@ def optimal_angles(
         raise SoftshapeError(f"starts = {starts}: expected at least 1")
     td = np.empty(16)
     _nb_prep(tc, tf, lam, td)
-    x, y, e, _ = _nb_minimise(0, td, grid, starts, np.empty((3, 4)), np.empty(6, np.complex128))
+    x, y, e, _ = _nb_minimise(
+        0, td, grid, starts, np.empty((3, 4)), np.empty(6, np.complex128), np.nan, np.nan, False
+    )
     return float(x), float(y), float(e / D)
