@@ -686,9 +686,10 @@ def _nb_polish(kind, td, x, y, delta, ax, ay, tie, A, P):  # pragma: no cover - 
 @njit(cache=True)
 def _nb_anchor(kind, td, A, P):  # pragma: no cover - compiled
     """The tie-break's anchor and weight: for the energy (kind 0) the planar member of the
-    lowest fast (grid) energy, none for the C1 family. Returns (ax, ay, tie)."""
+    lowest fast (grid) energy, none for the C1 family. Returns (ax, ay, tie, its fast
+    energy)."""
     if kind != 0:
-        return 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, np.inf
     h = 0.5 * math.pi
     c1 = math.cos(h)
     s1 = math.sin(h)
@@ -709,7 +710,7 @@ def _nb_anchor(kind, td, A, P):  # pragma: no cover - compiled
         if e < best:
             best = e
             ib = k
-    return (h if ib < 2 else 3.0 * h), (h if ib % 2 == 0 else 3.0 * h), TIE
+    return (h if ib < 2 else 3.0 * h), (h if ib % 2 == 0 else 3.0 * h), TIE, best
 
 
 @njit(cache=True)
@@ -729,7 +730,7 @@ def _nb_minimise(kind, td, G, K, A, P, x0, y0, warm):  # pragma: no cover - comp
     ``WARM_GRID`` grid has a lower tie-broken fast energy, else the full search runs. (One
     loop over the starts of both phases: a single call site of the polish keeps the compile
     time down.)"""
-    ax, ay, tie = _nb_anchor(kind, td, A, P)
+    ax, ay, tie, ea = _nb_anchor(kind, td, A, P)
     nfev = 4 if kind == 0 else 0
     xs = np.empty(K + 1)
     ys = np.empty(K + 1)
@@ -746,8 +747,7 @@ def _nb_minimise(kind, td, G, K, A, P, x0, y0, warm):  # pragma: no cover - comp
         phase = 0
         if math.isfinite(x0) and math.isfinite(y0):
             e0 = _nb_grid_energy(td, math.cos(x0), math.sin(x0), math.cos(y0), math.sin(y0), A, P)
-            ea = _nb_grid_energy(td, math.cos(ax), math.sin(ax), math.cos(ay), math.sin(ay), A, P)
-            nfev += 2
+            nfev += 1
             if e0 * _nb_tie(x0, y0, ax, ay, tie) < ea:
                 sx, sy = x0, y0
         xs[0] = sx
@@ -784,7 +784,7 @@ def _nb_minimise(kind, td, G, K, A, P, x0, y0, warm):  # pragma: no cover - comp
                 be = np.inf
                 bF = np.inf
             phase = 2
-            ns = _nb_grid_starts(kind, td, G, K, ax, ay, tie, xs, ys, A, P)
+            ns = _nb_grid_starts(kind, td, G, K, ax, ay, tie, ea, xs, ys, A, P)
             nfev += G * G
             delta = _TWO_PI / G
             k = 0
@@ -806,9 +806,9 @@ def _nb_minimise(kind, td, G, K, A, P, x0, y0, warm):  # pragma: no cover - comp
 
 
 @njit(cache=True)
-def _nb_grid_starts(kind, td, G, K, ax, ay, tie, xs, ys, A, P):  # pragma: no cover - compiled
+def _nb_grid_starts(kind, td, G, K, ax, ay, tie, ea, xs, ys, A, P):  # pragma: no cover
     """The full search's starts into xs, ys (>= K + 1): the K lowest local minima of the
-    G x G grid, then the anchor (kind 0; unless it is one of them, or its energy is more than
+    G x G grid, then the anchor (kind 0; unless it is one of them, or its energy ea is more than
     ``_ANCHOR_START`` times the grid's lowest). Returns their number."""
     E = np.empty((G, G))
     step = _TWO_PI / G
@@ -847,10 +847,7 @@ def _nb_grid_starts(kind, td, G, K, ax, ay, tie, xs, ys, A, P):  # pragma: no co
             best_v[k] = v
             best_i[k] = i
             best_j[k] = j
-    anchor = tie > 0.0
-    if anchor:
-        ea = _nb_grid_energy(td, math.cos(ax), math.sin(ax), math.cos(ay), math.sin(ay), A, P)
-        anchor = ea <= _ANCHOR_START * best_v[0]
+    anchor = tie > 0.0 and ea <= _ANCHOR_START * best_v[0]
     n = 0
     for k in range(K):
         if not best_v[k] < np.inf:
