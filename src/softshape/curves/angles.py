@@ -9,8 +9,10 @@ angles and chooses the angles:
 - planar data: the four planar members ``psi0, psi2 in {pi/2, 3 pi/2}``
   (:data:`PLANAR_CANDIDATES`), the lowest bending energy wins;
 - spatial data: the global minimum of the bending energy ``E(psi0, psi2) = int kappa^2 ds`` on
-  the torus, by a coarse grid (16 x 16, 16-point Gauss-Legendre energies) followed by
-  finite-difference Newton polishing, with accurate energies, of the best grid minima.
+  the torus, with a tie-break ``E (1 + TIE d)`` towards the best planar member (``d`` a periodic
+  squared angle distance, ``docs/curves.md``), by a coarse grid (16 x 16, 16-point
+  Gauss-Legendre energies) followed by finite-difference Newton polishing, with accurate
+  energies, of the best grid minima and the planar member.
 
 Energies are ``int kappa^2 ds = int_0^1 4 |alpha beta' - alpha' beta|^2 / sigma^3 dt`` in the
 Hopf form ``A = alpha + k beta`` (``kappa = 2 |alpha beta' - alpha' beta| / sigma^2``). The
@@ -281,7 +283,7 @@ def optimal_angles(
     grid: int = GRID,
     starts: int = STARTS,
 ) -> tuple[float, float, float]:
-    """Free angles of the global bending-energy minimum.
+    """Free angles of the global bending-energy minimum (with the tie-break, ``docs/curves.md``).
 
     Parameters
     ----------
