@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from ._kernel_cache import njit
 
 __all__ = [
     "matrix_from_quaternion",

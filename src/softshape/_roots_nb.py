@@ -9,7 +9,8 @@ plain loops find by isolating them between the roots of the derivatives (``docs/
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from ._kernel_cache import njit
 
 __all__ = ["unit_interval_roots"]
 

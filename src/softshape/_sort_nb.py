@@ -7,7 +7,7 @@ sort at most a few hundred values, so these plain loops serve them (``docs/speed
 
 from __future__ import annotations
 
-from numba import njit
+from ._kernel_cache import njit
 
 __all__ = ["searchsorted_left", "sort_inplace", "sort_unique"]
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from .._kernel_cache import njit
 from .._sort_nb import sort_inplace
 from .quaternion import _nb_aib
 

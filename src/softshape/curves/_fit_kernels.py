@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from .._kernel_cache import njit
 from ._angle_kernels import _nb_canonical, _nb_coeffs, _nb_prep
 from ._ph_eval import _nb_basis5, _nb_params_uniform, _nb_power5
 from ._ph_kernels import _nb_g1

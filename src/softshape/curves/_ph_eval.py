@@ -9,8 +9,8 @@ import itertools
 import math
 
 import numpy as np
-from numba import njit
 
+from .._kernel_cache import njit
 from ._angle_kernels import _nb_energy_of_coefficients
 
 _X10, _W10 = (lambda x, w: (0.5 * (x + 1.0), 0.5 * w))(*np.polynomial.legendre.leggauss(10))

@@ -11,10 +11,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from .._geometry_nb import qmul_into as _nb_qmul
 from .._geometry_nb import quaternion_from_matrix as _nb_quat_from_matrix
+from .._kernel_cache import njit
 from .._sort_nb import searchsorted_left
 from ._angle_kernels import (
     GRID,

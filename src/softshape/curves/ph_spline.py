@@ -13,8 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 
+from .._kernel_cache import njit
 from .._validation import SoftshapeError, as_array, as_finite_float
 from ._ph_eval import _bernstein, _nb_params_uniform, _nb_power5, _np_parameter_at
 from .ph_quintic import PHQuintic

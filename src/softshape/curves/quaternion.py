@@ -19,9 +19,9 @@ the generic quaternion kernels are in :mod:`softshape._geometry_nb`.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from .. import _geometry
+from .._kernel_cache import njit
 
 __all__ = [
     "conjugate",

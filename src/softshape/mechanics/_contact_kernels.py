@@ -11,9 +11,9 @@ forces). The design and the measured speed are in ``docs/contact.md``.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from .._geometry_nb import matrix_from_quaternion, qmul_pure
+from .._kernel_cache import njit
 from .._sort_nb import searchsorted_left, sort_unique
 
 __all__ = [

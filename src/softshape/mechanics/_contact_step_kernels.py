@@ -9,8 +9,8 @@ The method (Woodbury form of the follower correction on the loaded stations) is 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from .._kernel_cache import njit
 from ._contact_kernels import _solve_small
 
 __all__ = ["follower_lcp_nb", "lcp_nb", "predicted_normals_nb"]

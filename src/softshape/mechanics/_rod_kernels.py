@@ -40,7 +40,6 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from .._geometry_nb import (
     matrix_from_quaternion,
@@ -50,6 +49,7 @@ from .._geometry_nb import (
     qmul_pure,
     rotation_vector_of_change,
 )
+from .._kernel_cache import njit
 from ._rod_stability_kernels import station_jacobians_nb, unstable_node_nb
 
 __all__ = [

@@ -6,9 +6,9 @@ its integration (``docs/speed.md``).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from .._geometry_nb import qmul, quaternion_exp
+from .._kernel_cache import njit
 
 __all__ = ["distal_moments_nb", "section_params_nb", "segment_update_nb"]
 

@@ -10,9 +10,9 @@ derivatives of every station's position and frame.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from .._geometry_nb import matrix_from_quaternion_derivative, rotation_vector_of_change
+from .._kernel_cache import njit
 
 __all__ = ["station_jacobians_nb", "unstable_node_nb"]
 

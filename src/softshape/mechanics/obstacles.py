@@ -11,8 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from .._kernel_cache import njit
 from .._validation import SoftshapeError, as_array, as_finite_float
 
 __all__ = ["Cylinder", "Obstacle", "Plane", "Prism", "Sphere"]

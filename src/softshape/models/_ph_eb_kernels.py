@@ -14,9 +14,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from .._geometry_nb import smallest_rotation as _smallest_rotation
+from .._kernel_cache import njit
 from .._roots_nb import unit_interval_roots
 from .._sort_nb import sort_unique
 from ..curves._ph_eval import _nb_darboux

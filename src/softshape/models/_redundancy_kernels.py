@@ -10,7 +10,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from .._kernel_cache import njit
 
 __all__ = ["box_qp_kernel", "smallest_step_kernel"]
 

@@ -7,9 +7,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from .._geometry_nb import smallest_rotation
+from .._kernel_cache import njit
 
 __all__ = ["arc_end_poses_nb", "curve_stations_nb"]
 
