@@ -55,7 +55,7 @@ def test_batch_matches_per_sample(name, grid, gravity):
 
 def test_batch_rod_columns_equal_per_sample_solves_bit_for_bit():
     """The batched rod solves and station queries give the columns of one ``solve_statics`` per
-    sample (warm-started from the previous successful one) recorded sample by sample."""
+    sample (from the solver's own start, as ``robot.forward``) recorded sample by sample."""
     from softshape.mechanics import solve_statics
     from softshape.sweeps.evaluate import ModelColumns, shape_columns
 
@@ -69,13 +69,9 @@ def test_batch_rod_columns_equal_per_sample_solves_bit_for_bit():
     rec = ModelColumns.empty(m, 21)
     rod = robot.rod_spec()
     g = np.asarray(robot.gravity_m_s2)
-    prev = None
     for i in range(m):
         ld = robot.loads(payload_kg=float(chunk.payload_kg[i]), gravity=True).resolved(g)
-        sol = solve_statics(rod, P[i], ld, initial=prev)
-        if sol.success:
-            prev = sol
-        rec.record(i, sol, 21, 0.0)
+        rec.record(i, solve_statics(rod, P[i], ld), 21, 0.0)
     want = shape_columns({"rod": rec}, models=("rod",), n_points=21).to_pydict()
     assert got.keys() == want.keys()
     for k in want:

@@ -3,9 +3,10 @@
 Same columns as :class:`~softshape.sweeps.evaluate.ForwardEvaluator`, computed a chunk at a
 time:
 
-- ``rod``: one :func:`~softshape.mechanics.solve_statics` per sample, warm-started from the
-  previous sample of the chunk (chunks have fixed contents, so the results do not depend on the
-  backend or the order in which chunks run).
+- ``rod``: one :func:`~softshape.mechanics.solve_statics` per sample from the solver's own
+  start (the distal loads' moments on the unloaded shape), as ``robot.forward`` solves it, on
+  set-ups kept for the chunk (:class:`~softshape.mechanics._rod_batch.RodBatch`): the same
+  solution as a single call, whatever the chunk and its order.
 - ``ph-eb``: the section end poses of every sample at once, in closed form when the robot
   carries no load (vectorised circular arcs) and from the rod solves otherwise, then one batched
   PH construction (``PHSpline.g1_chain`` on ``(m, n + 1, 3)`` poses) and batched points.
@@ -124,17 +125,16 @@ class BatchEvaluator:
             # one batch of rod solves per load set: its set-up and grids kept for the chunk
             solvers: dict[float, RodBatch] = {}
             sols = []
-            prev = None
             for i in range(m):
                 x = float(payload[i])
                 solver = solvers.get(x)
                 if solver is None:
                     solver = solvers[x] = RodBatch(spec, loads_of[x])
                 t0 = time.perf_counter()
-                sol = solver.solve(P[i], prev)
+                # the solver's own start: on random designs the previous sample's shape is a
+                # worse guess (2.8 against 2.0 shootings a sample for cbha under its weight)
+                sol = solver.solve(P[i])
                 rod_dt[i] = time.perf_counter() - t0
-                if sol.success:
-                    prev = sol
                 rod_ok[i] = sol.success
                 rod_msg[i] = "" if sol.success else sol.message
                 sols.append(sol)
