@@ -29,6 +29,7 @@ KERNEL_MODULES = (
     "_roots_nb.py",
     "_sort_nb.py",
     "curves/_angle_kernels.py",
+    "curves/_angle_search_kernels.py",
     "curves/_fit_kernels.py",
     "curves/_ph_eval.py",
     "curves/_ph_kernels.py",

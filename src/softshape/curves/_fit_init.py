@@ -11,7 +11,8 @@ import numpy as np
 
 from .._geometry import polyline_arc_lengths, resample_at
 from .._validation import SoftshapeError, as_array
-from ._angle_kernels import _nb_canonical, _nb_minimise, _nb_prep
+from ._angle_kernels import _nb_canonical, _nb_prep
+from ._angle_search_kernels import _nb_minimise
 from ._fit_kernels import _nb_angle_search
 from .ph_spline import PHSpline
 

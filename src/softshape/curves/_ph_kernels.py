@@ -17,17 +17,14 @@ from .._geometry_nb import quaternion_from_matrix as _nb_quat_from_matrix
 from .._kernel_cache import njit
 from .._sort_nb import searchsorted_left
 from ._angle_kernels import (
-    GRID,
-    STARTS,
     _nb_c1_coeffs,
     _nb_canonical,
     _nb_coeffs,
     _nb_hopf_cross,
     _nb_hopf_power,
-    _nb_minimise,
-    _nb_planar_best,
     _nb_prep,
 )
+from ._angle_search_kernels import GRID, STARTS, _nb_minimise, _nb_planar_best
 from ._ph_eval import _nb_arc_power, _nb_power5
 from .quaternion import _nb_arc_bezier, _nb_control_points
 

@@ -31,7 +31,8 @@ import math
 import numpy as np
 
 from .._validation import SoftshapeError, as_array, as_finite_float
-from ._angle_kernels import GRID, STARTS, _nb_canonical, _nb_family_energy, _nb_minimise, _nb_prep
+from ._angle_kernels import _nb_canonical, _nb_family_energy, _nb_prep
+from ._angle_search_kernels import GRID, STARTS, _nb_minimise
 from .quaternion import exp_i, i_product, multiply, unit_quaternion_to
 
 __all__ = [
