@@ -331,11 +331,7 @@ def _nb_minimise(kind, td, G, K, A, P, x0, y0, warm):  # pragma: no cover - comp
                 # the warm result stands unless a coarse grid point is lower
                 Gw = WARM_GRID
                 stw = _TWO_PI / Gw
-                cw = np.empty(Gw)
-                sw = np.empty(Gw)
-                for i in range(Gw):
-                    cw[i] = math.cos(i * stw)
-                    sw[i] = math.sin(i * stw)
+                cw, sw = _nb_grid_cos_sin(Gw)
                 ok = True
                 for i in range(Gw):
                     for j in range(Gw):
@@ -375,17 +371,25 @@ def _nb_minimise(kind, td, G, K, A, P, x0, y0, warm):  # pragma: no cover - comp
 
 
 @njit(cache=True)
-def _nb_grid_starts(kind, td, G, K, ax, ay, tie, ea, xs, ys, A, P):  # pragma: no cover
-    """The full search's starts into xs, ys (>= K + 1): the K lowest local minima of the
-    G x G grid, then the anchor (kind 0; unless it is one of them, or its energy ea is more than
-    ``_ANCHOR_START`` times the grid's lowest). Returns their number."""
-    E = np.empty((G, G))
+def _nb_grid_cos_sin(G):  # pragma: no cover - compiled
+    """Cosines and sines (G,) of the angles ``2 pi i / G`` of a G x G grid on the torus."""
     step = _TWO_PI / G
     cs = np.empty(G)
     sn = np.empty(G)
     for i in range(G):
         cs[i] = math.cos(i * step)
         sn[i] = math.sin(i * step)
+    return cs, sn
+
+
+@njit(cache=True)
+def _nb_grid_starts(kind, td, G, K, ax, ay, tie, ea, xs, ys, A, P):  # pragma: no cover
+    """The full search's starts into xs, ys (>= K + 1): the K lowest local minima of the
+    G x G grid, then the anchor (kind 0; unless it is one of them, or its energy ea is more than
+    ``_ANCHOR_START`` times the grid's lowest). Returns their number."""
+    E = np.empty((G, G))
+    step = _TWO_PI / G
+    cs, sn = _nb_grid_cos_sin(G)
     for i in range(G):
         for j in range(G):
             if kind == 0:
