@@ -538,7 +538,6 @@ def distal_moments_np(
 
 NUMPY_KERNELS = RodKernels(
     shoot_eval=shoot_eval_np,
-    integrate=integrate_np,
     postprocess=postprocess_np,
     unstable_node=unstable_node_np,
     station_jacobians=station_jacobians_np,

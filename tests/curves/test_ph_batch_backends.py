@@ -209,3 +209,36 @@ def test_warm_started_optimum_matches_full_search():
             np.testing.assert_allclose(warm.control_points, full.control_points, atol=1e-8 * 0.06)
     with pytest.raises(SoftshapeError):
         PHQuintic.g1(*args, angles="planar", start="planar")
+
+
+def test_planar_rule_takes_the_lowest_accurate_energy_of_the_four_candidates():
+    # the candidates' accurate energies are taken in the order of their fast ones, cut off at
+    # the lowest so far: still the lowest (numpy reference energies), and the lowest index
+    # among equal energies (mirror-symmetric data: candidates 0 and 3 are mirror images)
+    rng = np.random.default_rng(8)
+    h = 0.5 * np.pi
+    cands = [(h, h), (h, 3 * h), (3 * h, h), (3 * h, 3 * h)]
+    cases = []
+    for _ in range(30):
+        a, b = rng.uniform(-1.4, 1.4, 2)
+        p1 = np.array([1.0, rng.uniform(-0.5, 0.5), 0.0])
+        t0 = np.array([np.cos(a), np.sin(a), 0.0])
+        t1 = np.array([np.cos(b), np.sin(b), 0.0])
+        cases.append((np.zeros(3), t0, p1, t1, np.linalg.norm(p1) * rng.uniform(1.05, 2.5)))
+    for th, L in ((0.3, 1.2), (0.5, 1.4)):  # symmetric about the chord's bisector
+        t0 = np.array([np.cos(th), np.sin(th), 0.0])
+        cases.append((np.zeros(3), t0, np.array([1.0, 0, 0]), t0 * [1, -1, 1], L))
+    ties = 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CurveWarning)
+        for p0, t0, p1, t1, L in cases:
+            q = PHQuintic.g1(p0, t0, p1, t1, L, angles="planar")
+            e = np.array([float(ref.family_energy(p0, t0, p1, t1, L, x, y)) for x, y in cands])
+            low = np.flatnonzero(e <= e.min() * (1 + 1e-12))
+            ties += low.size > 1
+            assert any(np.abs(q.angles - cands[k]).max() < 1e-15 for k in low)
+            np.testing.assert_allclose(float(q.bending_energy()), e.min(), rtol=1e-10)
+            # the compiled energies in index order, the first lowest: the same candidate
+            ek = [float(family_energy(p0, t0, p1, t1, L, x, y)) for x, y in cands]
+            np.testing.assert_array_equal(q.angles, cands[int(np.argmin(ek))])
+    assert ties == 2

@@ -98,6 +98,47 @@ def test_batched_solves_equal_solve_statics_array_for_array(name):
     assert sum(len(b._shooters) for b in batches) < len(P)
 
 
+@pytest.mark.parametrize("name", ["cbha", "fea-2"])
+def test_rows_set_up_at_once_equal_solve_statics_array_for_array(name):
+    # the set-up of all rows at once (section parameters, step and segment counts, residual
+    # floors) is the same arithmetic as a single solve's
+    robot, load_sets, top = _cases()[name]
+    spec = robot.rod_spec()
+    P = _pressures(robot, 30, top, seed=5)
+    P[4] = P[3]
+    P[9] = 0.0  # the straight rod
+    for loads in load_sets:
+        sols = RodBatch(spec, loads).solve_rows(P)
+        assert len(sols) == len(P)
+        for p, got in zip(P, sols, strict=True):
+            _assert_same(got, solve_statics(spec, p, loads))
+        assert len({s.s_m.size for s in sols}) > 1  # rows on different grids
+    # a solution in a list never shares its arrays with another one
+    assert not np.shares_memory(sols[3].p, sols[4].p)
+    assert RodBatch(spec, load_sets[0]).solve_rows(np.empty((0, robot.n_chambers))) == []
+
+
+def test_rows_check_their_arguments():
+    robot = load_robot("cbha")
+    spec = robot.rod_spec()
+    batch = RodBatch(spec, Loads(gravity=(0, 0, 0)))
+    with pytest.raises(SoftshapeError, match=r"shape \(6,\): expected \(m, 6\)"):
+        batch.solve_rows(np.zeros(robot.n_chambers))
+    with pytest.raises(SoftshapeError, match="pressures_pa"):
+        batch.solve_rows(np.zeros((2, robot.n_chambers + 1)))
+    P = np.zeros((3, robot.n_chambers))
+    P[1, 2] = np.nan
+    with pytest.raises(SoftshapeError, match="pressures_pa"):
+        batch.solve_rows(P)
+    # a vacuum beyond Young's modulus in one row: the error names the section, as solve's
+    fea2 = load_robot("fea-2")
+    P = np.zeros((3, fea2.n_chambers))
+    P[1, -1] = -1e6
+    batch = RodBatch(fea2.rod_spec(), Loads(gravity=(0, 0, 0)))
+    with pytest.raises(SoftshapeError, match=r"section 1 has E \+ P = -600000 Pa <= 0"):
+        batch.solve_rows(P)
+
+
 def test_batch_checks_its_arguments():
     robot = load_robot("cbha")
     spec = robot.rod_spec()

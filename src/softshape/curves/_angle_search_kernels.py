@@ -439,15 +439,27 @@ def _nb_grid_starts(kind, td, G, K, ax, ay, tie, ea, xs, ys, A, P):  # pragma: n
 
 @njit(cache=True)
 def _nb_planar_best(td, A, P):  # pragma: no cover - compiled
-    """Index (0..3) and energy of the lowest-energy planar candidate (canonical units)."""
-    best = 1e300
-    ib = 0
+    """Index (0..3) and energy of the lowest-energy planar candidate (canonical units).
+
+    The accurate energies are taken in the order of the fast (16-point) ones, each cut off at
+    the lowest so far (an adaptive integration stops once it exceeds it): the same minimum and
+    index (the lowest index among equal energies) as in index order, for less work when the
+    loops of the other candidates would need adaptive quadrature."""
     h = 0.5 * math.pi
+    fast = np.empty(4)
     for k in range(4):
         p0 = h if k < 2 else 3.0 * h
         p2 = h if k % 2 == 0 else 3.0 * h
+        fast[k] = _nb_family_energy(td, p0, p2, np.bool_(False), 1e300, A, P)
+    order = np.argsort(fast, kind="mergesort")
+    best = 1e300
+    ib = 0
+    for r in range(4):
+        k = order[r]
+        p0 = h if k < 2 else 3.0 * h
+        p2 = h if k % 2 == 0 else 3.0 * h
         e = _nb_family_energy(td, p0, p2, np.bool_(True), best, A, P)
-        if e < best:
+        if e < best or (e == best and k < ib):
             best = e
             ib = k
     return ib, best

@@ -28,7 +28,7 @@ from ._grid import (
 )
 from ._rod_kernels import NUMBA_KERNELS
 from ._shooting import _newton, _Shooter
-from ._solver import _outcome_message, _shot_solution, _station_fields
+from ._solver import _outcome_message, _pressure_moment_sum, _shot_solution, _station_fields
 from ._spec import RodSpec, _section_params
 from .loads import Loads
 
@@ -160,7 +160,7 @@ class ContactRod:
         self.rule = _step_rule(spec, self.ustar, self.kinv, tol_m)
         self.bend = 1.0 / float(np.maximum.reduce(self.kinv[:, 0:2], axis=None))
         self.m_abs = np.abs(self.m_tip).sum()
-        self.rfloor_sum = sum(map(abs, (self.ustar / self.kinv).ravel().tolist()))
+        self.rfloor_sum = _pressure_moment_sum(self.ustar, self.kinv)
 
     @classmethod
     def take(cls, spec: RodSpec, P: np.ndarray, loads: Loads, tol_m: float) -> ContactRod:

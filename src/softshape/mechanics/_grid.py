@@ -173,7 +173,6 @@ class _Grid:
     n_nodes: int
     # work arrays of the solves on this grid, reused from solve to solve (``_solver``)
     spare: dict = field(default_factory=dict, repr=False)
-    unloaded_scratch: tuple | None = field(default=None, repr=False)
     # segment start nodes by segment count (:func:`_segment_nodes`; never written)
     seg_nodes: dict = field(default_factory=dict, repr=False)
     # node index of each point load of ``ls`` (``iv_first[ls.pt_iv]``; never written)
@@ -184,11 +183,16 @@ class _Grid:
 _MAX_GRIDS = 16
 
 
+def _step_angle(spec: RodSpec, tol_m: float) -> float:
+    """The automatic rule's step angle ``h_theta`` [rad] for the tolerance ``tol_m`` [m]."""
+    return min(_STEP_ANGLE_MAX, _STEP_COEF * (tol_m / spec.length_m) ** 0.25)
+
+
 def _step_rule(spec: RodSpec, ustar: np.ndarray, kinv: np.ndarray, tol_m: float) -> tuple:
     """The pressure-dependent constants of the automatic step rule: the step angle
     ``h_theta`` [rad], and per section ``|u*|`` [1/m] and the largest inverse stiffness
     [1/(N m^2)] (lists)."""
-    h_theta = min(_STEP_ANGLE_MAX, _STEP_COEF * (tol_m / spec.length_m) ** 0.25)
+    h_theta = _step_angle(spec, tol_m)
     unorm = [math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) for u in ustar.tolist()]
     # positive finite: the same maxima as numpy's, on plain floats
     return h_theta, unorm, [max(row) for row in kinv.tolist()]
@@ -204,6 +208,39 @@ def _auto_step_counts(steps_input: tuple, rule: tuple, L: float) -> list[int]:
         ub += _LOAD_SCALE_CURV / L  # the loads vary on the scale of L
         counts.append(max(_MIN_STEPS, math.ceil(length * ub / h_theta)))
     return counts
+
+
+def _auto_step_counts_rows(
+    spec: RodSpec, ls: _LoadSetup, ustar: np.ndarray, kinv: np.ndarray, tol_m: float
+) -> np.ndarray:
+    """:func:`_step_counts` (automatic rule) of many pressure sets at once, ``ustar``, ``kinv``
+    (m, nsec, 3): the same arithmetic elementwise, so the same counts. Returns (m, n_iv) int64;
+    raises when a row's total is too large."""
+    L = spec.length_m
+    h_theta = _step_angle(spec, tol_m)
+    unorm = np.sqrt(
+        ustar[:, :, 0] * ustar[:, :, 0]
+        + ustar[:, :, 1] * ustar[:, :, 1]
+        + ustar[:, :, 2] * ustar[:, :, 2]
+    )
+    kmax = kinv.max(axis=2)
+    counts = np.empty((ustar.shape[0], len(ls.steps_input)), dtype=np.int64)
+    for i, (k, length, mb) in enumerate(ls.steps_input):
+        ub = unorm[:, k] + mb * kmax[:, k]
+        ub += _LOAD_SCALE_CURV / L
+        counts[:, i] = np.maximum(_MIN_STEPS, np.ceil(length * ub / h_theta))
+    total = counts.sum(axis=1)
+    bad = np.flatnonzero(total > _MAX_STEPS_TOTAL)
+    if bad.size:
+        raise _too_many_steps(int(total[bad[0]]), tol_m)
+    return counts
+
+
+def _too_many_steps(total: int, tol_m: float) -> SoftshapeError:
+    return SoftshapeError(
+        f"tol_m = {tol_m:.3g} m asks for {total} integration steps "
+        f"(more than {_MAX_STEPS_TOTAL}); use a looser tolerance or give steps"
+    )
 
 
 def _build_grid(
@@ -236,10 +273,7 @@ def _step_counts(
         ]
     total = sum(counts)
     if total > _MAX_STEPS_TOTAL:
-        raise SoftshapeError(
-            f"tol_m = {tol_m:.3g} m asks for {total} integration steps "
-            f"(more than {_MAX_STEPS_TOTAL}); use a looser tolerance or give steps"
-        )
+        raise _too_many_steps(total, tol_m)
     return tuple(counts)
 
 
@@ -369,3 +403,11 @@ def _n_segments(spec: RodSpec, ls: _LoadSetup, kinv: np.ndarray) -> int:
     if kL <= _KL_SINGLE:
         return 1
     return math.ceil(kL / _KL_SEGMENT)
+
+
+def _n_segments_rows(spec: RodSpec, ls: _LoadSetup, kinv: np.ndarray) -> np.ndarray:
+    """:func:`_n_segments` of many pressure sets, ``kinv`` (m, nsec, 3): the same arithmetic
+    elementwise. Returns (m,) int64."""
+    bend = 1.0 / kinv[:, :, 0:2].max(axis=(1, 2))
+    kL = spec.length_m * np.sqrt(ls.n_bound0 / bend)
+    return np.where(kL <= _KL_SINGLE, 1, np.ceil(kL / _KL_SEGMENT)).astype(np.int64)

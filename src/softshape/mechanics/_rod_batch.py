@@ -13,11 +13,26 @@ from __future__ import annotations
 import numpy as np
 
 from .._validation import SoftshapeError, as_finite_float
-from ._grid import _grid_of, _kept_segment_nodes, _load_setup, _n_segments, _step_counts
+from ._grid import (
+    _auto_step_counts_rows,
+    _grid_of,
+    _kept_segment_nodes,
+    _load_setup,
+    _n_segments,
+    _n_segments_rows,
+    _step_counts,
+)
 from ._rod_kernels import NUMBA_KERNELS
+from ._rod_setup_kernels import section_params_rows_nb
 from ._shooting import _Shooter
-from ._solver import DEFAULT_TOL_M, RodSolution, _residual_floor, _solve_shooter
-from ._spec import RodSpec, _section_params
+from ._solver import (
+    DEFAULT_TOL_M,
+    RodSolution,
+    _residual_floor,
+    _residual_floor_rows,
+    _solve_shooter,
+)
+from ._spec import RodSpec, _check_pressure_batch, _section_params, _stiffness
 from ._stations import _tangent_rate, _uniform_points_flat
 from .loads import Loads
 
@@ -57,17 +72,71 @@ class RodBatch:
         kinv, ustar, ch_a, ch_b = _section_params(spec, P)
         counts = _step_counts(spec, ls, ustar, kinv, tol, None)
         K = _n_segments(spec, ls, kinv)
+        shoot = self._shooter(counts, K, kinv, ustar, ch_a, ch_b)
+        rfloor = _residual_floor(spec, self.loads, ls, kinv, ustar)
+        return _solve_shooter(shoot, P, self.loads, initial, tol, rfloor, _MAX_ITER, False)
+
+    def solve_rows(self, pressures_pa: object) -> list[RodSolution]:
+        """The solutions of :meth:`solve` (from the solver's own start) of every row of
+        ``pressures_pa`` (m, n_chambers) [Pa]: the set-up of all rows at once (section
+        parameters, step counts, segment counts, residual floors; the same arithmetic)."""
+        spec, ls, tol = self.spec, self.ls, self.tol
+        P = _check_pressure_batch(spec, pressures_pa)
+        if P.ndim != 2:
+            raise SoftshapeError(
+                f"pressures_pa has shape {P.shape}: expected (m, {spec.n_chambers}), one row of "
+                "gauge pressures [Pa] per solve"
+            )
+        m, nc = P.shape
+        if m == 0:
+            return []
+        if nc == 0:  # the one parameter set of a rod without chambers, shared by its solves
+            return [self.solve(p) for p in P]
+        P = np.ascontiguousarray(P)
+        nsec = spec.n_sections
+        kinv = np.empty((m, nsec, 3))
+        ustar = np.empty((m, nsec, 3))
+        ch_a = np.empty((m, nc, 3))
+        ch_b = np.empty((m, nc, 3))
+        bad = section_params_rows_nb(
+            P,
+            spec._ch_sec,
+            spec._ch_dir,
+            spec._sec_E,
+            spec._sec_stiff,
+            spec._sec_I3,
+            spec._sec_GJ3,
+            spec._sec_S,
+            kinv,
+            ustar,
+            ch_a,
+            ch_b,
+        )
+        if bad >= 0:
+            _stiffness(spec, P[bad])  # raises the error that names the section
+        counts = _auto_step_counts_rows(spec, ls, ustar, kinv, tol).tolist()
+        K = _n_segments_rows(spec, ls, kinv).tolist()
+        rfloor = _residual_floor_rows(ls, kinv, ustar).tolist()
+        sols = []
+        for i in range(m):
+            shoot = self._shooter(tuple(counts[i]), K[i], kinv[i], ustar[i], ch_a[i], ch_b[i])
+            sols.append(
+                _solve_shooter(shoot, P[i], self.loads, None, tol, rfloor[i], _MAX_ITER, False)
+            )
+        return sols
+
+    def _shooter(self, counts: tuple, K: int, kinv, ustar, ch_a, ch_b) -> _Shooter:
+        """The kept shooter of this grid and segment count, bound to these section parameters."""
         key = (counts, K)
         shoot = self._shooters.get(key)
         if shoot is None:
-            grid = _grid_of(ls, counts)
-            seg_node = _kept_segment_nodes(grid, spec, int(K))
-            shoot = _Shooter(spec, grid, kinv, ustar, ch_a, ch_b, 0, seg_node, NUMBA_KERNELS)
+            grid = _grid_of(self.ls, counts)
+            seg_node = _kept_segment_nodes(grid, self.spec, int(K))
+            shoot = _Shooter(self.spec, grid, kinv, ustar, ch_a, ch_b, 0, seg_node, NUMBA_KERNELS)
             self._shooters[key] = shoot
         else:
             shoot.rebind(kinv, ustar, ch_a, ch_b)
-        rfloor = _residual_floor(spec, self.loads, ls, kinv, ustar)
-        return _solve_shooter(shoot, P, self.loads, initial, tol, rfloor, _MAX_ITER, False)
+        return shoot
 
 
 class RodStack:

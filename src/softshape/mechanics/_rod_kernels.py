@@ -722,11 +722,10 @@ class RodKernels(NamedTuple):
     """A kernel set of the rod solver: the functions :func:`solve_statics` calls.
 
     Each takes and fills the arrays of its numba implementation here (``shoot_eval_nb``,
-    ``integrate_nb``, ``postprocess_nb``, ``unstable_node_nb``, ``station_jacobians_nb``).
+    ``postprocess_nb``, ``unstable_node_nb``, ``station_jacobians_nb``).
     """
 
     shoot_eval: Callable
-    integrate: Callable
     postprocess: Callable
     unstable_node: Callable
     station_jacobians: Callable
@@ -735,7 +734,6 @@ class RodKernels(NamedTuple):
 #: The compiled kernels (the default ``backend="numba"``).
 NUMBA_KERNELS = RodKernels(
     shoot_eval=shoot_eval_nb,
-    integrate=integrate_nb,
     postprocess=postprocess_nb,
     unstable_node=unstable_node_nb,
     station_jacobians=station_jacobians_nb,

@@ -5,12 +5,20 @@ its integration (``docs/speed.md``).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .._geometry_nb import qmul, quaternion_exp
+from .._geometry_nb import matrix_from_quaternion, qmul, quaternion_exp
 from .._kernel_cache import njit
 
-__all__ = ["distal_moments_nb", "section_params_nb", "segment_update_nb"]
+__all__ = [
+    "distal_moments_nb",
+    "section_params_nb",
+    "section_params_rows_nb",
+    "segment_update_nb",
+    "unloaded_nodes_nb",
+]
 
 
 @njit(cache=True)
@@ -38,6 +46,65 @@ def segment_update_nb(seg_q, seg_m, dz, alpha, q, m):  # pragma: no cover - comp
         q[k, 3] = z
         for d in range(3):
             m[k, d] += alpha * dz[o + 3 + d]
+
+
+@njit(cache=True, error_model="numpy")
+def unloaded_nodes_nb(
+    p0, q0, iv_a, iv_b, iv_steps, iv_sec, sec_ustar, node_s, node_y
+):  # pragma: no cover - compiled
+    """The nodes of the unloaded rod (``n = m = 0``) in closed form, in place.
+
+    Without loads ``u = u*_k`` is constant on a section: a step ``h`` turns the frame by
+    ``exp(h [u]x)`` (the quaternion ``q exp(h u / 2)``) and advances the centreline by
+    ``R (h I + b [u]x + c [u]x^2) e3``, ``b = (1 - cos wh)/w^2``, ``c = (h - sin(wh)/w)/w^2``,
+    ``w = |u|`` (series for ``wh < 1e-3``). The nodes are those of :func:`integrate_nb` on the
+    same grid (an interval's first node repeats the previous one's last): fills ``node_s`` (N,)
+    and ``node_y`` (N, 10) with ``(p, q, m = 0)``; ``p0`` (3,), ``q0`` (4,) the clamp.
+    """
+    R = np.empty((3, 3))
+    p = np.empty(3)
+    for r in range(3):
+        p[r] = p0[r]
+    qw, qx, qy, qz = q0[0], q0[1], q0[2], q0[3]
+    node = 0
+    for i in range(iv_a.shape[0]):
+        a = iv_a[i]
+        b = iv_b[i]
+        nsteps = iv_steps[i]
+        h = (b - a) / nsteps
+        sec = iv_sec[i]
+        ux, uy, uz = sec_ustar[sec, 0], sec_ustar[sec, 1], sec_ustar[sec, 2]
+        w2 = ux * ux + uy * uy + uz * uz
+        x2 = w2 * h * h
+        if x2 < 1e-6:
+            cb = h * h * (0.5 - x2 / 24.0 + x2 * x2 / 720.0)
+            cc = h * h * h * (1.0 / 6.0 - x2 / 120.0 + x2 * x2 / 5040.0)
+        else:
+            w = math.sqrt(w2)
+            cb = (1.0 - math.cos(w * h)) / w2
+            cc = (h - math.sin(w * h) / w) / w2
+        # the step's advance in the material frame: (h I + b [u]x + c [u]x^2) e3
+        d0 = cb * uy + cc * ux * uz
+        d1 = -cb * ux + cc * uy * uz
+        d2 = h + cc * (uz * uz - w2)
+        tw, tx, ty, tz = quaternion_exp(h * ux, h * uy, h * uz)
+        for st in range(nsteps + 1):
+            if st > 0:
+                matrix_from_quaternion(qw, qx, qy, qz, R)
+                for r in range(3):
+                    p[r] += R[r, 0] * d0 + R[r, 1] * d1 + R[r, 2] * d2
+                qw, qx, qy, qz = qmul(qw, qx, qy, qz, tw, tx, ty, tz)
+                qn = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+                qw, qx, qy, qz = qw / qn, qx / qn, qy / qn, qz / qn
+            node_s[node] = a if st == 0 else (b if st == nsteps else a + st * h)
+            for r in range(3):
+                node_y[node, r] = p[r]
+                node_y[node, 7 + r] = 0.0
+            node_y[node, 3] = qw
+            node_y[node, 4] = qx
+            node_y[node, 5] = qy
+            node_y[node, 6] = qz
+            node += 1
 
 
 @njit(cache=True, error_model="numpy")
@@ -76,6 +143,33 @@ def section_params_nb(
         for d in range(3):
             ch_a[j, d] = kinv[k, d] * ch_dir[j, d]
             ch_b[j, d] = kinv[k, d] * sec_S[k, d]
+    return -1
+
+
+@njit(cache=True, error_model="numpy")
+def section_params_rows_nb(
+    P, ch_sec, ch_dir, sec_E, sec_stiff, sec_I3, sec_GJ3, sec_S, kinv, ustar, ch_a, ch_b
+):  # pragma: no cover - compiled
+    """:func:`section_params_nb` of every row of ``P`` (m, n_chambers) [Pa] into ``kinv``,
+    ``ustar`` (m, nsec, 3), ``ch_a``, ``ch_b`` (m, nc, 3). Returns the first row with a section
+    whose effective modulus is not positive, or -1."""
+    for i in range(P.shape[0]):
+        bad = section_params_nb(
+            P[i],
+            ch_sec,
+            ch_dir,
+            sec_E,
+            sec_stiff,
+            sec_I3,
+            sec_GJ3,
+            sec_S,
+            kinv[i],
+            ustar[i],
+            ch_a[i],
+            ch_b[i],
+        )
+        if bad >= 0:
+            return i
     return -1
 
 

@@ -10,8 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._status import RodStatus
-from ._grid import _Grid
-from ._rod_setup_kernels import segment_update_nb
+from ._rod_setup_kernels import segment_update_nb, unloaded_nodes_nb
 
 _MAX_STEP_ROT = 1.0  # [rad] largest frame rotation of one Newton step
 _SPARE_MAX_NODES = 1024  # work arrays of larger grids are not kept for the next solve
@@ -34,7 +33,6 @@ class _Shooter:
         self.ncol = self.nloc + n_pcols
         self.nz = 3 + 6 * (K - 1)
         self.eval = kernels.shoot_eval
-        self.integrate = kernels.integrate
         self.post = kernels.postprocess
         self._unstable = kernels.unstable_node
         self.station_jac = kernels.station_jacobians
@@ -151,44 +149,23 @@ class _Shooter:
         return None if k < 0 else float(self.node_s[k])
 
     def unloaded(self) -> tuple[np.ndarray, np.ndarray]:
-        """Node arc lengths, positions and quaternions of the unloaded rod (``m = 0``)."""
+        """Node arc lengths, positions and quaternions of the unloaded rod (``m = 0``): the
+        closed-form arcs of ``u = u*`` on the grid's nodes."""
         ls = self.ls
         node_s = self._un_s
         node_y = self._un_y
-        z = ls.iv_zero
-        no_dy, end_y, no_end_dy = _unloaded_scratch(self.grid)
-        self.integrate(
+        unloaded_nodes_nb(
             self.p0,
-            _ONE_SEGMENT,
-            self.spec._q0_row,
-            _ZERO_MOMENT,
-            3,
-            0,
+            self.q0,
             ls.iv_a,
             ls.iv_b,
             self.grid.iv_steps,
             ls.iv_sec,
-            z,
-            z,
-            z,
             self.ustar,
-            self.kinv,
-            self.spec._ch_sec,
-            self.ch_a,
-            self.ch_b,
             node_s,
             node_y,
-            no_dy,
-            end_y,
-            no_end_dy,
         )
         return node_s, node_y[:, 0:3], node_y[:, 3:7]
-
-
-#: constant kernel inputs of the unloaded integration (never written by a kernel; writable
-#: arrays dispatch faster): one segment from node 0, zero moment, no tangent columns
-_ONE_SEGMENT = np.zeros(1, dtype=np.int64)
-_ZERO_MOMENT = np.zeros((1, 3))
 
 
 def _work_arrays(n_nodes: int, K: int, ncol: int, nz: int, n_pcols: int) -> tuple:
@@ -207,19 +184,6 @@ def _work_arrays(n_nodes: int, K: int, ncol: int, nz: int, n_pcols: int) -> tupl
         np.empty(n_nodes),
         np.empty((n_nodes, 10)),
     )
-
-
-def _unloaded_scratch(grid: _Grid) -> tuple:
-    """Outputs of the unloaded integration that nobody reads (no tangent columns, the end
-    state): one set per grid, written only inside a kernel call."""
-    hit = grid.unloaded_scratch
-    if hit is None:
-        hit = grid.unloaded_scratch = (
-            np.empty((grid.n_nodes, 10, 0)),
-            np.empty((1, 10)),
-            np.empty((1, 10, 0)),
-        )
-    return hit
 
 
 def _newton(shoot: _Shooter, seg_q, seg_m, tol: float, max_iter: int, rfloor: float):

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from operator import truediv
 
 import numpy as np
 
@@ -159,11 +158,28 @@ def _check_arguments(spec, loads, tol_m, max_iter, steps, segments, initial) -> 
 
 def _residual_floor(spec: RodSpec, loads: Loads, ls: _LoadSetup, kinv, ustar) -> float:
     """Round-off floor of the shooting residual [N m], from a moment scale of the problem."""
-    # a handful of sections: the sum of plain floats (in row order)
-    mscale = ls.load_moment_scale + sum(
-        map(abs, map(truediv, ustar.ravel().tolist(), kinv.ravel().tolist()))
-    )
-    return 1e-13 * max(mscale, 1e-300)
+    return 1e-13 * max(ls.load_moment_scale + _pressure_moment_sum(ustar, kinv), 1e-300)
+
+
+def _residual_floor_rows(ls: _LoadSetup, kinv: np.ndarray, ustar: np.ndarray) -> np.ndarray:
+    """:func:`_residual_floor` of many pressure sets, ``kinv``, ``ustar`` (m, nsec, 3): the same
+    additions in the same order. Returns (m,)."""
+    m = kinv.shape[0]
+    U = ustar.reshape(m, -1)
+    Kv = kinv.reshape(m, -1)
+    acc = np.zeros(m)
+    for j in range(U.shape[1]):
+        acc += np.abs(U[:, j] / Kv[:, j])
+    return 1e-13 * np.maximum(ls.load_moment_scale + acc, 1e-300)
+
+
+def _pressure_moment_sum(ustar: np.ndarray, kinv: np.ndarray) -> float:
+    """``sum |u*_k / K_k^-1|`` [N m] over sections and components, added left to right (plain
+    floats: a handful of sections; ``sum()`` would compensate on Python >= 3.12)."""
+    acc = 0.0
+    for a, b in zip(ustar.ravel().tolist(), kinv.ravel().tolist(), strict=True):
+        acc += abs(a / b)
+    return acc
 
 
 class _Unloaded:

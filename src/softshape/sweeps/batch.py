@@ -122,22 +122,19 @@ class BatchEvaluator:
         rod_msg = [""] * m
         rod_dt = np.zeros(m)
         if need_rod:
-            # one batch of rod solves per load set: its set-up and grids kept for the chunk
-            solvers: dict[float, RodBatch] = {}
-            sols = []
-            for i in range(m):
-                x = float(payload[i])
-                solver = solvers.get(x)
-                if solver is None:
-                    solver = solvers[x] = RodBatch(spec, loads_of[x])
+            # one batch of rod solves per load set (the payload), set up at once and on grids
+            # kept for the chunk; from the solver's own start: on random designs the previous
+            # sample's shape is a worse guess (2.8 against 2.0 shootings a sample for cbha)
+            sols: list = [None] * m
+            for x, loads in loads_of.items():
+                idx = np.flatnonzero(payload == x)
                 t0 = time.perf_counter()
-                # the solver's own start: on random designs the previous sample's shape is a
-                # worse guess (2.8 against 2.0 shootings a sample for cbha under its weight)
-                sol = solver.solve(P[i])
-                rod_dt[i] = time.perf_counter() - t0
+                for i, sol in zip(idx, RodBatch(spec, loads).solve_rows(P[idx]), strict=True):
+                    sols[i] = sol
+                rod_dt[idx] = (time.perf_counter() - t0) / idx.size
+            for i, sol in enumerate(sols):
                 rod_ok[i] = sol.success
                 rod_msg[i] = "" if sol.success else sol.message
-                sols.append(sol)
             stack = RodStack(sols)
             # the section ends are stations of the solutions: taken exactly, as in forward
             end_pos[:], end_tan[:] = stack.at_stations(br)
