@@ -193,11 +193,26 @@ def test_kernel_block_is_the_sections_kept_with_the_spline(spatial):
     assert all(np.shares_memory(blk, q.control_points) for q in made.sections)
     assert all(np.shares_memory(blk, q._arc) for q in made.sections)
     assert not any(q.control_points.flags.writeable for q in made.sections)
-    s = PHSpline(made.sections)  # a spline of its own: nothing kept yet
+    # a spline of the same sections in the same order reuses that block (no copy)
+    s = PHSpline(made.sections)
     assert s._block is None
+    assert s._kernel_block() is made._kernel_block()
+    # sections in another order, or of another spline: a block of their own, a copy
+    n = made.n_sections
+    again = PHSpline.g1_chain(*spatial[1:])  # the same curves in another block
+    for secs in (made.sections[::-1], (made.sections[0], *again.sections[1:])):
+        mixed = PHSpline(secs)
+        own = mixed._kernel_block()
+        assert own is mixed._kernel_block()  # built once
+        assert own is not blk and not np.shares_memory(own, blk)
+        np.testing.assert_array_equal(own[: 18 * n].reshape(n, 6, 3), mixed.control_points)
+        np.testing.assert_array_equal(
+            own[18 * n :].reshape(n, 6), np.stack([q._arc for q in mixed.sections])
+        )
+    rebuilt = PHSpline(tuple(dataclasses.replace(q) for q in made.sections))
+    s = rebuilt
     blk = s._kernel_block()
     np.testing.assert_array_equal(blk, made._kernel_block())
-    n = s.n_sections
     assert blk.shape == (24 * n,) and blk.dtype == np.float64 and blk.flags.c_contiguous
     np.testing.assert_array_equal(blk[: 18 * n].reshape(n, 6, 3), s.control_points)
     np.testing.assert_array_equal(

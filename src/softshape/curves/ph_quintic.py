@@ -18,7 +18,7 @@ any consistent length unit), curvature in 1/m, energies ``int kappa^2 ds`` in 1/
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -91,6 +91,9 @@ class PHQuintic:
     angles: np.ndarray
     kind: str
     _arc: np.ndarray
+    # (block, k) when this single curve was written as section k into a spline's kernel block
+    # (``PHSpline.g1_chain``): a spline of the same sections in order reuses the block
+    _home: tuple | None = field(default=None, init=False, compare=False)
 
     def __post_init__(self) -> None:
         for a in (self.coefficients, self.control_points, self.angles, self._arc):

@@ -239,6 +239,8 @@ class PHSpline:
         spline = cls(tuple(secs))
         if blk is not None and all(q._arc.base is blk for q in secs):
             object.__setattr__(spline, "_block", blk)
+            for k, q in enumerate(secs):
+                object.__setattr__(q, "_home", (blk, k))
         return spline
 
     # ---------------------------------------------------------------- properties
@@ -312,7 +314,11 @@ class PHSpline:
             secs = self.sections
             if secs[0].control_points.ndim != 2:
                 return None
-            blk = np.concatenate([q.control_points.ravel() for q in secs] + [q._arc for q in secs])
+            blk = _home_block(secs)
+            if blk is None:
+                blk = np.concatenate(
+                    [q.control_points.ravel() for q in secs] + [q._arc for q in secs]
+                )
             object.__setattr__(self, "_block", blk)
         return blk
 
@@ -566,3 +572,19 @@ class PHSpline:
             if np.any(m):
                 out[..., m, :, :] = q.frames(u[m], normal0=starts[..., j, :, 1])
         return np.take(out, 0, axis=self.ndim) if sc else out
+
+
+def _home_block(secs: tuple[PHQuintic, ...]) -> np.ndarray | None:
+    """The kernel block the sections were written into, in this order and all of it
+    (``PHSpline.g1_chain``), else ``None``."""
+    home = secs[0]._home
+    if home is None:
+        return None
+    blk = home[0]
+    if blk.shape[0] != 24 * len(secs):
+        return None
+    for k, q in enumerate(secs):
+        h = q._home
+        if h is None or h[0] is not blk or h[1] != k:
+            return None
+    return blk

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from operator import truediv
 
 import numpy as np
 
@@ -163,23 +164,17 @@ def _residual_floor(spec: RodSpec, loads: Loads, ls: _LoadSetup, kinv, ustar) ->
 
 def _residual_floor_rows(ls: _LoadSetup, kinv: np.ndarray, ustar: np.ndarray) -> np.ndarray:
     """:func:`_residual_floor` of many pressure sets, ``kinv``, ``ustar`` (m, nsec, 3): the same
-    additions in the same order. Returns (m,)."""
+    sums. Returns (m,)."""
     m = kinv.shape[0]
-    U = ustar.reshape(m, -1)
-    Kv = kinv.reshape(m, -1)
-    acc = np.zeros(m)
-    for j in range(U.shape[1]):
-        acc += np.abs(U[:, j] / Kv[:, j])
+    ratios = np.abs(ustar.reshape(m, -1) / kinv.reshape(m, -1)).tolist()
+    acc = np.array([math.fsum(row) for row in ratios])
     return 1e-13 * np.maximum(ls.load_moment_scale + acc, 1e-300)
 
 
 def _pressure_moment_sum(ustar: np.ndarray, kinv: np.ndarray) -> float:
-    """``sum |u*_k / K_k^-1|`` [N m] over sections and components, added left to right (plain
-    floats: a handful of sections; ``sum()`` would compensate on Python >= 3.12)."""
-    acc = 0.0
-    for a, b in zip(ustar.ravel().tolist(), kinv.ravel().tolist(), strict=True):
-        acc += abs(a / b)
-    return acc
+    """``sum |u*_k / K_k^-1|`` [N m] over sections and components (``math.fsum``: the same
+    value however the terms are ordered or batched)."""
+    return math.fsum(map(abs, map(truediv, ustar.ravel().tolist(), kinv.ravel().tolist())))
 
 
 class _Unloaded:

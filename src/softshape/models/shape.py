@@ -150,15 +150,14 @@ class Shape(StationCurveMixin):
         Python scalars and a :class:`~softshape.RodStatus`): no checks, arrays shared as
         read-only views. Missing fields take their defaults."""
         obj = object.__new__(cls)
-        set_ = object.__setattr__
+        d = obj.__dict__  # a frozen dataclass without slots: its fields live here
         for name, default, factory in _field_defaults(cls):
-            if name in values:
-                v = values[name]
-                if name in _ARRAY_FIELDS:
-                    v = _ro(v)
-            else:
+            v = values.get(name, MISSING)
+            if v is MISSING:
                 v = factory() if factory is not None else default
-            set_(obj, name, v)
+            elif name in _ARRAY_FIELDS:
+                v = _ro(v)
+            d[name] = v
         return obj
 
     @classmethod

@@ -138,6 +138,10 @@ def _factors(value: object, name: str, n: int) -> np.ndarray:
     return f
 
 
+def _within(v: float, lo: float, hi: float) -> bool:
+    return lo <= v <= hi
+
+
 class _cached_once(cached_property):
     """A :class:`functools.cached_property` whose first stored value wins.
 
@@ -314,6 +318,16 @@ class RobotDescription:
         SoftshapeError
             Wrong length, non-finite values, or a pressure outside its chamber's range.
         """
+        if (
+            type(pressures_pa) is np.ndarray
+            and pressures_pa.dtype == np.float64
+            and pressures_pa.shape == (self.n_chambers,)
+        ):
+            # the common case, on plain floats (a handful of chambers): finite and within bounds
+            # (NaN fails the comparisons and takes the checks below)
+            lo_l, hi_l = self._pressure_limit_lists
+            if all(map(_within, pressures_pa.tolist(), lo_l, hi_l)):
+                return pressures_pa
         p = as_array(pressures_pa, name, unit="Pa").reshape(-1)
         if p.shape[0] != self.n_chambers:
             raise SoftshapeError(
@@ -340,6 +354,12 @@ class RobotDescription:
         lo = [c.min_pressure_pa - tol * max(1.0, c.max_pressure_pa) for c in self.chambers]
         hi = [c.max_pressure_pa * (1 + tol) for c in self.chambers]
         return readonly(lo), readonly(hi)
+
+    @_cached_once
+    def _pressure_limit_lists(self) -> tuple[list[float], list[float]]:
+        """:attr:`_pressure_limits_pa` as lists of floats."""
+        lo, hi = self._pressure_limits_pa
+        return lo.tolist(), hi.tolist()
 
     # -- variants ------------------------------------------------------------------------
     def scaled(
