@@ -451,7 +451,13 @@ def _nb_planar_best(td, A, P):  # pragma: no cover - compiled
         p0 = h if k < 2 else 3.0 * h
         p2 = h if k % 2 == 0 else 3.0 * h
         fast[k] = _nb_family_energy(td, p0, p2, np.bool_(False), 1e300, A, P)
-    order = np.argsort(fast, kind="mergesort")
+    # the four indices by fast energy (insertion sort: stable)
+    order = np.arange(4)
+    for i in range(1, 4):
+        j = i
+        while j > 0 and fast[order[j - 1]] > fast[order[j]]:
+            order[j - 1], order[j] = order[j], order[j - 1]
+            j -= 1
     best = 1e300
     ib = 0
     for r in range(4):
