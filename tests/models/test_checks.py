@@ -40,10 +40,19 @@ def test_pressures_that_look_like_kpa_are_warned_about(fea2):
         [20e3, 45e3],  # real Pa
         [20.1234, 45.5678],  # computed (an inverse's answer near rest), not typed by hand
         [2000.0, 0.0],  # above 1 kPa
+        [1e-26, 5e-27],  # round-off of a computed rest pose (an inverse of a straight target)
     ],
 )
 def test_pressures_in_pa_are_not_warned_about(fea2, p):
     _no_input_warning(fea2.forward, p, loads=NO_G)
+
+
+def test_inverse_of_a_straight_target_warns_nothing(cbha):
+    # cbha's PH-EB inverse of its own rest shape gives pressures of order 1e-26 Pa, which the
+    # evaluation's forward call took for kPa typed by hand
+    rest = cbha.forward(np.zeros(cbha.n_chambers), loads=NO_G, model="ph-eb").curve
+    res = _no_input_warning(cbha.inverse, rest, loads=NO_G)
+    assert res.success and np.abs(res.pressures_pa).max() < 1e-20
 
 
 def test_kpa_lookalike_needs_bounds_well_above_one_kpa(fea1):

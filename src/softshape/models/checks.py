@@ -89,7 +89,7 @@ def collect_input_warnings(*, ignore: tuple[type[InputWarning], ...] = ()) -> It
 def check_pressure_units(robot: RobotDescription, pressures_pa: np.ndarray) -> None:
     """Warn when pressures that are within bounds look like kPa given as Pa.
 
-    That is: some pressure is positive, all are below :data:`KPA_LOOKALIKE_PA` while some
+    That is: some pressure is at least 0.1, all are below :data:`KPA_LOOKALIKE_PA` while some
     chamber's upper bound is at least ten times higher, every value has at most one decimal
     (typed by hand, not computed) and the values read as kPa are within the bounds.
     """
@@ -97,7 +97,9 @@ def check_pressure_units(robot: RobotDescription, pressures_pa: np.ndarray) -> N
     if p.size == 0:
         return
     pmax = float(p.max())
-    if not 0.0 < pmax < KPA_LOOKALIKE_PA:
+    # at least 0.1, the smallest positive value written with one decimal (computed pressures
+    # round-off away from zero, such as 1e-26 Pa, are no typed kPa)
+    if not 0.1 <= pmax < KPA_LOOKALIKE_PA:
         return
     bounds = robot.pressure_bounds_pa
     hi = float(bounds[:, 1].max())
