@@ -23,7 +23,6 @@ from ._grid import (
     _step_counts,
 )
 from ._rod_kernels import NUMBA_KERNELS
-from ._rod_setup_kernels import section_params_rows_nb
 from ._shooting import _Shooter
 from ._solver import (
     DEFAULT_TOL_M,
@@ -32,7 +31,7 @@ from ._solver import (
     _residual_floor_rows,
     _solve_shooter,
 )
-from ._spec import RodSpec, _check_pressure_batch, _section_params, _stiffness
+from ._spec import RodSpec, _check_pressure_batch, _section_params, _section_params_rows
 from ._stations import _tangent_rate, _uniform_points_flat
 from .loads import Loads
 
@@ -92,28 +91,7 @@ class RodBatch:
             return []
         if nc == 0:  # the one parameter set of a rod without chambers, shared by its solves
             return [self.solve(p) for p in P]
-        P = np.ascontiguousarray(P)
-        nsec = spec.n_sections
-        kinv = np.empty((m, nsec, 3))
-        ustar = np.empty((m, nsec, 3))
-        ch_a = np.empty((m, nc, 3))
-        ch_b = np.empty((m, nc, 3))
-        bad = section_params_rows_nb(
-            P,
-            spec._ch_sec,
-            spec._ch_dir,
-            spec._sec_E,
-            spec._sec_stiff,
-            spec._sec_I3,
-            spec._sec_GJ3,
-            spec._sec_S,
-            kinv,
-            ustar,
-            ch_a,
-            ch_b,
-        )
-        if bad >= 0:
-            _stiffness(spec, P[bad])  # raises the error that names the section
+        kinv, ustar, ch_a, ch_b = _section_params_rows(spec, P)
         counts = _auto_step_counts_rows(spec, ls, ustar, kinv, tol).tolist()
         K = _n_segments_rows(spec, ls, kinv).tolist()
         rfloor = _residual_floor_rows(ls, kinv, ustar).tolist()

@@ -9,7 +9,7 @@ import numpy as np
 
 from .._geometry_nb import quaternion_from_matrix
 from .._validation import SoftshapeError, as_array, as_finite_float, kernel_input
-from ._rod_setup_kernels import section_params_nb
+from ._rod_setup_kernels import section_params_nb, section_params_rows_nb
 
 __all__ = ["RodChamber", "RodSection", "RodSpec", "intrinsic_curvature"]
 
@@ -244,6 +244,20 @@ class RodSpec:
             ),
         )
         set_(self, "_sec_S", self._sec_I3 * self._sec_stiff[:, None])
+        # the rod's arguments of the section-parameter kernels (after the pressures)
+        set_(
+            self,
+            "_section_args",
+            (
+                self._ch_sec,
+                self._ch_dir,
+                self._sec_E,
+                self._sec_stiff,
+                self._sec_I3,
+                self._sec_GJ3,
+                self._sec_S,
+            ),
+        )
         inc = np.zeros((nsec, len(chs)))
         for j, c in enumerate(chs):
             inc[c.section, j] = 1.0
@@ -381,22 +395,27 @@ def _section_params(spec: RodSpec, P: np.ndarray):
     ustar = buf[nsec : 2 * nsec]
     ch_a = buf[2 * nsec : 2 * nsec + nc]
     ch_b = buf[2 * nsec + nc :]
-    bad = section_params_nb(
-        P,
-        spec._ch_sec,
-        spec._ch_dir,
-        spec._sec_E,
-        spec._sec_stiff,
-        spec._sec_I3,
-        spec._sec_GJ3,
-        spec._sec_S,
-        kinv,
-        ustar,
-        ch_a,
-        ch_b,
-    )
+    bad = section_params_nb(P, *spec._section_args, kinv, ustar, ch_a, ch_b)
     if bad >= 0:
         _stiffness(spec, P)  # raises the error that names the section
     if nc == 0:
         object.__setattr__(spec, "_params_no_chambers", (kinv, ustar, ch_a, ch_b))
+    return kinv, ustar, ch_a, ch_b
+
+
+def _section_params_rows(spec: RodSpec, P: np.ndarray):
+    """:func:`_section_params` of every row of validated pressures ``P`` (m, n_chambers) with
+    chambers: ``kinv``, ``ustar`` (m, nsec, 3), ``ch_a``, ``ch_b`` (m, nc, 3) (the same kernel
+    per row; a row is a C-contiguous block, the layout of one solve)."""
+    m, nc = P.shape
+    nsec = spec._sec_E.shape[0]
+    kinv = np.empty((m, nsec, 3))
+    ustar = np.empty((m, nsec, 3))
+    ch_a = np.empty((m, nc, 3))
+    ch_b = np.empty((m, nc, 3))
+    bad = section_params_rows_nb(
+        np.ascontiguousarray(P), *spec._section_args, kinv, ustar, ch_a, ch_b
+    )
+    if bad >= 0:
+        _stiffness(spec, P[bad])  # raises the error that names the section
     return kinv, ustar, ch_a, ch_b
