@@ -177,6 +177,8 @@ class _Grid:
     seg_nodes: dict = field(default_factory=dict, repr=False)
     # node index of each point load of ``ls`` (``iv_first[ls.pt_iv]``; never written)
     pt_node: np.ndarray | None = field(default=None, repr=False)
+    # ``(spec, args)``: the grid's arguments of the cold-start kernel (``_solver._guess_args``)
+    guess_args: tuple | None = field(default=None, repr=False)
 
 
 #: grids kept per load set-up (different step counts: other tolerances or pressures)

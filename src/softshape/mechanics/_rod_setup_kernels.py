@@ -13,6 +13,7 @@ from .._geometry_nb import matrix_from_quaternion, qmul, quaternion_exp
 from .._kernel_cache import njit
 
 __all__ = [
+    "cold_guess_nb",
     "distal_moments_nb",
     "section_params_nb",
     "section_params_rows_nb",
@@ -247,3 +248,62 @@ def distal_moments_nb(
         out[r, 0] = M0
         out[r, 1] = M1
         out[r, 2] = M2
+
+
+@njit(cache=True, error_model="numpy")
+def cold_guess_nb(
+    sec_ustar,
+    gravity,
+    seg_node,
+    node_s,
+    node_y,
+    seg_q,
+    seg_m,
+    p0,
+    q0,
+    iv_a,
+    iv_b,
+    iv_steps,
+    iv_sec,
+    breaks,
+    sec_mu,
+    has_weight,
+    pt_s,
+    pt_node,
+    pt_force,
+    iv_jump,
+    m_tip,
+    moment_sum,
+    eps_s,
+):  # pragma: no cover - compiled
+    """The solver's start without a previous solution, in one call: the unloaded rod's nodes
+    (:func:`unloaded_nodes_nb` into ``node_s``, ``node_y``), its frames at the segment starts
+    ``seg_node`` (into ``seg_q`` (K, 4)) and the moments balancing the distal loads on it there
+    (:func:`distal_moments_nb` into ``seg_m`` (K, 3), the point forces at the nodes
+    ``pt_node``). The per-solve arguments come first, those of the grid after them."""
+    unloaded_nodes_nb(p0, q0, iv_a, iv_b, iv_steps, iv_sec, sec_ustar, node_s, node_y)
+    pt_p = np.empty((pt_node.shape[0], 3))
+    for i in range(pt_node.shape[0]):
+        for d in range(3):
+            pt_p[i, d] = node_y[pt_node[i], d]
+    distal_moments_nb(
+        node_s,
+        node_y,
+        breaks,
+        sec_mu,
+        gravity,
+        has_weight,
+        pt_s,
+        pt_p,
+        pt_force,
+        iv_b,
+        iv_jump,
+        m_tip,
+        moment_sum,
+        seg_node,
+        eps_s,
+        seg_m,
+    )
+    for k in range(seg_node.shape[0]):
+        for d in range(4):
+            seg_q[k, d] = node_y[seg_node[k], 3 + d]

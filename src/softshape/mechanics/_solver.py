@@ -28,6 +28,7 @@ from ._grid import (
     _n_segments,
 )
 from ._rod_kernels import NUMBA_KERNELS, RodKernels
+from ._rod_setup_kernels import cold_guess_nb
 from ._shooting import _newton, _Shooter
 from ._spec import RodSpec, _section_params
 from ._stations import StationCurveMixin, StationJacobians
@@ -178,32 +179,82 @@ def _pressure_moment_sum(ustar: np.ndarray, kinv: np.ndarray) -> float:
 
 
 class _Unloaded:
-    """The unloaded rod (``m = 0``) of a shooter, integrated on first use."""
+    """The unloaded rod (``m = 0``) of a shooter on its nodes: computed on first use or by
+    :meth:`cold_guess`, then kept (the load continuation starts from it)."""
+
+    __slots__ = ("_shoot", "_value", "_filled")
 
     def __init__(self, shoot: _Shooter):
         self._shoot = shoot
         self._value = None
+        self._filled = False  # the shooter's unloaded-node buffers hold it (cold_guess)
 
     def __call__(self):
         if self._value is None:
-            self._value = self._shoot.unloaded()
+            shoot = self._shoot
+            if self._filled:
+                y = shoot._un_y
+                self._value = (shoot._un_s, y[:, 0:3], y[:, 3:7])
+            else:
+                self._value = shoot.unloaded()
         return self._value
+
+    def cold_guess(self, loads: Loads) -> tuple[np.ndarray, np.ndarray]:
+        """Frames and moments at the segment starts (new arrays): the unloaded shape's frames
+        and the moments balancing ``loads`` (those of the shooter's grid) on that shape."""
+        shoot = self._shoot
+        K = shoot.K
+        seg_q = np.empty((K, 4))
+        seg_m = np.empty((K, 3))
+        cold_guess_nb(
+            shoot.ustar,
+            loads.gravity,
+            shoot.seg_node,
+            shoot._un_s,
+            shoot._un_y,
+            seg_q,
+            seg_m,
+            *_guess_args(shoot),
+        )
+        self._filled = True
+        return seg_q, seg_m
 
     def distal_moments(self, loads: Loads) -> np.ndarray:
         """Moments at the segment starts balancing the loads on the unloaded shape."""
-        s_un, _, _ = self()
-        shoot = self._shoot
-        ls, grid = shoot.ls, shoot.grid
-        # the node states themselves: the kernel reads their positions (columns 0-2)
-        y_un = shoot._un_y
-        pt_node = grid.pt_node if ls is grid.ls else None
-        if pt_node is None:
-            pt_node = grid.iv_first[ls.pt_iv]
-            if ls is grid.ls:
-                grid.pt_node = pt_node
-        return _distal_moments(
-            ls, shoot.spec, loads.gravity, s_un, y_un, y_un[pt_node], shoot.seg_node
-        )
+        return self.cold_guess(loads)[1]
+
+
+def _guess_args(shoot: _Shooter) -> tuple:
+    """The arguments of :func:`cold_guess_nb` after the per-solve ones: those of the shooter's
+    grid and rod, kept on the grid."""
+    grid, spec = shoot.grid, shoot.spec
+    hit = grid.guess_args
+    if hit is not None and hit[0] is spec:
+        return hit[1]
+    ls = grid.ls
+    pt_node = grid.pt_node
+    if pt_node is None:
+        pt_node = grid.pt_node = grid.iv_first[ls.pt_iv]
+    args = (
+        spec._p0,
+        spec._q0,
+        ls.iv_a,
+        ls.iv_b,
+        grid.iv_steps,
+        ls.iv_sec,
+        spec._breaks,
+        spec._sec_mu,
+        ls.has_weight,
+        ls.pt_s,
+        pt_node,
+        ls.pt_force,
+        ls.iv_jump,
+        ls.m_tip,
+        ls.moment_sum,
+        1e-15 * spec._length,
+    )
+    grid.guess_args = (spec, args)
+    return args
 
 
 def _warm_guess(shoot: _Shooter, loads: Loads, P: np.ndarray, initial: RodSolution):
@@ -532,9 +583,8 @@ def _solve_shooter(
         seg_q, seg_m = _warm_guess(shoot, loads, P, initial)
         m_guess = None
     else:
-        # a new array; node 0 of the unloaded rod holds the clamp frame itself
-        seg_q = spec._q0_row.copy() if shoot.K == 1 else unloaded()[2][shoot.seg_node]
-        seg_m = unloaded.distal_moments(loads)
+        # node 0 of the unloaded rod holds the clamp frame itself
+        seg_q, seg_m = unloaded.cold_guess(loads)
         m_guess = seg_m  # never written: Newton and the continuation make new arrays
     # ---- Newton, then load continuation
     status, seg_q, seg_m, out, total_it, message, focal = _solve(
