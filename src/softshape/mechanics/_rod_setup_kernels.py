@@ -49,7 +49,9 @@ def segment_update_nb(seg_q, seg_m, dz, alpha, q, m):  # pragma: no cover - comp
             m[k, d] += alpha * dz[o + 3 + d]
 
 
-@njit(cache=True, error_model="numpy")
+# inlined where called from a kernel: the solver calls it inside cold_guess_nb only, so that its
+# body is compiled once, there
+@njit(cache=True, error_model="numpy", inline="always")
 def unloaded_nodes_nb(
     p0, q0, iv_a, iv_b, iv_steps, iv_sec, sec_ustar, node_s, node_y
 ):  # pragma: no cover - compiled
