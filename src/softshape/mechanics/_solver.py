@@ -182,7 +182,7 @@ class _Unloaded:
     """The unloaded rod (``m = 0``) of a shooter on its nodes: computed on first use or by
     :meth:`cold_guess`, then kept (the load continuation starts from it)."""
 
-    __slots__ = ("_shoot", "_value", "_filled")
+    __slots__ = ("_filled", "_shoot", "_value")
 
     def __init__(self, shoot: _Shooter):
         self._shoot = shoot
