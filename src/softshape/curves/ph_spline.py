@@ -184,24 +184,8 @@ class PHSpline:
             raise SoftshapeError(
                 f"tangents has shape {T.shape}: expected (..., {n + 1}, 3) for {n} sections"
             )
-        if isinstance(angles, str):
-            ang = [angles] * n
-        else:
-            a = as_array(angles, "angles", min_ndim=2, trailing=(2,), unit="rad")
-            if a.shape[-2] != n:
-                raise SoftshapeError(
-                    f"angles has shape {a.shape}: expected (..., {n}, 2) for {n} sections"
-                )
-            ang = [a[..., k, :] for k in range(n)]
-        if start is None or isinstance(start, str):
-            st = [start] * n
-        else:
-            sa = as_array(start, "start", min_ndim=2, trailing=(2,), unit="rad")
-            if sa.shape[-2] != n:
-                raise SoftshapeError(
-                    f"start has shape {sa.shape}: expected (..., {n}, 2) for {n} sections"
-                )
-            st = [sa[..., k, :] for k in range(n)]
+        ang = _per_section(angles, "angles", n)
+        st = [None] * n if start is None else _per_section(start, "start", n)
         if normal is None:
             nrm = [None] * n
         else:
@@ -588,3 +572,14 @@ def _home_block(secs: tuple[PHQuintic, ...]) -> np.ndarray | None:
         if h is None or h[0] is not blk or h[1] != k:
             return None
     return blk
+
+
+def _per_section(value: object, name: str, n: int) -> list:
+    """``value`` for each of ``n`` sections: a rule name for all of them, else angle pairs
+    ``(..., n, 2)`` [rad] split by section."""
+    if isinstance(value, str):
+        return [value] * n
+    a = as_array(value, name, min_ndim=2, trailing=(2,), unit="rad")
+    if a.shape[-2] != n:
+        raise SoftshapeError(f"{name} has shape {a.shape}: expected (..., {n}, 2) for {n} sections")
+    return [a[..., k, :] for k in range(n)]
