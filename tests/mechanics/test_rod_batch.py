@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from softshape import SoftshapeError, load_robot
-from softshape.mechanics import Loads, PointLoad, solve_statics
+from softshape.mechanics import Loads, PointLoad, RodSection, RodSpec, solve_statics
 from softshape.mechanics._rod_batch import RodBatch, RodStack
 
 _FIELDS = ("s_m", "p", "R", "n", "m", "u", "pressures_pa")
@@ -116,6 +116,53 @@ def test_rows_set_up_at_once_equal_solve_statics_array_for_array(name):
     # a solution in a list never shares its arrays with another one
     assert not np.shares_memory(sols[3].p, sols[4].p)
     assert RodBatch(spec, load_sets[0]).solve_rows(np.empty((0, robot.n_chambers))) == []
+
+
+@pytest.mark.parametrize("name", ["cbha", "fea-2"])
+def test_station_rows_equal_the_stations_of_the_solutions(name):
+    # the section ends taken from the solver's nodes (no solutions built) are the floats of
+    # the solutions' stations; solves that need more than their first Newton run (the load
+    # continuation of fea-2's second load set) and stations that are not nodes are made in full
+    robot, load_sets, top = _cases()[name]
+    spec = robot.rod_spec()
+    P = _pressures(robot, 30, top, seed=7)
+    P[4] = P[3]
+    P[9] = 0.0
+    br = robot.section_breaks_m
+    off_node = np.array([0.0, 0.37 * robot.length_m, robot.length_m])
+    n_full = 0
+    for loads in load_sets:
+        sols = RodBatch(spec, loads).solve_rows(P)
+        n_full += sum("continuation" in s.message for s in sols)
+        for s in (br, off_node):
+            got = RodBatch(spec, loads).station_rows(P, s)
+            pos, tan = RodStack(sols).at_stations(s)
+            np.testing.assert_array_equal(got.positions_m, pos)
+            np.testing.assert_array_equal(got.tangents, tan)
+            np.testing.assert_array_equal(got.success, [s.success for s in sols])
+            np.testing.assert_array_equal(got.nit, [s.nit for s in sols])
+            assert got.message == ["" if s.success else s.message for s in sols]
+    assert (n_full > 0) == (name == "fea-2")
+    empty = RodBatch(spec, load_sets[0]).station_rows(np.empty((0, robot.n_chambers)), br)
+    assert empty.positions_m.shape == empty.tangents.shape == (0, br.size, 3)
+
+
+def test_station_rows_of_a_rod_without_chambers():
+    sec = RodSection(
+        length_m=0.1,
+        youngs_modulus_pa=4e5,
+        shear_modulus_pa=4e5 / 3,
+        second_moment_m4=1.6e-8,
+        linear_density_kg_m=0.2,
+    )
+    spec = RodSpec(sections=[sec, sec])
+    loads = Loads(gravity=(0.0, -9.81, 0.0))
+    got = RodBatch(spec, loads).station_rows(np.empty((2, 0)), [0.0, 0.1, 0.2])
+    ref = solve_statics(spec, [], loads)
+    pos, tan = RodStack([ref, ref]).at_stations(np.array([0.0, 0.1, 0.2]))
+    np.testing.assert_array_equal(got.positions_m, pos)
+    np.testing.assert_array_equal(got.tangents, tan)
+    assert got.success.all() and pos[0, -1, 1] < -0.01  # it sags
 
 
 def test_rows_check_their_arguments():

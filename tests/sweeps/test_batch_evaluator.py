@@ -77,3 +77,23 @@ def test_batch_rod_columns_equal_per_sample_solves_bit_for_bit():
     for k in want:
         if "time" not in k:
             assert got[k] == want[k], k
+
+
+@pytest.mark.parametrize("gravity", [False, True])
+def test_batch_ph_eb_alone_equals_ph_eb_beside_the_rod(gravity):
+    """Without the rod model the PH-EB columns take the section ends from the rod solver's
+    nodes (no solutions built): the same columns as beside the rod model, bit for bit."""
+    name = "cbha"
+    robot = softshape.load_robot(name)
+    spec = grid_spec(name, "p1=0:150kPa:3,p5=0:150kPa:3", payloads_kg="0,0.1", n_points=21)
+    chunk = spec.chunk(0)
+    ev = BatchEvaluator(gravity=gravity)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", softshape.CurveWarning)
+        alone = ev(robot, chunk, models=("ph-eb",), n_points=21).to_pydict()
+        both = ev(robot, chunk, models=("rod", "ph-eb"), n_points=21).to_pydict()
+    keys = [k for k in alone if "time" not in k]
+    assert any(k.startswith("ph_eb_points") for k in keys)
+    for k in keys:
+        assert alone[k] == both[k], k
+    assert all(alone["ph_eb_success"])

@@ -10,8 +10,11 @@ given stations). The design is in ``docs/speed.md`` ("Batched rod solves").
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from .._status import RodStatus
 from .._validation import SoftshapeError, as_finite_float
 from ._grid import (
     _auto_step_counts_rows,
@@ -23,21 +26,49 @@ from ._grid import (
     _step_counts,
 )
 from ._rod_kernels import NUMBA_KERNELS
-from ._shooting import _Shooter
+from ._shooting import _newton, _Shooter
 from ._solver import (
+    _FIRST_NEWTON,
     DEFAULT_TOL_M,
     RodSolution,
     _residual_floor,
     _residual_floor_rows,
     _solve_shooter,
+    _Unloaded,
 )
 from ._spec import RodSpec, _check_pressure_batch, _section_params, _section_params_rows
 from ._stations import _tangent_rate, _uniform_points_flat
 from .loads import Loads
 
-__all__ = ["RodBatch", "RodStack"]
+__all__ = ["RodBatch", "RodStack", "StationRows"]
 
 _MAX_ITER = 100  # ``solve_statics``'s default budget
+
+
+@dataclass(frozen=True, eq=False)
+class StationRows:
+    """Values at given stations of the rod solutions of many pressure vectors
+    (:meth:`RodBatch.station_rows`).
+
+    Attributes
+    ----------
+    positions_m : ndarray, shape (m, k, 3)
+        Positions at the stations [m].
+    tangents : ndarray, shape (m, k, 3)
+        Unit tangents (the frames' third columns) at the stations.
+    success : ndarray of bool, shape (m,)
+        Whether each solve converged to a stable equilibrium.
+    message : list of str
+        Each solve's message when it did not succeed, else ``""``.
+    nit : ndarray of int, shape (m,)
+        Newton iterations of each solve.
+    """
+
+    positions_m: np.ndarray
+    tangents: np.ndarray
+    success: np.ndarray
+    message: list
+    nit: np.ndarray
 
 
 class RodBatch:
@@ -60,6 +91,7 @@ class RodBatch:
         self.tol = as_finite_float(tol_m, "tol_m", unit="m", positive=True)
         self.ls = _load_setup(spec, loads)
         self._shooters: dict[tuple, _Shooter] = {}  # by (step counts, segment count)
+        self._nodes_at: dict[tuple, np.ndarray | None] = {}  # station nodes by shooter
 
     def solve(self, pressures_pa: object, initial: RodSolution | None = None) -> RodSolution:
         """The solution of ``solve_statics(spec, pressures_pa, loads, initial=initial)``."""
@@ -79,6 +111,53 @@ class RodBatch:
         """The solutions of :meth:`solve` (from the solver's own start) of every row of
         ``pressures_pa`` (m, n_chambers) [Pa]: the set-up of all rows at once (section
         parameters, step counts, segment counts, residual floors; the same arithmetic)."""
+        P, rows = self._rows_setup(pressures_pa)
+        if rows is None:  # no chambers: the one parameter set, shared by the solves
+            return [self.solve(p) for p in P]
+        return [self._solve_row(P[i], row) for i, row in enumerate(rows)]
+
+    def station_rows(self, pressures_pa: object, s_m: object) -> StationRows:
+        """Positions and tangents at the arc lengths ``s_m`` (k,) [m] of the solutions of
+        :meth:`solve_rows`, without building them.
+
+        The values are those of ``RodStack(solve_rows(P)).at_stations(s_m)``, array for array:
+        a solve whose first Newton run converges to a stable equilibrium (nearly all of them)
+        gives the nodes at ``s_m`` of its last evaluation when ``s_m`` are nodes of its grid
+        (section ends are); any other solve is made in full and queried.
+        """
+        s = np.asarray(s_m, dtype=np.float64).reshape(-1)
+        P, rows = self._rows_setup(pressures_pa)
+        m, k = P.shape[0], s.size
+        y = np.empty((m, k, 7))
+        pos = np.empty((m, k, 3))
+        tan = np.empty((m, k, 3))
+        full = {}  # row -> its solution (the solves not taken from the nodes)
+        success = np.ones(m, dtype=bool)
+        nit = np.zeros(m, dtype=np.int64)
+        message = [""] * m
+        for i in range(m):
+            row = rows[i] if rows is not None else None
+            hit = self._first_newton(row, s) if row is not None else None
+            if hit is None:
+                full[i] = sol = self._solve_row(P[i], row) if row is not None else self.solve(P[i])
+                success[i] = sol.success
+                nit[i] = sol.nit
+                if not sol.success:
+                    message[i] = sol.message
+            else:
+                y[i], nit[i] = hit
+        quick = np.ones(m, dtype=bool)
+        quick[list(full)] = False
+        pos[quick] = y[quick, :, 0:3]
+        tan[quick] = _quaternion_tangents(y[quick, :, 3:7])
+        if full:
+            idx = list(full)
+            pos[idx], tan[idx] = RodStack(full.values()).at_stations(s)
+        return StationRows(positions_m=pos, tangents=tan, success=success, message=message, nit=nit)
+
+    def _rows_setup(self, pressures_pa: object):
+        """Checked pressures (m, n_chambers) and each row's set-up ``(counts, K, kinv, ustar,
+        ch_a, ch_b, rfloor)`` (``None`` for a rod without chambers)."""
         spec, ls, tol = self.spec, self.ls, self.tol
         P = _check_pressure_batch(spec, pressures_pa)
         if P.ndim != 2:
@@ -88,20 +167,52 @@ class RodBatch:
             )
         m, nc = P.shape
         if m == 0:
-            return []
-        if nc == 0:  # the one parameter set of a rod without chambers, shared by its solves
-            return [self.solve(p) for p in P]
+            return P, []
+        if nc == 0:
+            return P, None
         kinv, ustar, ch_a, ch_b = _section_params_rows(spec, P)
         counts = _auto_step_counts_rows(spec, ls, ustar, kinv, tol).tolist()
         K = _n_segments_rows(spec, ls, kinv).tolist()
         rfloor = _residual_floor_rows(ls, kinv, ustar).tolist()
-        sols = []
-        for i in range(m):
-            shoot = self._shooter(tuple(counts[i]), K[i], kinv[i], ustar[i], ch_a[i], ch_b[i])
-            sols.append(
-                _solve_shooter(shoot, P[i], self.loads, None, tol, rfloor[i], _MAX_ITER, False)
-            )
-        return sols
+        rows = [
+            (tuple(counts[i]), K[i], kinv[i], ustar[i], ch_a[i], ch_b[i], rfloor[i])
+            for i in range(m)
+        ]
+        return P, rows
+
+    def _solve_row(self, P: np.ndarray, row: tuple) -> RodSolution:
+        """The full solve of one row of :meth:`_rows_setup`."""
+        counts, K, kinv, ustar, ch_a, ch_b, rfloor = row
+        shoot = self._shooter(counts, K, kinv, ustar, ch_a, ch_b)
+        return _solve_shooter(shoot, P, self.loads, None, self.tol, rfloor, _MAX_ITER, False)
+
+    def _first_newton(self, row: tuple, s: np.ndarray):
+        """``(nodes (k, 7), nit)`` at the stations ``s`` when the solve of ``row`` ends with
+        its first Newton run (converged, stable: as ``_solver._solve``), else ``None``."""
+        counts, K, kinv, ustar, ch_a, ch_b, rfloor = row
+        shoot = self._shooter(counts, K, kinv, ustar, ch_a, ch_b)
+        seg_q, seg_m = _Unloaded(shoot).cold_guess(self.loads)
+        status, _, _, _, nit = _newton(
+            shoot, seg_q, seg_m, self.tol, min(_MAX_ITER, _FIRST_NEWTON), rfloor
+        )
+        if status != RodStatus.CONVERGED or shoot.unstable_at() is not None:
+            return None
+        idx = self._station_nodes(shoot, s)
+        if idx is None:
+            return None
+        return shoot.node_y[idx, 0:7], nit
+
+    def _station_nodes(self, shoot: _Shooter, s: np.ndarray) -> np.ndarray | None:
+        """Node indices of the stations ``s`` on the shooter's grid (the first node at each,
+        as :meth:`RodStack.at_stations`), or ``None`` if one is not a node; kept per grid."""
+        key = (id(shoot), s.tobytes())
+        hit = self._nodes_at.get(key, False)
+        if hit is False:
+            own = shoot.node_s
+            idx = np.minimum(np.searchsorted(own, s, side="left"), len(own) - 1)
+            hit = idx if np.abs(own[idx] - s).max(initial=0.0) <= 1e-12 else None
+            self._nodes_at[key] = hit
+        return hit
 
     def _shooter(self, counts: tuple, K: int, kinv, ustar, ch_a, ch_b) -> _Shooter:
         """The kept shooter of this grid and segment count, bound to these section parameters."""
@@ -182,6 +293,19 @@ class RodStack:
             self.groups,
             int(n),
         )
+
+
+def _quaternion_tangents(q: np.ndarray) -> np.ndarray:
+    """Third columns (..., 3) of the rotation matrices of quaternions ``q`` (..., 4) ``(w, x,
+    y, z)``: the arithmetic of the solver's stations (``_geometry_nb.matrix_from_quaternion``,
+    operation for operation), so the same floats."""
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    iq = 1.0 / (w * w + x * x + y * y + z * z)
+    t = np.empty((*q.shape[:-1], 3))
+    t[..., 0] = 2.0 * (x * z + w * y) * iq
+    t[..., 1] = 2.0 * (y * z - w * x) * iq
+    t[..., 2] = (w * w - x * x - y * y + z * z) * iq
+    return t
 
 
 def _rows(arrays: list[np.ndarray], shape: tuple) -> np.ndarray:

@@ -178,6 +178,10 @@ def _pressure_moment_sum(ustar: np.ndarray, kinv: np.ndarray) -> float:
     return math.fsum(map(abs, map(truediv, ustar.ravel().tolist(), kinv.ravel().tolist())))
 
 
+#: Newton iterations of a solve's first run, from its guess (then the load continuation)
+_FIRST_NEWTON = 25
+
+
 class _Unloaded:
     """The unloaded rod (``m = 0``) of a shooter on its nodes: computed on first use or by
     :meth:`cold_guess`, then kept (the load continuation starts from it)."""
@@ -362,7 +366,9 @@ def _solve(shoot: _Shooter, loads, seg_q, seg_m, m_guess, unloaded, tol, rfloor,
     unless the continuation wrote one.
     """
     budget = int(max_iter)
-    status, seg_q, seg_m, out, nit = _newton(shoot, seg_q, seg_m, tol, min(budget, 25), rfloor)
+    status, seg_q, seg_m, out, nit = _newton(
+        shoot, seg_q, seg_m, tol, min(budget, _FIRST_NEWTON), rfloor
+    )
     total_it = nit
     message = ""
     focal = shoot.unstable_at() if status == RodStatus.CONVERGED else None

@@ -121,7 +121,21 @@ class BatchEvaluator:
         rod_ok = np.ones(m, dtype=bool)
         rod_msg = [""] * m
         rod_dt = np.zeros(m)
-        if need_rod:
+        if need_rod and "rod" not in models:
+            # the PH-EB model needs the section ends of the rod solves only: taken from the
+            # solver's nodes without building the solutions (the same floats)
+            for x, loads in loads_of.items():
+                idx = np.flatnonzero((payload == x) & ~unloaded)
+                if idx.size == 0:
+                    continue
+                t0 = time.perf_counter()
+                got = RodBatch(spec, loads).station_rows(P[idx], br)
+                rod_dt[idx] = (time.perf_counter() - t0) / idx.size
+                end_pos[idx], end_tan[idx] = got.positions_m, got.tangents
+                rod_ok[idx] = got.success
+                for i, msg in zip(idx.tolist(), got.message, strict=True):
+                    rod_msg[i] = msg
+        elif need_rod:
             # one batch of rod solves per load set (the payload), set up at once and on grids
             # kept for the chunk; from the solver's own start: on random designs the previous
             # sample's shape is a worse guess (2.8 against 2.0 shootings a sample for cbha)
