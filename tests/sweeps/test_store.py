@@ -361,6 +361,9 @@ def test_resume_from_parts_left_by_a_killed_run(tmp_path):
             ),
         )
     parts = out.with_name("s.parquet.parts")
+    # parts are written lz4-compressed (read once, by the merge), the merged file zstd
+    part0 = pq.ParquetFile(parts / "chunk-000000.parquet").metadata.row_group(0)
+    assert {part0.column(j).compression for j in range(part0.num_columns)} == {"LZ4"}
     # as after kill -9: a half-written temporary file, a torn chunk file, the lock of a dead pid
     (parts / "chunk-000001.parquet.tmp").write_bytes(b"PAR1 half")
     (parts / "chunk-000001.parquet").write_bytes(b"not parquet at all")
@@ -374,6 +377,12 @@ def test_resume_from_parts_left_by_a_killed_run(tmp_path):
     assert sorted(resumed.seen) == [1]
     assert res.complete and res.n_chunks_skipped == 2
     assert not parts.exists()
+    merged = pq.ParquetFile(out).metadata
+    assert {
+        merged.row_group(i).column(j).compression
+        for i in range(merged.num_row_groups)
+        for j in range(merged.num_columns)
+    } == {"ZSTD"}
     clean = run_sweep(
         spec, out=tmp_path / "clean.parquet", evaluator=CountingEvaluator(), progress=False
     )

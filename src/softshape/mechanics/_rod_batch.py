@@ -91,7 +91,8 @@ class RodBatch:
         self.tol = as_finite_float(tol_m, "tol_m", unit="m", positive=True)
         self.ls = _load_setup(spec, loads)
         self._shooters: dict[tuple, _Shooter] = {}  # by (step counts, segment count)
-        self._nodes_at: dict[tuple, np.ndarray | None] = {}  # station nodes by shooter
+        # node indices of stations (by their bytes) on each shooter's grid (by its id)
+        self._nodes_at: dict[bytes, dict[int, np.ndarray | None]] = {}
 
     def solve(self, pressures_pa: object, initial: RodSolution | None = None) -> RodSolution:
         """The solution of ``solve_statics(spec, pressures_pa, loads, initial=initial)``."""
@@ -135,9 +136,10 @@ class RodBatch:
         success = np.ones(m, dtype=bool)
         nit = np.zeros(m, dtype=np.int64)
         message = [""] * m
+        nodes = self._nodes_at.setdefault(s.tobytes(), {})  # station nodes by shooter
         for i in range(m):
             row = rows[i] if rows is not None else None
-            hit = self._first_newton(row, s) if row is not None else None
+            hit = self._first_newton(row, s, nodes) if row is not None else None
             if hit is None:
                 full[i] = sol = self._solve_row(P[i], row) if row is not None else self.solve(P[i])
                 success[i] = sol.success
@@ -186,9 +188,10 @@ class RodBatch:
         shoot = self._shooter(counts, K, kinv, ustar, ch_a, ch_b)
         return _solve_shooter(shoot, P, self.loads, None, self.tol, rfloor, _MAX_ITER, False)
 
-    def _first_newton(self, row: tuple, s: np.ndarray):
+    def _first_newton(self, row: tuple, s: np.ndarray, nodes: dict):
         """``(nodes (k, 7), nit)`` at the stations ``s`` when the solve of ``row`` ends with
-        its first Newton run (converged, stable: as ``_solver._solve``), else ``None``."""
+        its first Newton run (converged, stable: as ``_solver._solve``), else ``None``;
+        ``nodes`` keeps the stations' node indices by shooter."""
         counts, K, kinv, ustar, ch_a, ch_b, rfloor = row
         shoot = self._shooter(counts, K, kinv, ustar, ch_a, ch_b)
         seg_q, seg_m = _Unloaded(shoot).cold_guess(self.loads)
@@ -197,22 +200,12 @@ class RodBatch:
         )
         if status != RodStatus.CONVERGED or shoot.unstable_at() is not None:
             return None
-        idx = self._station_nodes(shoot, s)
+        idx = nodes.get(id(shoot), False)
+        if idx is False:
+            idx = nodes[id(shoot)] = _station_nodes(shoot.node_s, s)
         if idx is None:
             return None
         return shoot.node_y[idx, 0:7], nit
-
-    def _station_nodes(self, shoot: _Shooter, s: np.ndarray) -> np.ndarray | None:
-        """Node indices of the stations ``s`` on the shooter's grid (the first node at each,
-        as :meth:`RodStack.at_stations`), or ``None`` if one is not a node; kept per grid."""
-        key = (id(shoot), s.tobytes())
-        hit = self._nodes_at.get(key, False)
-        if hit is False:
-            own = shoot.node_s
-            idx = np.minimum(np.searchsorted(own, s, side="left"), len(own) - 1)
-            hit = idx if np.abs(own[idx] - s).max(initial=0.0) <= 1e-12 else None
-            self._nodes_at[key] = hit
-        return hit
 
     def _shooter(self, counts: tuple, K: int, kinv, ustar, ch_a, ch_b) -> _Shooter:
         """The kept shooter of this grid and segment count, bound to these section parameters."""
@@ -269,9 +262,8 @@ class RodStack:
         tan = np.empty((m, k, 3))
         for members in self.groups:
             a, b = self.offsets[members[0]], self.offsets[members[0] + 1]
-            own = self.s_m[a:b]
-            idx = np.minimum(np.searchsorted(own, s, side="left"), len(own) - 1)
-            if np.abs(own[idx] - s).max() <= 1e-12:
+            idx = _station_nodes(self.s_m[a:b], s)
+            if idx is not None:
                 rows = self.offsets[members, None] + idx
                 pos[members] = self.p[rows]
                 tan[members] = self.R[rows, :, 2]
@@ -293,6 +285,13 @@ class RodStack:
             self.groups,
             int(n),
         )
+
+
+def _station_nodes(node_s: np.ndarray, s: np.ndarray) -> np.ndarray | None:
+    """Indices of the nodes at the stations ``s`` (the first node at each, as
+    :meth:`RodStack.at_stations`), or ``None`` if one is not a node."""
+    idx = np.minimum(np.searchsorted(node_s, s, side="left"), len(node_s) - 1)
+    return idx if np.abs(node_s[idx] - s).max(initial=0.0) <= 1e-12 else None
 
 
 def _quaternion_tangents(q: np.ndarray) -> np.ndarray:

@@ -219,6 +219,8 @@ class SweepStore:
             "compression": "zstd",
             "use_dictionary": [n for n in self.schema.names if n.endswith("_message")],
         }
+        # a part is read once, by the merge: compressed fast (lz4), the merged file small (zstd)
+        self._part_options = {**self._write_options, "compression": "lz4"}
         self._final_ids: list[int] = []  # chunk ids of the existing output, in row-group order
         self._part_ids: set[int] = set()
 
@@ -351,7 +353,7 @@ class SweepStore:
             raise SweepStoreError(f"table of chunk {chunk_id} has chunk ids {np.unique(ids)}")
         final = self.parts_dir / f"chunk-{chunk_id:06d}.parquet"
         tmp = final.with_name(final.name + ".tmp")
-        pq.write_table(table, tmp, row_group_size=max(1, table.num_rows), **self._write_options)
+        pq.write_table(table, tmp, row_group_size=max(1, table.num_rows), **self._part_options)
         _fsync_file(tmp)
         os.replace(tmp, final)
         self._part_ids.add(int(chunk_id))
