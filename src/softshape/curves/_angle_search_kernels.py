@@ -332,12 +332,19 @@ def _nb_minimise(kind, td, G, K, A, P, x0, y0, warm):  # pragma: no cover - comp
                 Gw = WARM_GRID
                 stw = _TWO_PI / Gw
                 cw, sw = _nb_grid_cos_sin(Gw)
+                # the tie-break's cosines per row and column (as _nb_tie computes them)
+                tx = np.empty(Gw)
+                ty = np.empty(Gw)
+                for i in range(Gw):
+                    tx[i] = 2.0 * math.cos(i * stw - ax)
+                    ty[i] = 2.0 * math.cos(i * stw - ay)
                 ok = True
                 for i in range(Gw):
                     for j in range(Gw):
                         v = _nb_grid_energy(td, cw[i], sw[i], cw[j], sw[j], A, P)
                         nfev += 1
-                        if v * _nb_tie(i * stw, j * stw, ax, ay, tie) < bF * (1.0 - _WARM_MARGIN):
+                        tf = 1.0 + tie * (4.0 - tx[i] - ty[j])
+                        if v * tf < bF * (1.0 - _WARM_MARGIN):
                             ok = False
                             break
                     if not ok:
