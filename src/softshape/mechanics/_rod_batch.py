@@ -5,7 +5,9 @@
 array for array): the load set-up is made once, and every grid of the batch keeps its
 shooter, which a new pressure vector only rebinds to its section parameters.
 :class:`RodStack` queries the stations of many solutions at once (points, tips, values at
-given stations). The design is in ``docs/speed.md`` ("Batched rod solves").
+given stations); :meth:`RodBatch.station_rows` gives those values without building the
+solutions. The design is in ``docs/speed.md`` ("Batched rod solves", "The loaded sweep without
+rod solutions").
 """
 
 from __future__ import annotations

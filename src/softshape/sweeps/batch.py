@@ -8,8 +8,10 @@ time:
   set-ups kept for the chunk (:class:`~softshape.mechanics._rod_batch.RodBatch`): the same
   solution as a single call, whatever the chunk and its order.
 - ``ph-eb``: the section end poses of every sample at once, in closed form when the robot
-  carries no load (vectorised circular arcs) and from the rod solves otherwise, then one batched
-  PH construction (``PHSpline.g1_chain`` on ``(m, n + 1, 3)`` poses) and batched points.
+  carries no load (vectorised circular arcs) and from the rod solves otherwise (without the
+  ``rod`` model: taken from the solver's nodes, no solutions built, ``RodBatch.station_rows``),
+  then one batched PH construction (``PHSpline.g1_chain`` on ``(m, n + 1, 3)`` poses) and
+  batched points.
 
 The per-sample ``<m>_solve_time_s`` of a batched model is the chunk's time divided by the
 number of samples. The two evaluators agree to the rod solver's tolerance (tested).
