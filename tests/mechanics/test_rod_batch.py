@@ -141,6 +141,8 @@ def test_station_rows_equal_the_stations_of_the_solutions(name):
             np.testing.assert_array_equal(got.tangents, tan)
             np.testing.assert_array_equal(got.success, [s.success for s in sols])
             np.testing.assert_array_equal(got.nit, [s.nit for s in sols])
+            np.testing.assert_array_equal(got.status, [int(s.status) for s in sols])
+            np.testing.assert_array_equal(got.residual, [s.residual for s in sols])
             assert got.message == ["" if s.success else s.message for s in sols]
     assert (n_full > 0) == (name == "fea-2")
     empty = RodBatch(spec, load_sets[0]).station_rows(np.empty((0, robot.n_chambers)), br)

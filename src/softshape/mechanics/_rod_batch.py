@@ -60,8 +60,12 @@ class StationRows:
         Unit tangents (the frames' third columns) at the stations.
     success : ndarray of bool, shape (m,)
         Whether each solve converged to a stable equilibrium.
+    status : ndarray of int, shape (m,)
+        Each solve's :class:`~softshape.RodStatus` code (``RodSolution.status``).
     message : list of str
         Each solve's message when it did not succeed, else ``""``.
+    residual : ndarray, shape (m,)
+        Each solve's shooting residual norm (``RodSolution.residual``).
     nit : ndarray of int, shape (m,)
         Newton iterations of each solve.
     """
@@ -69,7 +73,9 @@ class StationRows:
     positions_m: np.ndarray
     tangents: np.ndarray
     success: np.ndarray
+    status: np.ndarray
     message: list
+    residual: np.ndarray
     nit: np.ndarray
 
 
@@ -136,6 +142,8 @@ class RodBatch:
         tan = np.empty((m, k, 3))
         full = {}  # row -> its solution (the solves not taken from the nodes)
         success = np.ones(m, dtype=bool)
+        status = np.full(m, int(RodStatus.CONVERGED), dtype=np.int64)
+        residual = np.empty(m)
         nit = np.zeros(m, dtype=np.int64)
         message = [""] * m
         nodes = self._nodes_at.setdefault(s.tobytes(), {})  # station nodes by shooter
@@ -145,11 +153,13 @@ class RodBatch:
             if hit is None:
                 full[i] = sol = self._solve_row(P[i], row) if row is not None else self.solve(P[i])
                 success[i] = sol.success
+                status[i] = int(sol.status)
+                residual[i] = sol.residual
                 nit[i] = sol.nit
                 if not sol.success:
                     message[i] = sol.message
             else:
-                y[i], nit[i] = hit
+                y[i], residual[i], nit[i] = hit
         quick = np.ones(m, dtype=bool)
         quick[list(full)] = False
         pos[quick] = y[quick, :, 0:3]
@@ -157,7 +167,15 @@ class RodBatch:
         if full:
             idx = list(full)
             pos[idx], tan[idx] = RodStack(full.values()).at_stations(s)
-        return StationRows(positions_m=pos, tangents=tan, success=success, message=message, nit=nit)
+        return StationRows(
+            positions_m=pos,
+            tangents=tan,
+            success=success,
+            status=status,
+            message=message,
+            residual=residual,
+            nit=nit,
+        )
 
     def _rows_setup(self, pressures_pa: object):
         """Checked pressures (m, n_chambers) and each row's set-up ``(counts, K, kinv, ustar,
@@ -191,13 +209,13 @@ class RodBatch:
         return _solve_shooter(shoot, P, self.loads, None, self.tol, rfloor, _MAX_ITER, False)
 
     def _first_newton(self, row: tuple, s: np.ndarray, nodes: dict):
-        """``(nodes (k, 7), nit)`` at the stations ``s`` when the solve of ``row`` ends with
-        its first Newton run (converged, stable: as ``_solver._solve``), else ``None``;
-        ``nodes`` keeps the stations' node indices by shooter."""
+        """``(nodes (k, 7), residual, nit)`` at the stations ``s`` when the solve of ``row``
+        ends with its first Newton run (converged, stable: as ``_solver._solve``), else
+        ``None``; ``nodes`` keeps the stations' node indices by shooter."""
         counts, K, kinv, ustar, ch_a, ch_b, rfloor = row
         shoot = self._shooter(counts, K, kinv, ustar, ch_a, ch_b)
         seg_q, seg_m = _Unloaded(shoot).cold_guess(self.loads)
-        status, _, _, _, nit = _newton(
+        status, _, _, out, nit = _newton(
             shoot, seg_q, seg_m, self.tol, min(_MAX_ITER, _FIRST_NEWTON), rfloor
         )
         if status != RodStatus.CONVERGED or shoot.unstable_at() is not None:
@@ -207,7 +225,7 @@ class RodBatch:
             idx = nodes[id(shoot)] = _station_nodes(shoot.node_s, s)
         if idx is None:
             return None
-        return shoot.node_y[idx, 0:7], nit
+        return shoot.node_y[idx, 0:7], float(out[0]), nit
 
     def _shooter(self, counts: tuple, K: int, kinv, ustar, ch_a, ch_b) -> _Shooter:
         """The kept shooter of this grid and segment count, bound to these section parameters."""
