@@ -149,6 +149,31 @@ def test_station_rows_equal_the_stations_of_the_solutions(name):
     assert empty.positions_m.shape == empty.tangents.shape == (0, br.size, 3)
 
 
+def test_station_rows_of_failed_solves_are_those_of_their_solutions():
+    # a compressive tip force of 50 N buckles the straight cbha: only an unstable equilibrium
+    # (status 4, the fields hold the last iterate); bent rows converge with load continuation
+    robot = load_robot("cbha")
+    spec = robot.rod_spec()
+    down = -50.0 * np.asarray(robot.base_tangent)
+    loads = Loads(gravity=np.asarray(robot.gravity_m_s2), tip_force=tuple(down))
+    P = np.zeros((4, robot.n_chambers))
+    P[1, 0] = 0.3 * robot.pressure_bounds_pa[0, 1]
+    P[2] = 0.2 * robot.pressure_bounds_pa[:, 1]
+    P[3, 4] = 0.5 * robot.pressure_bounds_pa[4, 1]
+    br = robot.section_breaks_m
+    sols = RodBatch(spec, loads).solve_rows(P)
+    got = RodBatch(spec, loads).station_rows(P, br)
+    assert not all(s.success for s in sols) and any(s.success for s in sols)
+    pos, tan = RodStack(sols).at_stations(br)
+    np.testing.assert_array_equal(got.positions_m, pos)
+    np.testing.assert_array_equal(got.tangents, tan)
+    np.testing.assert_array_equal(got.success, [s.success for s in sols])
+    np.testing.assert_array_equal(got.status, [int(s.status) for s in sols])
+    np.testing.assert_array_equal(got.residual, [s.residual for s in sols])
+    assert got.message == ["" if s.success else s.message for s in sols]
+    assert any("unstable equilibrium" in m for m in got.message)
+
+
 def test_station_rows_of_a_rod_without_chambers():
     sec = RodSection(
         length_m=0.1,
