@@ -80,6 +80,10 @@ class PHEBArrays:
         ``n, n_chambers, lengths_m, base_rotation, section, offsets, order, chamber``.
     n_out : int
         Size of :func:`ph_eb_nb`'s output array.
+    pressures_in_out : slice
+        Where the pressures are in that output (``3 n : 3 n + n_chambers``).
+    block_size : int
+        Size of a spline's kernel block with the robot's section count (``24 n``).
     """
 
     n_sections: int
@@ -96,6 +100,8 @@ class PHEBArrays:
     saturated_above: np.ndarray
     packed: np.ndarray
     n_out: int
+    pressures_in_out: slice
+    block_size: int
 
     @property
     def robot_data(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -173,6 +179,8 @@ def _build(robot: RobotDescription) -> PHEBArrays:
         saturated_above=above,
         packed=packed,
         n_out=14 * n + robot.n_chambers,
+        pressures_in_out=slice(3 * n, 3 * n + robot.n_chambers),
+        block_size=24 * n,
     )
 
 

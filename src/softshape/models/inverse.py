@@ -196,11 +196,10 @@ def _spline_result(
     """The result of a pressures-only ``"ph-eb"`` inverse whose step was one kernel call
     (:func:`~softshape.models.ph_eb_step.unloaded_spline_step`, every section reached): the
     saturation flags, curvatures and residuals are views of ``out`` made on first access."""
-    n = 3 * arrays.n_sections
     obj = object.__new__(InverseResult)
     d = obj.__dict__
     d.update(_SPLINE_REACHED)
-    d["pressures_pa"] = out[n : n + arrays.n_chambers]
+    d["pressures_pa"] = out[arrays.pressures_in_out]
     d["target_fit"] = spline
     d["load_moments_nm"] = arrays.zeros
     d["_lazy"] = (arrays, out)
@@ -370,8 +369,7 @@ def inverse(
     t_start = time.perf_counter()
     if method not in METHODS:
         raise SoftshapeError(f"method = {method!r}: expected one of {', '.join(METHODS)}")
-    L = robot.length_m
-    tol = 0.01 * L if tol_m is None else as_finite_float(tol_m, "tol_m", unit="m", positive=True)
+    tol = None if tol_m is None else as_finite_float(tol_m, "tol_m", unit="m", positive=True)
     ld, unloaded = _inverse_loads(robot, loads)
     if not evaluate and method == "optimal":
         raise SoftshapeError("evaluate=False: only for the PH-EB methods, not 'optimal'")
@@ -442,6 +440,8 @@ def inverse(
                 "fit_rms_m": fit_rms,
             }
         )
+    if tol is None:
+        tol = 0.01 * robot.length_m
     shape = forward(robot, P, loads=ld, model="rod", jacobian=method == "optimal")
     nit += 1
     ls_ok, ls_msg = True, ""

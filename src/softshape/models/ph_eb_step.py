@@ -87,7 +87,7 @@ def unloaded_spline_step(arrays: PHEBArrays, spline: PHSpline) -> tuple[int, np.
         frames (9 n).
     """
     blk = spline._kernel_block()
-    if blk is None or blk.shape[0] != 24 * arrays.n_sections:
+    if blk is None or blk.shape[0] != arrays.block_size:
         return None
     out = np.empty(arrays.n_out)
     code = ph_eb_nb(blk, out, arrays.packed)
@@ -132,7 +132,7 @@ def ph_eb_step(
         status = status[:n]
     else:
         blk = curve._kernel_block()
-        if blk is None or blk.shape[0] != 24 * n:
+        if blk is None or blk.shape[0] != arrays.block_size:
             return None
         cp, arc = blk[: 18 * n].reshape(6 * n, 3), blk[18 * n :]
         kappa, frames = np.empty((n, 3)), np.empty((n, 3, 3))
