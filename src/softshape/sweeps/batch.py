@@ -152,8 +152,9 @@ class BatchEvaluator:
                 rod_ok[i] = sol.success
                 rod_msg[i] = "" if sol.success else sol.message
             stack = RodStack(sols)
-            # the section ends are stations of the solutions: taken exactly, as in forward
-            end_pos[:], end_tan[:] = stack.at_stations(br)
+            if "ph-eb" in models:
+                # the section ends are stations of the solutions: taken exactly, as in forward
+                end_pos[:], end_tan[:] = stack.at_stations(br)
             rec = records.get("rod")
             if rec is not None:  # as ``rec.record(i, sol, n_points, dt)`` for every sample
                 rec.time_s[:] = rod_dt
