@@ -121,3 +121,33 @@ def test_bench_batch_evaluator_cbha(benchmark, models, gravity):
     assert table.num_rows == 512
     if benchmark.stats is not None:
         benchmark.extra_info["samples_per_s"] = 512 / benchmark.stats.stats.min
+
+
+def test_bench_batch_evaluator_cbha_distinct_chunks(benchmark):
+    """The loaded PH-EB evaluator on four different chunks a round (a sweep's mix of grids and
+    angle searches, which the repeated chunk above flatters: ``docs/speed.md``);
+    ``samples_per_s`` of the fastest round."""
+    pytest.importorskip("pyarrow")
+    import warnings
+
+    import softshape
+    from softshape.sweeps import random_spec
+    from softshape.sweeps.batch import BatchEvaluator
+    from softshape.sweeps.evaluate import evaluate_chunk
+
+    robot = softshape.load_robot("cbha")
+    models = ("ph-eb",)
+    spec = random_spec("cbha", 2048, seed=3, models=models, n_points=21, chunk_size=512)
+    chunks = [spec.chunk(k) for k in range(spec.n_chunks)]
+    ev = BatchEvaluator(gravity=True)
+
+    def run():
+        return [evaluate_chunk(robot, c, models=models, n_points=21, evaluator=ev) for c in chunks]
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", softshape.CurveWarning)
+        tables = benchmark(run)
+    assert [t.num_rows for t in tables] == [512] * 4
+    assert all(all(t.column("ph_eb_success").to_pylist()) for t in tables)
+    if benchmark.stats is not None:
+        benchmark.extra_info["samples_per_s"] = spec.n_samples / benchmark.stats.stats.min
