@@ -239,7 +239,7 @@ def test_stack_queries_equal_those_of_each_solution(name):
     sols.append(sols[0])  # the same stations as an earlier one
     stack = RodStack(sols)
     assert len(stack.groups) < len(sols)
-    for n in (2, 21):
+    for n in (2, 21, 8000):  # 8000 points: the station search in several blocks of grids
         pts = stack.points(n)
         for j, sol in enumerate(sols):
             np.testing.assert_array_equal(pts[j], sol.points(n))

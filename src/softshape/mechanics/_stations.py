@@ -111,15 +111,32 @@ def _uniform_points_flat(
     (and the rows of ``p``, ``d3``, ``d2p`` (sum N, 3) there); ``groups`` lists the
     centrelines with the same stations. Returns (m, n, 3)."""
     m = len(offsets) - 1
-    node = np.empty((m, n), dtype=np.int64)
-    h = np.empty((m, n))
-    t = np.empty((m, n))
-    for members in groups:
-        a, b = offsets[members[0]], offsets[members[0] + 1]
-        own = s_nodes[a:b]
-        i, h[members], t[members] = _hermite_nodes(own, np.linspace(own[0], own[-1], n))
-        node[members] = offsets[members, None] + i
-    out = _hermite_at(p, d3, d2p, node.ravel(), h.ravel(), t.ravel()).reshape(m, n, 3)
+    if m == 0:
+        return np.empty((0, n, 3))
+    # every group's stations at once, padded with +inf
+    first = np.array([members[0] for members in groups], dtype=np.int64)
+    start, size = offsets[first], offsets[first + 1] - offsets[first]
+    cols = np.arange(int(size.max()))
+    valid = cols < size[:, None]
+    own = np.full(valid.shape, np.inf)
+    own[valid] = s_nodes[(start[:, None] + cols)[valid]]
+    G = len(first)
+    sq = np.linspace(own[:, 0], own[np.arange(G), size - 1], n, axis=-1)  # each group's linspace
+    # the node intervals of :func:`_hermite_nodes`: searchsorted right = the count of stations
+    # <= s (in blocks of groups: a bounded comparison array), minus one, clipped
+    i = np.empty((G, n), dtype=np.int64)
+    block = max(1, 4_000_000 // max(n * cols.size, 1))
+    for a in range(0, G, block):
+        i[a : a + block] = (own[a : a + block, None, :] <= sq[a : a + block, :, None]).sum(-1)
+    i = np.clip(i - 1, 0, (size - 2)[:, None])
+    g = np.arange(G)[:, None]
+    hg = own[g, i + 1] - own[g, i]
+    tg = (sq - own[g, i]) / hg
+    gid = np.empty(m, dtype=np.int64)
+    for k, members in enumerate(groups):
+        gid[members] = k
+    node = offsets[:-1, None] + i[gid]
+    out = _hermite_at(p, d3, d2p, node.ravel(), hg[gid].ravel(), tg[gid].ravel()).reshape(m, n, 3)
     out[:, 0] = p[offsets[:-1]]
     out[:, -1] = p[offsets[1:] - 1]
     return out
