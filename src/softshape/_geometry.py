@@ -28,6 +28,7 @@ __all__ = [
     "quaternion_conjugate",
     "quaternion_from_matrix",
     "quaternion_multiply",
+    "quaternion_tangents",
     "resample_at",
     "resample_uniform",
     "rotation_exp",
@@ -100,6 +101,30 @@ def matrix_from_quaternion(q: np.ndarray) -> np.ndarray:
     batch = q.shape[:-1]
     R = _rotation().from_quat(q.reshape(-1, 4), scalar_first=True).as_matrix()
     return R.reshape(*batch, 3, 3)
+
+
+def quaternion_tangents(q: np.ndarray) -> np.ndarray:
+    """Third columns of the rotation matrices of quaternions, the rod solver's way.
+
+    Parameters
+    ----------
+    q : ndarray, shape (..., 4)
+        Non-zero quaternions ``(w, x, y, z)`` (normalised by the formula, not first).
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        ``R e3`` with the arithmetic of ``_geometry_nb.matrix_from_quaternion`` operation for
+        operation, so the same floats as the solver's frames (unlike
+        :func:`matrix_from_quaternion`, which normalises first).
+    """
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    iq = 1.0 / (w * w + x * x + y * y + z * z)
+    t = np.empty((*q.shape[:-1], 3))
+    t[..., 0] = 2.0 * (x * z + w * y) * iq
+    t[..., 1] = 2.0 * (y * z - w * x) * iq
+    t[..., 2] = (w * w - x * x - y * y + z * z) * iq
+    return t
 
 
 def quaternion_from_matrix(R: np.ndarray) -> np.ndarray:

@@ -44,6 +44,19 @@ def test_matrix_from_quaternion_is_homogeneous_and_matches_numpy():
     np.testing.assert_allclose(R, g.matrix_from_quaternion(q), atol=1e-14)
 
 
+def test_quaternion_tangents_are_the_kernels_third_column_bit_for_bit():
+    # a batch of non-unit quaternions: the numpy twin of the kernel's frame, the same floats,
+    # and (to rounding) the third column of the normalised rotation
+    q = RNG.normal(size=(5, 7, 4)) * RNG.uniform(0.5, 2.0, size=(5, 7, 1))
+    got = g.quaternion_tangents(q)
+    assert got.shape == (5, 7, 3)
+    R = np.empty((3, 3))
+    for idx in np.ndindex(5, 7):
+        gnb.matrix_from_quaternion(*q[idx], R)
+        np.testing.assert_array_equal(got[idx], R[:, 2])
+    np.testing.assert_allclose(got, g.matrix_from_quaternion(q)[..., :, 2], atol=1e-15)
+
+
 def test_matrix_derivative_matches_central_differences():
     q = RNG.normal(size=4)
     dq = RNG.normal(size=4)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._geometry import quaternion_tangents
 from .._status import RodStatus
 from .._validation import SoftshapeError, as_finite_float
 from ._grid import (
@@ -163,7 +164,7 @@ class RodBatch:
         quick = np.ones(m, dtype=bool)
         quick[list(full)] = False
         pos[quick] = y[quick, :, 0:3]
-        tan[quick] = _quaternion_tangents(y[quick, :, 3:7])
+        tan[quick] = quaternion_tangents(y[quick, :, 3:7])
         if full:
             idx = list(full)
             pos[idx], tan[idx] = RodStack(full.values()).at_stations(s)
@@ -312,19 +313,6 @@ def _station_nodes(node_s: np.ndarray, s: np.ndarray) -> np.ndarray | None:
     :meth:`RodStack.at_stations`), or ``None`` if one is not a node."""
     idx = np.minimum(np.searchsorted(node_s, s, side="left"), len(node_s) - 1)
     return idx if np.abs(node_s[idx] - s).max(initial=0.0) <= 1e-12 else None
-
-
-def _quaternion_tangents(q: np.ndarray) -> np.ndarray:
-    """Third columns (..., 3) of the rotation matrices of quaternions ``q`` (..., 4) ``(w, x,
-    y, z)``: the arithmetic of the solver's stations (``_geometry_nb.matrix_from_quaternion``,
-    operation for operation), so the same floats."""
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    iq = 1.0 / (w * w + x * x + y * y + z * z)
-    t = np.empty((*q.shape[:-1], 3))
-    t[..., 0] = 2.0 * (x * z + w * y) * iq
-    t[..., 1] = 2.0 * (y * z - w * x) * iq
-    t[..., 2] = (w * w - x * x - y * y + z * z) * iq
-    return t
 
 
 def _rows(arrays: list[np.ndarray], shape: tuple) -> np.ndarray:
